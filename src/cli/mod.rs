@@ -1,0 +1,42 @@
+//! Subcommands. Each is a thin shell over a library stage: parse flags, call, report.
+
+mod inspect;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Sea state (Hs, Tp, wave direction) around a DP vessel, estimated from its own motion.
+#[derive(Debug, Parser)]
+#[command(name = "seastate", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Show what recordings hold: per topic the schema, count, rate, time span and values;
+    /// attachments and metadata.
+    Inspect(inspect::Args),
+}
+
+/// Parses the command line and runs the chosen subcommand.
+pub fn run() -> anyhow::Result<ExitCode> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Inspect(args) => inspect::run(&args),
+    }
+}
+
+/// A progress bar on stderr for `len` items of work; hidden when stderr is not a terminal.
+pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({eta})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_string());
+    bar
+}

@@ -1,0 +1,567 @@
+//! `seastate inspect`: what a recording holds, per topic, for a person or a script.
+//!
+//! The core ([`TopicStats`]) summarises decoded messages without any I/O; [`inspect_recording`]
+//! is the adapter that feeds it from a [`Recording`].
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+use crate::recording::{ReadMode, Recording, RecordingError, Selection};
+use crate::schema::{self, Validator, MESSAGE_ENCODING, SCHEMA_ENCODING};
+
+/// Numeric leaves summarised per topic at most; wider messages are cut.
+const MAX_LEAVES: usize = 64;
+/// Distinct values of a string leaf listed at most.
+const MAX_STRINGS: usize = 4;
+/// Numeric leaves shown on the one-line summary.
+const LINE_LEAVES: usize = 6;
+
+/// Running mean, variance (Welford) and range of one numeric field.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Moments {
+    pub n: u64,
+    pub mean: f64,
+    m2: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Moments {
+    pub fn push(&mut self, x: f64) {
+        if self.n == 0 {
+            self.min = x;
+            self.max = x;
+        }
+        self.n += 1;
+        let d = x - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (x - self.mean);
+        self.min = self.min.min(x);
+        self.max = self.max.max(x);
+    }
+
+    /// Population standard deviation.
+    pub fn std(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            (self.m2 / self.n as f64).sqrt()
+        }
+    }
+}
+
+/// Summary statistics of one field, as reported.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FieldSummary {
+    pub field: String,
+    pub count: u64,
+    pub mean: f64,
+    pub std: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+/// Accumulates what the messages of one topic say.
+#[derive(Debug, Clone, Default)]
+pub struct TopicStats {
+    pub count: u64,
+    pub first: Option<u64>,
+    pub last: Option<u64>,
+    numbers: BTreeMap<String, Moments>,
+    strings: BTreeMap<String, BTreeSet<String>>,
+    cut_fields: bool,
+}
+
+fn is_time(map: &serde_json::Map<String, serde_json::Value>) -> bool {
+    map.len() == 2 && map.contains_key("sec") && map.contains_key("nsec")
+}
+
+impl TopicStats {
+    /// Counts a message at `log_time` without looking inside it.
+    pub fn count(&mut self, log_time: u64) {
+        self.count += 1;
+        self.first = Some(self.first.map_or(log_time, |f| f.min(log_time)));
+        self.last = Some(self.last.map_or(log_time, |l| l.max(log_time)));
+    }
+
+    /// Adds the leaves of a decoded message (times `{sec, nsec}` are left out).
+    pub fn add_fields(&mut self, value: &serde_json::Value) {
+        self.walk(String::new(), value);
+    }
+
+    fn walk(&mut self, path: String, v: &serde_json::Value) {
+        use serde_json::Value as V;
+        match v {
+            V::Number(n) => {
+                if let Some(x) = n.as_f64() {
+                    if self.numbers.len() < MAX_LEAVES || self.numbers.contains_key(&path) {
+                        self.numbers.entry(path).or_default().push(x);
+                    } else {
+                        self.cut_fields = true;
+                    }
+                }
+            }
+            V::String(s) => {
+                let set = self.strings.entry(path).or_default();
+                if set.len() <= MAX_STRINGS {
+                    set.insert(s.clone());
+                }
+            }
+            V::Bool(b) => {
+                let set = self.strings.entry(path).or_default();
+                set.insert(b.to_string());
+            }
+            V::Array(items) => {
+                for (i, item) in items.iter().enumerate() {
+                    self.walk(format!("{path}[{i}]"), item);
+                }
+            }
+            V::Object(map) if is_time(map) => {}
+            V::Object(map) => {
+                for (k, item) in map {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    self.walk(p, item);
+                }
+            }
+            V::Null => {}
+        }
+    }
+
+    /// Messages per second over the topic's span.
+    pub fn rate_hz(&self) -> Option<f64> {
+        match (self.first, self.last) {
+            (Some(a), Some(b)) if b > a && self.count > 1 => {
+                Some((self.count - 1) as f64 / ((b - a) as f64 * 1e-9))
+            }
+            _ => None,
+        }
+    }
+
+    pub fn fields(&self) -> Vec<FieldSummary> {
+        self.numbers
+            .iter()
+            .map(|(k, m)| FieldSummary {
+                field: k.clone(),
+                count: m.n,
+                mean: m.mean,
+                std: m.std(),
+                min: m.min,
+                max: m.max,
+            })
+            .collect()
+    }
+
+    /// One line a person reads: the first numeric fields as mean ± std [min, max], and the
+    /// values of string fields.
+    pub fn summary_line(&self) -> String {
+        let mut parts: Vec<String> = self
+            .strings
+            .iter()
+            .map(|(k, vals)| {
+                let mut v: Vec<_> = vals.iter().take(MAX_STRINGS).cloned().collect();
+                if vals.len() > MAX_STRINGS {
+                    v.push("…".into());
+                }
+                format!("{k}: {}", v.join("|"))
+            })
+            .collect();
+        for (k, m) in self.numbers.iter().take(LINE_LEAVES) {
+            parts.push(format!(
+                "{k} {} ± {} [{}, {}]",
+                g(m.mean),
+                g(m.std()),
+                g(m.min),
+                g(m.max)
+            ));
+        }
+        let rest = self.numbers.len().saturating_sub(LINE_LEAVES);
+        if rest > 0 || self.cut_fields {
+            parts.push(format!(
+                "+{rest}{} more fields",
+                if self.cut_fields { "+" } else { "" }
+            ));
+        }
+        parts.join("; ")
+    }
+}
+
+/// A number in 4 significant digits, without trailing noise.
+fn g(x: f64) -> String {
+    if x == 0.0 {
+        return "0".into();
+    }
+    let a = x.abs();
+    if (1e-3..1e5).contains(&a) {
+        let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
+        let s = format!("{x:.decimals$}");
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+/// One topic of the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct TopicReport {
+    pub topic: String,
+    pub schema: Option<String>,
+    pub schema_encoding: Option<String>,
+    pub message_encoding: String,
+    pub count: u64,
+    pub rate_hz: Option<f64>,
+    pub start_s: Option<f64>,
+    pub end_s: Option<f64>,
+    pub summary: String,
+    pub fields: Vec<FieldSummary>,
+    /// Messages that failed schema validation or JSON decoding.
+    pub invalid: u64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct AttachmentReport {
+    pub name: String,
+    pub media_type: String,
+    pub bytes: u64,
+    pub log_time_s: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct MetadataReport {
+    pub name: String,
+    pub entries: BTreeMap<String, String>,
+}
+
+/// Everything `inspect` says about one file.
+#[derive(Debug, Clone, Serialize)]
+pub struct FileReport {
+    pub file: String,
+    pub bytes: u64,
+    pub indexed: bool,
+    pub library: Option<String>,
+    pub messages: u64,
+    pub start_s: Option<f64>,
+    pub end_s: Option<f64>,
+    pub topics: Vec<TopicReport>,
+    pub attachments: Vec<AttachmentReport>,
+    pub metadata: Vec<MetadataReport>,
+    /// Notes that do not make the file unusable (read sequentially, no schema, ...).
+    pub warnings: Vec<String>,
+    /// Problems that do: messages not matching their schema, broken schemas.
+    pub problems: Vec<String>,
+}
+
+impl FileReport {
+    pub fn ok(&self) -> bool {
+        self.problems.is_empty()
+    }
+}
+
+fn ns_to_s(ns: u64) -> f64 {
+    ns as f64 * 1e-9
+}
+
+struct TopicState {
+    stats: TopicStats,
+    validator: Option<Validator>,
+    decode: bool,
+    invalid: u64,
+}
+
+/// Reads every message of `rec` and builds its report; `validate` checks each JSON message
+/// against the schema registered in the file.
+pub fn inspect_recording(rec: &Recording, validate: bool) -> Result<FileReport, RecordingError> {
+    let mut warnings = Vec::new();
+    let mut problems = Vec::new();
+    if let Some(w) = rec.recovery_warning() {
+        warnings.push(w);
+    }
+    let mut states: BTreeMap<u16, TopicState> = BTreeMap::new();
+    for ch in rec.channels() {
+        let json = ch.message_encoding == MESSAGE_ENCODING;
+        let mut validator = None;
+        match &ch.schema {
+            None if json => warnings.push(format!("topic {}: JSON messages without a schema", ch.topic)),
+            None => {}
+            Some(s) => {
+                if s.name.starts_with("seastate.") || s.name.starts_with("foxglove.") {
+                    match schema::lookup(&s.name) {
+                        None if s.name.starts_with("seastate.") => warnings.push(format!(
+                            "topic {}: schema {} is not one of seastate's",
+                            ch.topic, s.name
+                        )),
+                        Some(def) if def.data != s.data.as_slice() => warnings.push(format!(
+                            "topic {}: schema {} differs from the one this version of seastate embeds",
+                            ch.topic, s.name
+                        )),
+                        _ => {}
+                    }
+                }
+                if validate && json && s.encoding == SCHEMA_ENCODING {
+                    match Validator::compile(&s.name, &s.data) {
+                        Ok(v) => validator = Some(v),
+                        Err(e) => problems.push(format!("topic {}: {e}", ch.topic)),
+                    }
+                }
+            }
+        }
+        states.insert(
+            ch.id,
+            TopicState {
+                stats: TopicStats::default(),
+                validator,
+                decode: json,
+                invalid: 0,
+            },
+        );
+    }
+    for m in rec.messages(&Selection::all())? {
+        let m = m?;
+        let Some(st) = states.get_mut(&m.channel.id) else {
+            continue;
+        };
+        st.stats.count(m.log_time);
+        if !st.decode {
+            continue;
+        }
+        match serde_json::from_slice::<serde_json::Value>(&m.data) {
+            Ok(value) => {
+                if let Some(v) = &st.validator {
+                    if let Err(e) = v.check_value(&value) {
+                        st.invalid += 1;
+                        if st.invalid == 1 {
+                            problems.push(format!(
+                                "topic {}, message {} (log time {} ns): {e}",
+                                m.channel.topic,
+                                st.stats.count - 1,
+                                m.log_time
+                            ));
+                        }
+                    }
+                }
+                st.stats.add_fields(&value);
+            }
+            Err(e) => {
+                st.invalid += 1;
+                if st.invalid == 1 {
+                    problems.push(format!(
+                        "topic {}, message {}: not valid JSON: {e}",
+                        m.channel.topic,
+                        st.stats.count - 1
+                    ));
+                }
+            }
+        }
+    }
+    let mut topics = Vec::new();
+    for ch in rec.channels() {
+        let st = &states[&ch.id];
+        if st.invalid > 1 {
+            problems.push(format!(
+                "topic {}: {} messages in all fail their schema",
+                ch.topic, st.invalid
+            ));
+        }
+        let summary = if st.decode {
+            st.stats.summary_line()
+        } else {
+            format!("{} messages: values not decoded", ch.message_encoding)
+        };
+        topics.push(TopicReport {
+            topic: ch.topic.clone(),
+            schema: ch.schema.as_ref().map(|s| s.name.clone()),
+            schema_encoding: ch.schema.as_ref().map(|s| s.encoding.clone()),
+            message_encoding: ch.message_encoding.clone(),
+            count: st.stats.count,
+            rate_hz: st.stats.rate_hz(),
+            start_s: st.stats.first.map(ns_to_s),
+            end_s: st.stats.last.map(ns_to_s),
+            summary,
+            fields: st.stats.fields(),
+            invalid: st.invalid,
+        });
+    }
+    topics.sort_by(|a, b| a.topic.cmp(&b.topic));
+    let attachments = rec
+        .attachment_infos()
+        .iter()
+        .map(|a| AttachmentReport {
+            name: a.name.clone(),
+            media_type: a.media_type.clone(),
+            bytes: a.data_size,
+            log_time_s: ns_to_s(a.log_time),
+        })
+        .collect();
+    let metadata = rec
+        .metadata()
+        .iter()
+        .map(|(name, entries)| MetadataReport {
+            name: name.clone(),
+            entries: entries.clone(),
+        })
+        .collect();
+    let total: u64 = topics.iter().map(|t| t.count).sum();
+    let start = topics.iter().filter_map(|t| t.start_s).reduce(f64::min);
+    let end = topics.iter().filter_map(|t| t.end_s).reduce(f64::max);
+    Ok(FileReport {
+        file: rec.path().display().to_string(),
+        bytes: rec.len(),
+        indexed: matches!(rec.read_mode(), ReadMode::Indexed),
+        library: rec.header().map(|(_, l)| l.to_string()),
+        messages: total,
+        start_s: start,
+        end_s: end,
+        topics,
+        attachments,
+        metadata,
+        warnings,
+        problems,
+    })
+}
+
+/// The report as a person reads it.
+pub fn render_text(r: &FileReport) -> String {
+    let mut s = String::new();
+    let library = r
+        .library
+        .as_deref()
+        .map(|l| format!(", written by {l}"))
+        .unwrap_or_default();
+    let _ = writeln!(
+        s,
+        "{}: {} bytes, {}{library}",
+        r.file,
+        r.bytes,
+        if r.indexed {
+            "indexed"
+        } else {
+            "no index (read sequentially)"
+        }
+    );
+    match (r.start_s, r.end_s) {
+        (Some(a), Some(b)) => {
+            let _ = writeln!(
+                s,
+                "  {} messages, {a:.3} s to {b:.3} s ({:.3} s)",
+                r.messages,
+                b - a
+            );
+        }
+        _ => {
+            let _ = writeln!(s, "  {} messages", r.messages);
+        }
+    }
+    let width = r.topics.iter().map(|t| t.topic.len()).max().unwrap_or(5).max(5);
+    let swidth = r
+        .topics
+        .iter()
+        .filter_map(|t| t.schema.as_ref().map(String::len))
+        .max()
+        .unwrap_or(6)
+        .max(6);
+    let _ = writeln!(
+        s,
+        "  {:width$}  {:swidth$}  {:>8}  {:>9}  {:>17}",
+        "topic", "schema", "count", "rate [Hz]", "span [s]"
+    );
+    for t in &r.topics {
+        let rate = t.rate_hz.map_or("-".into(), |x| format!("{x:.2}"));
+        let span = match (t.start_s, t.end_s) {
+            (Some(a), Some(b)) => format!("{a:.3} - {b:.3}"),
+            _ => "-".into(),
+        };
+        let schema = t.schema.as_deref().unwrap_or("(none)");
+        let _ = writeln!(
+            s,
+            "  {:width$}  {schema:swidth$}  {:>8}  {rate:>9}  {span:>17}",
+            t.topic, t.count
+        );
+        if !t.summary.is_empty() {
+            let _ = writeln!(s, "      {}", t.summary);
+        }
+    }
+    if !r.attachments.is_empty() {
+        let _ = writeln!(s, "  attachments:");
+        for a in &r.attachments {
+            let _ = writeln!(
+                s,
+                "    {} ({}, {} bytes, at {:.3} s)",
+                a.name, a.media_type, a.bytes, a.log_time_s
+            );
+        }
+    }
+    if !r.metadata.is_empty() {
+        let _ = writeln!(s, "  metadata:");
+        for m in &r.metadata {
+            let entries: Vec<_> = m.entries.iter().map(|(k, v)| format!("{k}={v}")).collect();
+            let _ = writeln!(s, "    {}: {}", m.name, entries.join(", "));
+        }
+    }
+    for w in &r.warnings {
+        let _ = writeln!(s, "  warning: {w}");
+    }
+    for p in &r.problems {
+        let _ = writeln!(s, "  problem: {p}");
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moments_match_the_textbook_formulas() {
+        let xs = [1.0, 2.0, 4.0, 7.0];
+        let mut m = Moments::default();
+        xs.iter().for_each(|&x| m.push(x));
+        let mean = xs.iter().sum::<f64>() / 4.0;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 4.0;
+        assert!((m.mean - mean).abs() < 1e-12);
+        assert!((m.std() - var.sqrt()).abs() < 1e-12);
+        assert_eq!((m.min, m.max), (1.0, 7.0));
+    }
+
+    #[test]
+    fn rate_counts_intervals_not_samples() {
+        let mut t = TopicStats::default();
+        for i in 0..101u64 {
+            t.count(i * 10_000_000);
+        }
+        assert!((t.rate_hz().unwrap() - 100.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn leaves_skip_times_and_index_arrays() {
+        let mut t = TopicStats::default();
+        let v: serde_json::Value = serde_json::from_str(
+            r#"{"timestamp":{"sec":1,"nsec":2},"eta":[1,2],"frame_id":"imu1","a":{"z":-9.81}}"#,
+        )
+        .unwrap();
+        t.add_fields(&v);
+        let names: Vec<_> = t.fields().into_iter().map(|f| f.field).collect();
+        assert_eq!(names, ["a.z", "eta[0]", "eta[1]"]);
+        assert!(
+            t.summary_line().starts_with("frame_id: imu1; a.z -9.81 ± 0"),
+            "{}",
+            t.summary_line()
+        );
+    }
+
+    #[test]
+    fn numbers_print_with_four_significant_digits() {
+        assert_eq!(g(9.80665), "9.807");
+        assert_eq!(g(-0.012345), "-0.01235");
+        assert_eq!(g(100.0), "100");
+        assert_eq!(g(1.5e-7), "1.500e-7");
+    }
+}

@@ -1,0 +1,469 @@
+//! Typed messages of the channel contract (see `schemas/` and docs/channels.md).
+//!
+//! Each struct serialises to JSON that satisfies its embedded schema; a test checks every one
+//! against the schema compiled from `schemas/`.
+
+use serde::{Deserialize, Serialize};
+
+/// A message type with an embedded schema.
+pub trait MessageType: Serialize + serde::de::DeserializeOwned {
+    /// Name of the schema registered for this type (see [`crate::schema::SCHEMAS`]).
+    const SCHEMA: &'static str;
+}
+
+/// Time as Foxglove writes it: seconds and nanoseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize)]
+pub struct Time {
+    pub sec: u32,
+    pub nsec: u32,
+}
+
+impl Time {
+    /// From MCAP log time in nanoseconds.
+    pub fn from_nanos(ns: u64) -> Self {
+        Self {
+            sec: (ns / 1_000_000_000) as u32,
+            nsec: (ns % 1_000_000_000) as u32,
+        }
+    }
+
+    /// MCAP log time in nanoseconds.
+    pub fn nanos(self) -> u64 {
+        u64::from(self.sec) * 1_000_000_000 + u64::from(self.nsec)
+    }
+
+    /// Seconds as a float.
+    pub fn seconds(self) -> f64 {
+        f64::from(self.sec) + f64::from(self.nsec) * 1e-9
+    }
+}
+
+/// Seconds to MCAP nanoseconds, rounded to the nearest nanosecond.
+pub fn seconds_to_nanos(t: f64) -> u64 {
+    (t * 1e9).round() as u64
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Vector3 {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+impl Vector3 {
+    pub fn new(x: f64, y: f64, z: f64) -> Self {
+        Self { x, y, z }
+    }
+    pub fn to_array(self) -> [f64; 3] {
+        [self.x, self.y, self.z]
+    }
+}
+
+impl From<[f64; 3]> for Vector3 {
+    fn from(v: [f64; 3]) -> Self {
+        Self::new(v[0], v[1], v[2])
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Quaternion {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+
+impl Quaternion {
+    /// Unit quaternion of zyx Euler angles (roll phi, pitch theta, yaw psi), Fossen (2011) eq. 2.67.
+    pub fn from_euler_zyx(phi: f64, theta: f64, psi: f64) -> Self {
+        let (sr, cr) = (0.5 * phi).sin_cos();
+        let (sp, cp) = (0.5 * theta).sin_cos();
+        let (sy, cy) = (0.5 * psi).sin_cos();
+        Self {
+            w: cr * cp * cy + sr * sp * sy,
+            x: sr * cp * cy - cr * sp * sy,
+            y: cr * sp * cy + sr * cp * sy,
+            z: cr * cp * sy - sr * sp * cy,
+        }
+    }
+
+    /// zyx Euler angles (phi, theta, psi) of this unit quaternion.
+    pub fn to_euler_zyx(self) -> [f64; 3] {
+        let Self { x, y, z, w } = self;
+        let phi = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+        let theta = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+        let psi = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+        [phi, theta, psi]
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Pose {
+    pub position: Vector3,
+    pub orientation: Quaternion,
+}
+
+/// `foxglove.PoseInFrame`: pose of CO in NED (simulation) or the basin frame (lab).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PoseInFrame {
+    pub timestamp: Time,
+    pub frame_id: String,
+    pub pose: Pose,
+}
+impl MessageType for PoseInFrame {
+    const SCHEMA: &'static str = "foxglove.PoseInFrame";
+}
+
+/// `seastate.Imu`: one IMU sample in its sensor frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Imu {
+    pub timestamp: Time,
+    pub frame_id: String,
+    /// [rad/s]
+    pub angular_velocity: Vector3,
+    /// Specific force [m/s²].
+    pub linear_acceleration: Vector3,
+}
+impl MessageType for Imu {
+    const SCHEMA: &'static str = "seastate.Imu";
+}
+
+/// `seastate.BodyAcceleration`: acceleration of CO in {b}.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BodyAcceleration {
+    pub timestamp: Time,
+    pub frame_id: String,
+    /// [m/s²], gravity removed.
+    pub linear: Vector3,
+    /// [rad/s²]
+    pub angular: Vector3,
+    /// [rad/s]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angular_velocity: Option<Vector3>,
+    pub method: String,
+}
+impl MessageType for BodyAcceleration {
+    const SCHEMA: &'static str = "seastate.BodyAcceleration";
+}
+
+/// `seastate.VesselMotion`: exact η, ν, ν̇ at CO (simulation only).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VesselMotion {
+    pub timestamp: Time,
+    pub eta: [f64; 6],
+    pub nu: [f64; 6],
+    pub nu_dot: [f64; 6],
+}
+impl MessageType for VesselMotion {
+    const SCHEMA: &'static str = "seastate.VesselMotion";
+}
+
+/// `seastate.WaveElevation`: undisturbed surface elevation, positive up.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WaveElevation {
+    pub timestamp: Time,
+    pub elevation: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub north: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub east: Option<f64>,
+}
+impl MessageType for WaveElevation {
+    const SCHEMA: &'static str = "seastate.WaveElevation";
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SeaKind {
+    Regular,
+    Irregular,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LabelSource {
+    Simulation,
+    WaveMaker,
+}
+
+/// Spectrum and its parameters in a sea-state label.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpectrumLabel {
+    pub name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gamma: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub components: Option<u32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub realisation: Option<String>,
+}
+
+/// `seastate.SeaState`: the label of a recording or a part of it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SeaState {
+    pub timestamp: Time,
+    pub hs: f64,
+    pub tp: f64,
+    pub direction_deg: f64,
+    pub sector: u8,
+    pub kind: SeaKind,
+    pub spectrum: SpectrumLabel,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sea_state: Option<u8>,
+    #[serde(default)]
+    pub seed: Option<u64>,
+    pub source: LabelSource,
+    pub valid_from: Time,
+    pub valid_to: Time,
+}
+impl MessageType for SeaState {
+    const SCHEMA: &'static str = "seastate.SeaState";
+}
+
+/// Model identity in an estimate.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ModelId {
+    pub name: String,
+    pub sha256: String,
+}
+
+/// `seastate.SeaStateEstimate`: one estimate per window.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SeaStateEstimate {
+    pub timestamp: Time,
+    pub window_start: Time,
+    pub window_end: Time,
+    pub hs: f64,
+    pub tp: f64,
+    pub sector: u8,
+    pub sector_probabilities: [f64; 12],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub direction_deg: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizon_s: Option<f64>,
+    pub model: ModelId,
+}
+impl MessageType for SeaStateEstimate {
+    const SCHEMA: &'static str = "seastate.SeaStateEstimate";
+}
+
+/// `seastate.QualisysBody`: one raw QTM 6DOF sample as exported; `None` where untracked.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct QualisysBody {
+    pub timestamp: Time,
+    pub body: String,
+    pub frame: u64,
+    pub tracked: bool,
+    pub position_mm: [Option<f64>; 3],
+    pub euler_deg: [Option<f64>; 3],
+    pub residual: Option<f64>,
+    pub rotation: [Option<f64>; 9],
+}
+impl MessageType for QualisysBody {
+    const SCHEMA: &'static str = "seastate.QualisysBody";
+}
+
+/// `seastate.DpGuidance`: reference model output (3 DOF).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DpGuidance {
+    pub timestamp: Time,
+    pub eta_d: [f64; 3],
+    pub eta_d_dot: [f64; 3],
+    pub eta_d_ddot: [f64; 3],
+}
+impl MessageType for DpGuidance {
+    const SCHEMA: &'static str = "seastate.DpGuidance";
+}
+
+/// `seastate.DpObserver`: observer estimate (3 DOF).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DpObserver {
+    pub timestamp: Time,
+    pub eta_hat: [f64; 3],
+    pub nu_hat: [f64; 3],
+    pub bias_hat: [f64; 3],
+}
+impl MessageType for DpObserver {
+    const SCHEMA: &'static str = "seastate.DpObserver";
+}
+
+/// `seastate.DpThrust`: commanded and produced forces.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DpThrust {
+    pub timestamp: Time,
+    pub tau_commanded: [f64; 3],
+    pub tau_actual: [f64; 3],
+    pub thrust_commanded: Vec<f64>,
+    pub thrust_actual: Vec<f64>,
+}
+impl MessageType for DpThrust {
+    const SCHEMA: &'static str = "seastate.DpThrust";
+}
+
+/// Direction sector k ∈ 1..=12 of a relative wave direction β [deg]: sector k covers
+/// [(k−1)·30 − 15, (k−1)·30 + 15), so sector 1 is centred on following sea (design notes).
+pub fn sector_of(direction_deg: f64) -> u8 {
+    let beta = (direction_deg + 15.0).rem_euclid(360.0);
+    (beta / 30.0).floor() as u8 % 12 + 1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::schema::embedded_validator;
+
+    fn check<T: MessageType>(m: &T) {
+        let v = embedded_validator(T::SCHEMA).expect("schema embedded");
+        let json = serde_json::to_vec(m).unwrap();
+        v.check(&json)
+            .unwrap_or_else(|e| panic!("{}: {e}\n{}", T::SCHEMA, String::from_utf8_lossy(&json)));
+        let back: T = serde_json::from_slice(&json).unwrap();
+        assert_eq!(
+            serde_json::to_vec(&back).unwrap(),
+            json,
+            "{} round trip",
+            T::SCHEMA
+        );
+    }
+
+    #[test]
+    fn every_message_type_satisfies_its_schema() {
+        let t = Time::from_nanos(1_250_000_000);
+        let v = Vector3::new(0.1, -0.2, 9.81);
+        check(&PoseInFrame {
+            timestamp: t,
+            frame_id: "ned".into(),
+            pose: Pose {
+                position: v,
+                orientation: Quaternion::from_euler_zyx(0.01, 0.02, 0.3),
+            },
+        });
+        check(&Imu {
+            timestamp: t,
+            frame_id: "imu1".into(),
+            angular_velocity: v,
+            linear_acceleration: v,
+        });
+        check(&BodyAcceleration {
+            timestamp: t,
+            frame_id: "body".into(),
+            linear: v,
+            angular: v,
+            angular_velocity: Some(v),
+            method: "truth".into(),
+        });
+        check(&VesselMotion {
+            timestamp: t,
+            eta: [0.0; 6],
+            nu: [1.0; 6],
+            nu_dot: [2.0; 6],
+        });
+        check(&WaveElevation {
+            timestamp: t,
+            elevation: 0.02,
+            north: Some(0.0),
+            east: None,
+        });
+        check(&SeaState {
+            timestamp: t,
+            hs: 0.05,
+            tp: 1.2,
+            direction_deg: 359.0,
+            sector: sector_of(359.0),
+            kind: SeaKind::Irregular,
+            spectrum: SpectrumLabel {
+                name: "jonswap".into(),
+                gamma: Some(3.3),
+                components: Some(120),
+                realisation: None,
+            },
+            sea_state: Some(5),
+            seed: Some(7),
+            source: LabelSource::Simulation,
+            valid_from: Time::default(),
+            valid_to: t,
+        });
+        let mut p = [0.0; 12];
+        p[3] = 1.0;
+        check(&SeaStateEstimate {
+            timestamp: t,
+            window_start: Time::default(),
+            window_end: t,
+            hs: 0.05,
+            tp: 1.1,
+            sector: 4,
+            sector_probabilities: p,
+            direction_deg: None,
+            horizon_s: Some(1200.0),
+            model: ModelId {
+                name: "m".into(),
+                sha256: "00".into(),
+            },
+        });
+        check(&QualisysBody {
+            timestamp: t,
+            body: "CSAD".into(),
+            frame: 12,
+            tracked: false,
+            position_mm: [None, Some(1.0), None],
+            euler_deg: [None; 3],
+            residual: None,
+            rotation: [Some(1.0); 9],
+        });
+        check(&DpGuidance {
+            timestamp: t,
+            eta_d: [0.0; 3],
+            eta_d_dot: [0.0; 3],
+            eta_d_ddot: [0.0; 3],
+        });
+        check(&DpObserver {
+            timestamp: t,
+            eta_hat: [0.0; 3],
+            nu_hat: [0.0; 3],
+            bias_hat: [0.0; 3],
+        });
+        check(&DpThrust {
+            timestamp: t,
+            tau_commanded: [0.0; 3],
+            tau_actual: [0.0; 3],
+            thrust_commanded: vec![0.1; 6],
+            thrust_actual: vec![0.1; 6],
+        });
+    }
+
+    #[test]
+    fn sectors_follow_the_design_convention() {
+        // Sector 1 is centred on following sea (0 deg), sector 7 on head sea (180 deg).
+        assert_eq!(sector_of(0.0), 1);
+        assert_eq!(sector_of(14.999), 1);
+        assert_eq!(sector_of(15.0), 2);
+        assert_eq!(sector_of(345.0), 1);
+        assert_eq!(sector_of(344.999), 12);
+        assert_eq!(sector_of(90.0), 4);
+        assert_eq!(sector_of(180.0), 7);
+        assert_eq!(sector_of(-10.0), 1);
+        for k in 1..=12u8 {
+            assert_eq!(sector_of(f64::from(k - 1) * 30.0), k);
+        }
+    }
+
+    #[test]
+    fn time_round_trips_nanoseconds() {
+        for ns in [0u64, 1, 999_999_999, 1_000_000_000, 40_010_000_000] {
+            assert_eq!(Time::from_nanos(ns).nanos(), ns);
+        }
+        assert_eq!(seconds_to_nanos(0.01), 10_000_000);
+    }
+
+    #[test]
+    fn quaternion_inverts_euler_angles() {
+        let e = [0.1, -0.2, 2.5];
+        let q = Quaternion::from_euler_zyx(e[0], e[1], e[2]);
+        let n = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
+        assert!((n - 1.0).abs() < 1e-12);
+        let back = q.to_euler_zyx();
+        for i in 0..3 {
+            assert!((back[i] - e[i]).abs() < 1e-12);
+        }
+    }
+}

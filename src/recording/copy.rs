@@ -1,0 +1,71 @@
+//! Pass-through: an input copied into an output with every schema, channel, message (same
+//! bytes, sequence, log and publish time), metadata record and attachment.
+
+use std::collections::HashMap;
+
+use super::error::Result;
+use super::reader::{Recording, Selection};
+use super::writer::RecordingWriter;
+
+/// What a pass-through copied.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct CopyReport {
+    pub schemas: usize,
+    pub channels: usize,
+    pub messages: u64,
+    pub attachments: usize,
+    pub metadata: usize,
+}
+
+/// Copies everything in `input` into `output`, except the messages of `skip_topics` (a stage
+/// that rewrites a topic passes it here and writes its own). Channels of skipped topics are
+/// not declared either, so the stage can declare them afresh.
+pub fn copy_recording(
+    input: &Recording,
+    output: &mut RecordingWriter,
+    skip_topics: &[&str],
+) -> Result<CopyReport> {
+    let mut report = CopyReport::default();
+    for s in input.schemas() {
+        output.raw_schema(&s.name, &s.encoding, &s.data)?;
+        report.schemas += 1;
+    }
+    let mut handles = HashMap::new();
+    for ch in input.channels() {
+        if skip_topics.contains(&ch.topic.as_str()) {
+            continue;
+        }
+        let schema = ch
+            .schema
+            .as_ref()
+            .map(|s| (s.name.as_str(), s.encoding.as_str(), s.data.as_slice()));
+        let h = output.raw_channel(&ch.topic, &ch.message_encoding, &ch.metadata, schema)?;
+        handles.insert(ch.id, h);
+        report.channels += 1;
+    }
+    for m in input.messages(&Selection::all())? {
+        let m = m?;
+        if let Some(&h) = handles.get(&m.channel.id) {
+            output.write_raw(h, m.sequence, m.log_time, m.publish_time, &m.data)?;
+            report.messages += 1;
+        }
+    }
+    for info in input.attachment_infos() {
+        let data = input.attachment_data(info)?;
+        output.attach(
+            &info.name,
+            &info.media_type,
+            info.log_time,
+            info.create_time,
+            &data,
+        )?;
+        report.attachments += 1;
+    }
+    for (name, map) in input.metadata() {
+        // Earlier stages' records come first; the writer adds this stage's own record when it
+        // finishes, so the `seastate` records read as the file's history in order.
+        output.write_metadata(name, map)?;
+        report.metadata += 1;
+    }
+    Ok(report)
+}

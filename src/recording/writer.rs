@@ -1,0 +1,362 @@
+//! Writing recordings atomically: a temporary file beside the target, renamed on success.
+
+use std::borrow::Cow;
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use mcap::records::MessageHeader;
+use serde::Serialize;
+
+use super::error::{RecordingError, Result};
+use super::JSON_MEDIA_TYPE;
+use crate::messages::MessageType;
+use crate::schema::{self, MESSAGE_ENCODING, SCHEMA_ENCODING};
+
+/// Name of the metadata record every stage writes (tool version, command line, stage).
+pub const TOOL_METADATA_NAME: &str = "seastate";
+
+/// How a recording is written.
+#[derive(Debug, Clone)]
+pub struct WriterOptions {
+    /// Replace an existing file at the target path.
+    pub force: bool,
+    /// The stage writing the file (`simulate`, `fuse`, ...), recorded in the metadata.
+    pub stage: String,
+    /// The command line that produced the file, recorded in the metadata.
+    pub command_line: Vec<String>,
+    /// Target uncompressed chunk size in bytes.
+    pub chunk_size: u64,
+    /// Check every typed message against its embedded schema before writing it.
+    /// On by default in debug builds (so every test checks what it writes), off in release.
+    pub validate: bool,
+}
+
+impl Default for WriterOptions {
+    fn default() -> Self {
+        Self {
+            force: false,
+            stage: String::new(),
+            command_line: std::env::args().collect(),
+            chunk_size: 1 << 20,
+            validate: cfg!(debug_assertions),
+        }
+    }
+}
+
+impl WriterOptions {
+    pub fn stage(stage: &str) -> Self {
+        Self {
+            stage: stage.to_string(),
+            ..Self::default()
+        }
+    }
+    pub fn force(mut self, force: bool) -> Self {
+        self.force = force;
+        self
+    }
+}
+
+/// A channel registered with the writer; pass it to [`RecordingWriter::write`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChannelHandle {
+    id: u16,
+    schema: Option<&'static str>,
+}
+
+/// Writes one MCAP recording. Nothing appears at the target path until [`finish`] succeeds;
+/// dropping the writer earlier (an error, a panic) removes the temporary file.
+///
+/// [`finish`]: RecordingWriter::finish
+pub struct RecordingWriter {
+    target: PathBuf,
+    tmp: PathBuf,
+    inner: Option<mcap::Writer<BufWriter<File>>>,
+    sequences: HashMap<u16, u32>,
+    validate: bool,
+    tool_metadata: BTreeMap<String, String>,
+}
+
+impl std::fmt::Debug for RecordingWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RecordingWriter")
+            .field("target", &self.target)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Shell-like quoting of a command line, for the metadata record.
+fn quote_command(args: &[String]) -> String {
+    args.iter()
+        .map(|a| {
+            if !a.is_empty()
+                && a.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "-_./=:,+@%".contains(c))
+            {
+                a.clone()
+            } else {
+                format!("'{}'", a.replace('\'', r"'\''"))
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn temporary_path(target: &Path) -> PathBuf {
+    let name = target
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    target.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
+}
+
+impl RecordingWriter {
+    /// Creates the temporary file beside `path` and writes the header.
+    pub fn create(path: impl AsRef<Path>, options: &WriterOptions) -> Result<Self> {
+        let target = path.as_ref().to_path_buf();
+        let dir = match target.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        if !dir.is_dir() {
+            return Err(RecordingError::NoOutputDir { path: target, dir });
+        }
+        if target.file_name().is_none() || target.is_dir() {
+            return Err(RecordingError::Invalid {
+                path: target,
+                detail: "output must be a file path, not a folder".into(),
+            });
+        }
+        if target.exists() && !options.force {
+            return Err(RecordingError::Exists { path: target });
+        }
+        let tmp = temporary_path(&target);
+        let file = File::create(&tmp).map_err(|source| RecordingError::Write {
+            path: target.clone(),
+            source,
+        })?;
+        let mcap_err = |source| RecordingError::Mcap {
+            path: target.clone(),
+            source,
+        };
+        let inner = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("")
+            .library(format!("seastate {}", env!("CARGO_PKG_VERSION")))
+            .chunk_size(Some(options.chunk_size))
+            // Stages run many files in parallel, one per core: keep each compressor on its thread.
+            .compression_threads(0)
+            .create(BufWriter::with_capacity(1 << 16, file));
+        let mut tool_metadata = BTreeMap::new();
+        tool_metadata.insert("version".to_string(), env!("CARGO_PKG_VERSION").to_string());
+        tool_metadata.insert("command".to_string(), quote_command(&options.command_line));
+        if !options.stage.is_empty() {
+            tool_metadata.insert("stage".to_string(), options.stage.clone());
+        }
+        let mut writer = Self {
+            target: target.clone(),
+            tmp,
+            inner: None,
+            sequences: HashMap::new(),
+            validate: options.validate,
+            tool_metadata,
+        };
+        writer.inner = Some(inner.map_err(mcap_err)?);
+        Ok(writer)
+    }
+
+    /// The path the file will have once finished.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    fn mcap(&mut self) -> &mut mcap::Writer<BufWriter<File>> {
+        self.inner.as_mut().expect("writer used after finish")
+    }
+
+    fn mcap_err(&self, source: mcap::McapError) -> RecordingError {
+        RecordingError::Mcap {
+            path: self.target.clone(),
+            source,
+        }
+    }
+
+    /// Registers `topic` with the embedded schema of `T`.
+    pub fn channel<T: MessageType>(&mut self, topic: &str) -> Result<ChannelHandle> {
+        let def = schema::lookup(T::SCHEMA).ok_or_else(|| RecordingError::Invalid {
+            path: self.target.clone(),
+            detail: format!("schema {} is not embedded", T::SCHEMA),
+        })?;
+        let schema_id = self
+            .mcap()
+            .add_schema(def.name, SCHEMA_ENCODING, def.data)
+            .map_err(|e| self.mcap_err(e))?;
+        let id = self
+            .mcap()
+            .add_channel(schema_id, topic, MESSAGE_ENCODING, &BTreeMap::new())
+            .map_err(|e| self.mcap_err(e))?;
+        Ok(ChannelHandle {
+            id,
+            schema: Some(def.name),
+        })
+    }
+
+    /// Registers a channel exactly as another file declares it (for pass-through).
+    pub fn raw_channel(
+        &mut self,
+        topic: &str,
+        message_encoding: &str,
+        metadata: &BTreeMap<String, String>,
+        schema: Option<(&str, &str, &[u8])>,
+    ) -> Result<ChannelHandle> {
+        let schema_id = match schema {
+            Some((name, encoding, data)) => self
+                .mcap()
+                .add_schema(name, encoding, data)
+                .map_err(|e| self.mcap_err(e))?,
+            None => 0,
+        };
+        let id = self
+            .mcap()
+            .add_channel(schema_id, topic, message_encoding, metadata)
+            .map_err(|e| self.mcap_err(e))?;
+        Ok(ChannelHandle { id, schema: None })
+    }
+
+    /// Registers a schema that no channel uses (pass-through keeps those too).
+    pub fn raw_schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> Result<u16> {
+        self.mcap()
+            .add_schema(name, encoding, data)
+            .map_err(|e| self.mcap_err(e))
+    }
+
+    /// Writes a typed message at `log_time` (also its publish time).
+    pub fn write<T: MessageType>(
+        &mut self,
+        channel: ChannelHandle,
+        log_time: u64,
+        message: &T,
+    ) -> Result<()> {
+        let data = serde_json::to_vec(message).map_err(|e| RecordingError::Invalid {
+            path: self.target.clone(),
+            detail: format!("cannot encode a {} message: {e}", T::SCHEMA),
+        })?;
+        if self.validate {
+            if let Some(v) = channel.schema.and_then(schema::embedded_validator) {
+                let value = serde_json::from_slice(&data).expect("just encoded");
+                v.check_value(&value).map_err(|e| RecordingError::Invalid {
+                    path: self.target.clone(),
+                    detail: e.to_string(),
+                })?;
+            }
+        }
+        let seq = self.sequences.entry(channel.id).or_insert(0);
+        let sequence = *seq;
+        *seq = seq.wrapping_add(1);
+        self.write_raw(channel, sequence, log_time, log_time, &data)
+    }
+
+    /// Writes message bytes as they are.
+    pub fn write_raw(
+        &mut self,
+        channel: ChannelHandle,
+        sequence: u32,
+        log_time: u64,
+        publish_time: u64,
+        data: &[u8],
+    ) -> Result<()> {
+        let header = MessageHeader {
+            channel_id: channel.id,
+            sequence,
+            log_time,
+            publish_time,
+        };
+        self.mcap()
+            .write_to_known_channel(&header, data)
+            .map_err(|e| self.mcap_err(e))
+    }
+
+    /// Adds a JSON attachment (configuration that describes the recording).
+    pub fn attach_json<T: Serialize + ?Sized>(&mut self, name: &str, log_time: u64, value: &T) -> Result<()> {
+        let data = serde_json::to_vec_pretty(value).map_err(|e| RecordingError::Invalid {
+            path: self.target.clone(),
+            detail: format!("cannot encode attachment {name}: {e}"),
+        })?;
+        self.attach(name, JSON_MEDIA_TYPE, log_time, log_time, &data)
+    }
+
+    /// Adds an attachment as it is.
+    pub fn attach(
+        &mut self,
+        name: &str,
+        media_type: &str,
+        log_time: u64,
+        create_time: u64,
+        data: &[u8],
+    ) -> Result<()> {
+        let att = mcap::Attachment {
+            log_time,
+            create_time,
+            name: name.to_string(),
+            media_type: media_type.to_string(),
+            data: Cow::Borrowed(data),
+        };
+        self.mcap().attach(&att).map_err(|e| self.mcap_err(e))
+    }
+
+    /// Adds a metadata record.
+    pub fn write_metadata(&mut self, name: &str, metadata: &BTreeMap<String, String>) -> Result<()> {
+        let m = mcap::records::Metadata {
+            name: name.to_string(),
+            metadata: metadata.clone(),
+        };
+        self.mcap().write_metadata(&m).map_err(|e| self.mcap_err(e))
+    }
+
+    /// Writes the tool metadata and the summary, flushes, syncs and renames the file into place.
+    pub fn finish(mut self) -> Result<PathBuf> {
+        let meta = std::mem::take(&mut self.tool_metadata);
+        self.write_metadata(TOOL_METADATA_NAME, &meta)?;
+        let mut inner = self.inner.take().expect("finish called once");
+        inner.finish().map_err(|e| self.mcap_err(e))?;
+        let buf = inner.into_inner();
+        let file = buf.into_inner().map_err(|e| RecordingError::Write {
+            path: self.target.clone(),
+            source: e.into_error(),
+        })?;
+        file.sync_all().map_err(|source| RecordingError::Write {
+            path: self.target.clone(),
+            source,
+        })?;
+        drop(file);
+        std::fs::rename(&self.tmp, &self.target).map_err(|source| RecordingError::Write {
+            path: self.target.clone(),
+            source,
+        })?;
+        Ok(self.target.clone())
+    }
+}
+
+impl Drop for RecordingWriter {
+    fn drop(&mut self) {
+        if let Some(inner) = self.inner.take() {
+            // Not finished: the output is incomplete. Close it without a summary and remove it.
+            drop(inner);
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn command_lines_are_quoted_for_a_shell() {
+        let args: Vec<String> = ["seastate", "inspect", "a b.mcap", "it's"]
+            .map(String::from)
+            .into();
+        assert_eq!(quote_command(&args), r#"seastate inspect 'a b.mcap' 'it'\''s'"#);
+    }
+}
