@@ -1,0 +1,195 @@
+//! Test support: a small, physically consistent recording written through the library.
+//!
+//! The motion is prescribed, not simulated: pure heave z(t) = −a·cos(ωt) (z down, so the hull
+//! rises with a crest) and no rotation. With no rotation every IMU, wherever it sits, feels the
+//! same specific force f = a_CO − g = (0, 0, a·ω²·cos(ωt) − g) in {b} = {s} (Fossen 2011,
+//! eq. 14.4 with ω = 0), which makes every channel checkable by hand.
+#![allow(dead_code)]
+
+use std::path::Path;
+
+use seastate::messages::*;
+use seastate::recording::{RecordingWriter, WriterOptions};
+
+/// Standard gravity [m/s²].
+pub const G: f64 = 9.80665;
+
+#[derive(Debug, Clone)]
+pub struct Example {
+    /// Record length [s].
+    pub duration: f64,
+    /// Sample rate of the IMU and truth channels [Hz]; the pose runs at 10 Hz.
+    pub rate: f64,
+    /// Wave height H [m] (model scale) and period T [s].
+    pub height: f64,
+    pub period: f64,
+    pub direction_deg: f64,
+    pub imus: usize,
+    pub chunk_size: u64,
+}
+
+impl Default for Example {
+    fn default() -> Self {
+        Self {
+            duration: 10.0,
+            rate: 100.0,
+            height: 0.04,
+            period: 1.0,
+            direction_deg: 180.0,
+            imus: 4,
+            chunk_size: 1 << 20,
+        }
+    }
+}
+
+impl Example {
+    pub fn omega(&self) -> f64 {
+        2.0 * std::f64::consts::PI / self.period
+    }
+
+    /// Heave position, velocity and acceleration (z down) at time t.
+    pub fn heave(&self, t: f64) -> [f64; 3] {
+        let (a, w) = (0.5 * self.height, self.omega());
+        let (s, c) = (w * t).sin_cos();
+        [-a * c, a * w * s, a * w * w * c]
+    }
+
+    pub fn samples(&self) -> usize {
+        (self.duration * self.rate).round() as usize
+    }
+
+    /// Writes the recording to `path`.
+    pub fn write(&self, path: &Path) -> seastate::recording::Result<()> {
+        let opts = WriterOptions {
+            chunk_size: self.chunk_size,
+            command_line: vec!["seastate-tests".into(), "example".into()],
+            stage: "example".into(),
+            ..WriterOptions::default()
+        }
+        .force(true);
+        let mut w = RecordingWriter::create(path, &opts)?;
+        let imus: Vec<_> = (1..=self.imus)
+            .map(|i| w.channel::<Imu>(&format!("/imu/{i}")))
+            .collect::<Result<_, _>>()?;
+        let pose = w.channel::<PoseInFrame>("/vessel/pose")?;
+        let motion = w.channel::<VesselMotion>("/truth/motion")?;
+        let acc = w.channel::<BodyAcceleration>("/truth/co_acceleration")?;
+        let wave = w.channel::<WaveElevation>("/truth/wave_elevation")?;
+        let label = w.channel::<SeaState>("/sea_state/truth")?;
+        let end = Time::from_nanos(seconds_to_nanos(self.duration));
+        w.write(
+            label,
+            0,
+            &SeaState {
+                timestamp: Time::default(),
+                hs: self.height,
+                tp: self.period,
+                direction_deg: self.direction_deg,
+                sector: sector_of(self.direction_deg),
+                kind: SeaKind::Regular,
+                spectrum: SpectrumLabel {
+                    name: "regular".into(),
+                    gamma: None,
+                    components: Some(1),
+                    realisation: None,
+                },
+                sea_state: None,
+                seed: None,
+                source: LabelSource::Simulation,
+                valid_from: Time::default(),
+                valid_to: end,
+            },
+        )?;
+        for k in 0..self.samples() {
+            let t = k as f64 / self.rate;
+            let ns = seconds_to_nanos(t);
+            let ts = Time::from_nanos(ns);
+            let [z, w_z, a_z] = self.heave(t);
+            for (i, &ch) in imus.iter().enumerate() {
+                w.write(
+                    ch,
+                    ns,
+                    &Imu {
+                        timestamp: ts,
+                        frame_id: format!("imu{}", i + 1),
+                        angular_velocity: Vector3::default(),
+                        linear_acceleration: Vector3::new(0.0, 0.0, a_z - G),
+                    },
+                )?;
+            }
+            w.write(
+                motion,
+                ns,
+                &VesselMotion {
+                    timestamp: ts,
+                    eta: [0.0, 0.0, z, 0.0, 0.0, 0.0],
+                    nu: [0.0, 0.0, w_z, 0.0, 0.0, 0.0],
+                    nu_dot: [0.0, 0.0, a_z, 0.0, 0.0, 0.0],
+                },
+            )?;
+            w.write(
+                acc,
+                ns,
+                &BodyAcceleration {
+                    timestamp: ts,
+                    frame_id: "body".into(),
+                    linear: Vector3::new(0.0, 0.0, a_z),
+                    angular: Vector3::default(),
+                    angular_velocity: Some(Vector3::default()),
+                    method: "truth".into(),
+                },
+            )?;
+            w.write(
+                wave,
+                ns,
+                &WaveElevation {
+                    timestamp: ts,
+                    elevation: -z,
+                    north: Some(0.0),
+                    east: Some(0.0),
+                },
+            )?;
+            if k % (self.rate as usize / 10).max(1) == 0 {
+                w.write(
+                    pose,
+                    ns,
+                    &PoseInFrame {
+                        timestamp: ts,
+                        frame_id: "ned".into(),
+                        pose: Pose {
+                            position: Vector3::new(0.0, 0.0, z),
+                            orientation: Quaternion::from_euler_zyx(0.0, 0.0, 0.0),
+                        },
+                    },
+                )?;
+            }
+        }
+        w.attach_json(
+            "case.json",
+            0,
+            &serde_json::json!({
+                "kind": "prescribed-motion example",
+                "motion": "pure heave z = -H/2 cos(2 pi t / T), no rotation, no hydrodynamics",
+                "height_m": self.height, "period_s": self.period,
+                "direction_deg": self.direction_deg, "duration_s": self.duration, "rate_hz": self.rate,
+            }),
+        )?;
+        w.attach_json(
+            "rig.json",
+            0,
+            &serde_json::json!({
+                "imus": (1..=self.imus).map(|i| serde_json::json!({
+                    "id": format!("imu{i}"), "position_m": [0.3 * i as f64 - 0.75, 0.0, 0.0],
+                    "orientation_deg": [0.0, 0.0, 0.0]
+                })).collect::<Vec<_>>()
+            }),
+        )?;
+        w.finish()?;
+        Ok(())
+    }
+}
+
+/// Path of the seastate binary under test.
+pub fn seastate_bin() -> &'static str {
+    env!("CARGO_BIN_EXE_seastate")
+}
