@@ -157,8 +157,8 @@ impl TopicStats {
             .collect()
     }
 
-    /// One line a person reads: the first numeric fields as mean ± std [min, max], and the
-    /// values of string fields.
+    /// One line a person reads: the fields that vary as mean ± std [min, max], then the
+    /// constant ones with their value, then the values of string fields.
     pub fn summary_line(&self) -> String {
         let mut parts: Vec<String> = self
             .strings
@@ -171,21 +171,37 @@ impl TopicStats {
                 format!("{k}: {}", v.join("|"))
             })
             .collect();
-        for (k, m) in self.numbers.iter().take(LINE_LEAVES) {
+        let (varying, constant): (Vec<_>, Vec<_>) = self.numbers.iter().partition(|(_, m)| m.max > m.min);
+        for (k, m) in varying.iter().take(LINE_LEAVES) {
+            // A mean far below the spread is rounding noise of a zero-mean signal.
+            let scale = m.min.abs().max(m.max.abs());
+            let mean = if m.mean.abs() < 1e-9 * scale { 0.0 } else { m.mean };
             parts.push(format!(
                 "{k} {} ± {} [{}, {}]",
-                g(m.mean),
+                g(mean),
                 g(m.std()),
                 g(m.min),
                 g(m.max)
             ));
         }
-        let rest = self.numbers.len().saturating_sub(LINE_LEAVES);
-        if rest > 0 || self.cut_fields {
-            parts.push(format!(
-                "+{rest}{} more fields",
-                if self.cut_fields { "+" } else { "" }
-            ));
+        if varying.len() > LINE_LEAVES {
+            parts.push(format!("+{} more varying", varying.len() - LINE_LEAVES));
+        }
+        if !constant.is_empty() {
+            let shown: Vec<_> = constant
+                .iter()
+                .take(3)
+                .map(|(k, m)| format!("{k} = {}", g(m.min)))
+                .collect();
+            let more = if constant.len() > 3 {
+                format!(", +{} more", constant.len() - 3)
+            } else {
+                String::new()
+            };
+            parts.push(format!("constant: {}{more}", shown.join(", ")));
+        }
+        if self.cut_fields {
+            parts.push(format!("(only the first {MAX_LEAVES} numeric fields summarised)"));
         }
         parts.join("; ")
     }
@@ -550,10 +566,16 @@ mod tests {
         t.add_fields(&v);
         let names: Vec<_> = t.fields().into_iter().map(|f| f.field).collect();
         assert_eq!(names, ["a.z", "eta[0]", "eta[1]"]);
-        assert!(
-            t.summary_line().starts_with("frame_id: imu1; a.z -9.81 ± 0"),
-            "{}",
-            t.summary_line()
+        assert_eq!(
+            t.summary_line(),
+            "frame_id: imu1; constant: a.z = -9.81, eta[0] = 1, eta[1] = 2"
+        );
+        let v2: serde_json::Value =
+            serde_json::from_str(r#"{"eta":[3,2],"frame_id":"imu2","a":{"z":-9.81}}"#).unwrap();
+        t.add_fields(&v2);
+        assert_eq!(
+            t.summary_line(),
+            "frame_id: imu1|imu2; eta[0] 2 ± 1 [1, 3]; constant: a.z = -9.81, eta[1] = 2"
         );
     }
 

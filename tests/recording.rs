@@ -26,7 +26,13 @@ fn all_messages(rec: &Recording) -> Vec<(String, u32, u64, u64, Vec<u8>)> {
         .unwrap()
         .map(|m| {
             let m = m.unwrap();
-            (m.channel.topic.clone(), m.sequence, m.log_time, m.publish_time, m.data)
+            (
+                m.channel.topic.clone(),
+                m.sequence,
+                m.log_time,
+                m.publish_time,
+                m.data,
+            )
         })
         .collect()
 }
@@ -45,15 +51,26 @@ fn written_recording_reads_back_through_the_index() {
     assert_eq!(
         rec.topics(),
         [
-            "/imu/1", "/imu/2", "/imu/3", "/imu/4", "/sea_state/truth", "/truth/co_acceleration",
-            "/truth/motion", "/truth/wave_elevation", "/vessel/pose"
+            "/imu/1",
+            "/imu/2",
+            "/imu/3",
+            "/imu/4",
+            "/sea_state/truth",
+            "/truth/co_acceleration",
+            "/truth/motion",
+            "/truth/wave_elevation",
+            "/vessel/pose"
         ]
     );
     for ch in rec.channels() {
         assert_eq!(ch.message_encoding, "json");
         let s = ch.schema.as_ref().unwrap();
         assert_eq!(s.encoding, "jsonschema");
-        assert_eq!(s.data, seastate::schema::lookup(&s.name).unwrap().data, "schema bytes as embedded");
+        assert_eq!(
+            s.data,
+            seastate::schema::lookup(&s.name).unwrap().data,
+            "schema bytes as embedded"
+        );
     }
     // Typed values come back as written: heave acceleration a·ω²·cos(ωt) − g, exactly (JSON
     // round-trips f64 exactly with serde_json's shortest representation).
@@ -64,7 +81,9 @@ fn written_recording_reads_back_through_the_index() {
         assert_eq!(s.message.linear_acceleration.z, ex.heave(t)[2] - G);
         assert_eq!(s.message.timestamp.nanos(), s.log_time);
     }
-    let label = rec.read_typed::<SeaState>("/sea_state/truth", (None, None)).unwrap();
+    let label = rec
+        .read_typed::<SeaState>("/sea_state/truth", (None, None))
+        .unwrap();
     assert_eq!(label.len(), 1);
     assert_eq!(label[0].message.sector, 7, "head sea is sector 7");
     let case = rec.attachment_json("case.json").unwrap().unwrap();
@@ -93,7 +112,13 @@ fn time_range_and_topic_selection_return_exactly_the_messages_inside() {
         .unwrap()
         .map(|m| {
             let m = m.unwrap();
-            (m.channel.topic.clone(), m.sequence, m.log_time, m.publish_time, m.data)
+            (
+                m.channel.topic.clone(),
+                m.sequence,
+                m.log_time,
+                m.publish_time,
+                m.data,
+            )
         })
         .collect();
     let expected: Vec<_> = everything
@@ -109,11 +134,18 @@ fn asking_for_a_missing_topic_lists_the_topics_there_are() {
     let dir = tmp();
     let p = example(dir.path(), &Example::default());
     let rec = Recording::open(&p).unwrap();
-    let err = rec.messages(&Selection::topics(["/co/acceleration"])).err().unwrap().to_string();
+    let err = rec
+        .messages(&Selection::topics(["/co/acceleration"]))
+        .err()
+        .unwrap()
+        .to_string();
     assert!(err.contains("no topic /co/acceleration"), "{err}");
     assert!(err.contains("/imu/1, /imu/2"), "{err}");
     assert!(err.contains("example.mcap"), "{err}");
-    let wrong = rec.read_typed::<Imu>("/vessel/pose", (None, None)).unwrap_err().to_string();
+    let wrong = rec
+        .read_typed::<Imu>("/vessel/pose", (None, None))
+        .unwrap_err()
+        .to_string();
     assert!(wrong.contains("expected schema seastate.Imu"), "{wrong}");
 }
 
@@ -130,7 +162,10 @@ fn pass_through_keeps_every_record() {
     assert_eq!(report.messages, input.message_count());
     assert_eq!(all_messages(&output), all_messages(&input));
     let schemas = |r: &Recording| {
-        let mut v: Vec<_> = r.schemas().map(|s| (s.name.clone(), s.encoding.clone(), s.data.clone())).collect();
+        let mut v: Vec<_> = r
+            .schemas()
+            .map(|s| (s.name.clone(), s.encoding.clone(), s.data.clone()))
+            .collect();
         v.sort();
         v
     };
@@ -138,7 +173,14 @@ fn pass_through_keeps_every_record() {
     let channels = |r: &Recording| {
         let mut v: Vec<_> = r
             .channels()
-            .map(|c| (c.topic.clone(), c.message_encoding.clone(), c.metadata.clone(), c.schema.as_ref().map(|s| s.name.clone())))
+            .map(|c| {
+                (
+                    c.topic.clone(),
+                    c.message_encoding.clone(),
+                    c.metadata.clone(),
+                    c.schema.as_ref().map(|s| s.name.clone()),
+                )
+            })
             .collect();
         v.sort();
         v
@@ -147,7 +189,15 @@ fn pass_through_keeps_every_record() {
     let attachments = |r: &Recording| {
         r.attachment_infos()
             .iter()
-            .map(|a| (a.name.clone(), a.media_type.clone(), a.log_time, a.create_time, r.attachment_data(a).unwrap()))
+            .map(|a| {
+                (
+                    a.name.clone(),
+                    a.media_type.clone(),
+                    a.log_time,
+                    a.create_time,
+                    r.attachment_data(a).unwrap(),
+                )
+            })
             .collect::<Vec<_>>()
     };
     assert_eq!(attachments(&output), attachments(&input));
@@ -169,7 +219,10 @@ fn pass_through_can_leave_out_a_topic_the_stage_rewrites() {
     w.finish().unwrap();
     let output = Recording::open(&out).unwrap();
     assert!(!output.has_topic("/truth/motion"));
-    assert_eq!(output.message_count(), input.message_count() - Example::default().samples() as u64);
+    assert_eq!(
+        output.message_count(),
+        input.message_count() - Example::default().samples() as u64
+    );
 }
 
 #[test]
@@ -200,7 +253,11 @@ fn an_unfinished_writer_leaves_nothing_behind() {
         }
         // Dropped here, as when a stage fails half way.
     }
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "no output, no temporary file");
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "no output, no temporary file"
+    );
 }
 
 fn imu_at(k: u64) -> Imu {
@@ -216,8 +273,13 @@ fn imu_at(k: u64) -> Imu {
 fn an_output_in_a_missing_folder_is_refused() {
     let dir = tmp();
     let p = dir.path().join("no/such/dir/out.mcap");
-    let err = RecordingWriter::create(&p, &WriterOptions::stage("t")).unwrap_err().to_string();
-    assert!(err.contains("output folder") && err.contains("does not exist"), "{err}");
+    let err = RecordingWriter::create(&p, &WriterOptions::stage("t"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("output folder") && err.contains("does not exist"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -246,7 +308,11 @@ fn chunk_layout(p: &Path) -> Vec<(u64, u64, Vec<(u16, u32)>)> {
                 (m.channel.id, m.sequence)
             })
             .collect();
-        out.push((ci.chunk_start_offset, ci.chunk_start_offset + ci.chunk_length, msgs));
+        out.push((
+            ci.chunk_start_offset,
+            ci.chunk_start_offset + ci.chunk_length,
+            msgs,
+        ));
     }
     out
 }
@@ -262,13 +328,24 @@ fn a_cut_file_yields_exactly_the_messages_of_its_complete_chunks() {
     let full = example(dir.path(), &ex);
     let bytes = std::fs::read(&full).unwrap();
     let layout = chunk_layout(&full);
-    assert!(layout.len() >= 20, "the test wants many chunks, got {}", layout.len());
+    assert!(
+        layout.len() >= 20,
+        "the test wants many chunks, got {}",
+        layout.len()
+    );
     let total: usize = layout.iter().map(|c| c.2.len()).sum();
     let full_rec = Recording::open(&full).unwrap();
-    assert_eq!(total as u64, full_rec.message_count(), "every message sits in a chunk");
+    assert_eq!(
+        total as u64,
+        full_rec.message_count(),
+        "every message sits in a chunk"
+    );
 
     // Cuts at every chunk boundary and one byte either side, plus a sweep through the file.
-    let mut cuts: Vec<u64> = layout.iter().flat_map(|c| [c.0 - 1, c.0, c.0 + 1, c.1 - 1, c.1, c.1 + 1]).collect();
+    let mut cuts: Vec<u64> = layout
+        .iter()
+        .flat_map(|c| [c.0 - 1, c.0, c.0 + 1, c.1 - 1, c.1, c.1 + 1])
+        .collect();
     cuts.extend((0..bytes.len() as u64).step_by(211));
     cuts.extend([1, 7, 8, 9, bytes.len() as u64 - 1]);
     cuts.sort_unstable();
@@ -284,8 +361,11 @@ fn a_cut_file_yields_exactly_the_messages_of_its_complete_chunks() {
                 continue;
             }
         };
-        let expected: Vec<(u16, u32)> =
-            layout.iter().filter(|c| c.1 <= cut).flat_map(|c| c.2.iter().copied()).collect();
+        let expected: Vec<(u16, u32)> = layout
+            .iter()
+            .filter(|c| c.1 <= cut)
+            .flat_map(|c| c.2.iter().copied())
+            .collect();
         let got: Vec<(u16, u32)> = rec
             .messages(&Selection::all())
             .unwrap()
@@ -296,15 +376,27 @@ fn a_cut_file_yields_exactly_the_messages_of_its_complete_chunks() {
             .collect();
         // Channel ids are the writer's, identical in every cut of the same file.
         assert_eq!(got, expected, "cut at byte {cut} of {}", bytes.len());
-        let ReadMode::Sequential { messages, stopped_at, truncated, .. } = rec.read_mode().clone() else {
+        let ReadMode::Sequential {
+            messages,
+            stopped_at,
+            truncated,
+            ..
+        } = rec.read_mode().clone()
+        else {
             panic!("cut at {cut}: a cut file has no footer, so no index");
         };
         assert!(truncated, "cut at {cut}");
         assert_eq!(messages as usize, expected.len());
         assert!(stopped_at <= cut);
         let warning = rec.recovery_warning().unwrap();
-        assert!(warning.contains(&format!("recovered {} complete messages", expected.len())), "{warning}");
-        assert!(warning.contains(&format!("byte {stopped_at} of {cut}")), "{warning}");
+        assert!(
+            warning.contains(&format!("recovered {} complete messages", expected.len())),
+            "{warning}"
+        );
+        assert!(
+            warning.contains(&format!("byte {stopped_at} of {cut}")),
+            "{warning}"
+        );
     }
 }
 
@@ -329,22 +421,47 @@ fn a_file_without_summary_is_read_sequentially_with_a_note() {
         let cid = w.add_channel(sid, "/imu/1", "json", &BTreeMap::new()).unwrap();
         for k in 0..500u64 {
             let data = serde_json::to_vec(&imu_at(k)).unwrap();
-            let header = mcap::records::MessageHeader { channel_id: cid, sequence: k as u32, log_time: k, publish_time: k };
+            let header = mcap::records::MessageHeader {
+                channel_id: cid,
+                sequence: k as u32,
+                log_time: k,
+                publish_time: k,
+            };
             w.write_to_known_channel(&header, &data).unwrap();
         }
         w.finish().unwrap();
     }
     let rec = Recording::open(&p).unwrap();
-    let ReadMode::Sequential { messages, truncated, .. } = rec.read_mode().clone() else { panic!() };
+    let ReadMode::Sequential {
+        messages, truncated, ..
+    } = rec.read_mode().clone()
+    else {
+        panic!()
+    };
     assert_eq!((messages, truncated), (500, false));
-    assert_eq!(rec.read_typed::<Imu>("/imu/1", (Some(100), Some(200))).unwrap().len(), 100);
-    assert!(rec.recovery_warning().unwrap().contains("read sequentially, 500 messages"));
+    assert_eq!(
+        rec.read_typed::<Imu>("/imu/1", (Some(100), Some(200)))
+            .unwrap()
+            .len(),
+        100
+    );
+    assert!(rec
+        .recovery_warning()
+        .unwrap()
+        .contains("read sequentially, 500 messages"));
 }
 
 #[test]
 fn a_chunk_with_a_bad_crc_is_an_error_naming_the_byte() {
     let dir = tmp();
-    let p = example(dir.path(), &Example { duration: 2.0, chunk_size: 8 << 10, ..Example::default() });
+    let p = example(
+        dir.path(),
+        &Example {
+            duration: 2.0,
+            chunk_size: 8 << 10,
+            ..Example::default()
+        },
+    );
     let layout = chunk_layout(&p);
     let mut bytes = std::fs::read(&p).unwrap();
     // Chunk record: opcode (1), length (8), start time (8), end time (8), uncompressed size (8),
@@ -353,10 +470,17 @@ fn a_chunk_with_a_bad_crc_is_an_error_naming_the_byte() {
     bytes[at] ^= 0xff;
     std::fs::write(&p, &bytes).unwrap();
     let rec = Recording::open(&p).unwrap();
-    let err = rec.messages(&Selection::all()).unwrap().find_map(|m| m.err()).unwrap();
+    let err = rec
+        .messages(&Selection::all())
+        .unwrap()
+        .find_map(|m| m.err())
+        .unwrap();
     let text = err.to_string();
     assert!(matches!(err, RecordingError::Crc { .. }), "{text}");
-    assert!(text.contains(&format!("chunk at byte {}", layout[2].0)) && text.contains("CRC mismatch"), "{text}");
+    assert!(
+        text.contains(&format!("chunk at byte {}", layout[2].0)) && text.contains("CRC mismatch"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -370,7 +494,9 @@ fn not_mcap_and_empty_files_are_named_as_such() {
     std::fs::write(&text, b"time,heave\n0,0.1\n").unwrap();
     let e = Recording::open(&text).unwrap_err().to_string();
     assert!(e.contains("notes.mcap") && e.contains("not an MCAP file"), "{e}");
-    let e = Recording::open(dir.path().join("missing.mcap")).unwrap_err().to_string();
+    let e = Recording::open(dir.path().join("missing.mcap"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("missing.mcap") && e.contains("cannot open"), "{e}");
 }
 
@@ -405,5 +531,8 @@ fn a_channel_whose_schema_is_missing_is_an_error() {
     let p = dir.path().join("orphan.mcap");
     std::fs::write(&p, bytes).unwrap();
     let e = Recording::open(&p).unwrap_err().to_string();
-    assert!(e.contains("orphan.mcap") && e.contains("schema id 5") && e.contains("/imu/1"), "{e}");
+    assert!(
+        e.contains("orphan.mcap") && e.contains("schema id 5") && e.contains("/imu/1"),
+        "{e}"
+    );
 }

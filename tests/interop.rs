@@ -1,0 +1,167 @@
+//! Every kind of file the project writes, read back by Foxglove's own readers: the Python
+//! `mcap` package (with each message validated by `jsonschema` against its registered schema)
+//! and the npm `@mcap/core` reader. `tests/interop/setup.sh` installs both (pinned).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use seastate::recording::{copy_recording, Recording, RecordingWriter, WriterOptions};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Installs the pinned readers once per test run (the tests of this file run in parallel).
+fn setup() {
+    static DONE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    let result = DONE.get_or_init(|| {
+        let o = Command::new("bash")
+            .arg(repo().join("tests/interop/setup.sh"))
+            .output()
+            .unwrap();
+        if o.status.success() {
+            Ok(())
+        } else {
+            Err(String::from_utf8_lossy(&o.stderr).into_owned())
+        }
+    });
+    if let Err(e) = result {
+        panic!("interop setup failed:\n{e}");
+    }
+}
+
+fn python() -> PathBuf {
+    std::env::var_os("SEASTATE_INTEROP_VENV")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo().join("target/interop-venv"))
+        .join("bin/python")
+}
+
+/// The files the project writes today; each later stage adds its outputs here.
+fn project_files(dir: &Path) -> Vec<PathBuf> {
+    let example = dir.join("example.mcap");
+    common::Example::default().write(&example).unwrap();
+    let small_chunks = dir.join("small-chunks.mcap");
+    common::Example {
+        chunk_size: 4 << 10,
+        duration: 3.0,
+        ..Default::default()
+    }
+    .write(&small_chunks)
+    .unwrap();
+    let copy = dir.join("pass-through.mcap");
+    let input = Recording::open(&example).unwrap();
+    let mut w = RecordingWriter::create(&copy, &WriterOptions::stage("copy")).unwrap();
+    copy_recording(&input, &mut w, &[]).unwrap();
+    w.finish().unwrap();
+    vec![example, small_chunks, copy, repo().join("fixtures/example.mcap")]
+}
+
+fn run_checker(cmd: &mut Command, files: &[PathBuf]) -> Vec<serde_json::Value> {
+    let o = cmd.arg("--json").args(files).output().unwrap();
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "checker failed:\n{out}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    out.lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+#[test]
+fn foxglove_readers_read_and_validate_everything_we_write() {
+    setup();
+    let dir = tempfile::tempdir().unwrap();
+    let files = project_files(dir.path());
+    let py = run_checker(
+        Command::new(python()).arg(repo().join("tests/interop/check_mcap.py")),
+        &files,
+    );
+    let js = run_checker(
+        Command::new("node").arg(repo().join("tests/interop/check_mcap.mjs")),
+        &files,
+    );
+    assert_eq!(py.len(), files.len());
+    for ((f, p), j) in files.iter().zip(&py).zip(&js) {
+        let ours = Recording::open(f).unwrap();
+        for r in [p, j] {
+            assert_eq!(r["ok"], true, "{}: {r}", f.display());
+            assert_eq!(r["messages"], ours.message_count(), "{}: {r}", f.display());
+            assert_eq!(r["indexed"], true, "{}", f.display());
+            for ch in ours.channels() {
+                assert_eq!(
+                    r["per_topic"][&ch.topic],
+                    ours.channel_message_count(ch.id),
+                    "{}",
+                    ch.topic
+                );
+            }
+            assert_eq!(
+                r["attachments"].as_array().unwrap().len(),
+                ours.attachment_infos().len()
+            );
+            assert_eq!(r["metadata"].as_array().unwrap().len(), ours.metadata().len());
+        }
+    }
+}
+
+#[test]
+fn the_python_checker_catches_a_message_that_breaks_its_schema() {
+    // Guards the guard: the interop check must be able to fail.
+    setup();
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bad.mcap");
+    let mut w = RecordingWriter::create(
+        &p,
+        &WriterOptions {
+            validate: false,
+            ..WriterOptions::stage("t")
+        },
+    )
+    .unwrap();
+    let def = seastate::schema::lookup("seastate.WaveElevation").unwrap();
+    let ch = w
+        .raw_channel(
+            "/truth/wave_elevation",
+            "json",
+            &Default::default(),
+            Some((def.name, "jsonschema", def.data)),
+        )
+        .unwrap();
+    w.write_raw(
+        ch,
+        0,
+        0,
+        0,
+        br#"{"timestamp":{"sec":0,"nsec":0},"elevation":"high"}"#,
+    )
+    .unwrap();
+    w.finish().unwrap();
+    let o = Command::new(python())
+        .arg(repo().join("tests/interop/check_mcap.py"))
+        .arg("--json")
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["ok"], false);
+    assert!(v["errors"][0].as_str().unwrap().contains("elevation"), "{v}");
+}
+
+#[test]
+fn vendored_foxglove_schemas_are_byte_for_byte_the_published_ones() {
+    let o = Command::new("bash")
+        .arg(repo().join("schemas/foxglove/update.sh"))
+        .arg("--check")
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
