@@ -83,7 +83,7 @@ fn inspect_json_is_one_object_per_file() {
 
 /// One line on stderr naming the file and the problem, exit code 1, nothing on stdout.
 fn assert_one_clear_line(o: &Output, file: &str, problem: &str) {
-    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(o));
     let err = stderr(o);
     let errors: Vec<_> = err
         .lines()

@@ -6,29 +6,17 @@ mod common;
 
 use std::path::Path;
 
-use seastate::recording::{Recording, Selection};
+use seastate::recording::Recording;
 
-fn content(rec: &Recording) -> (Vec<(String, u32, u64, u64, Vec<u8>)>, Vec<(String, Vec<u8>)>) {
-    let msgs = rec
-        .messages(&Selection::all())
-        .unwrap()
-        .map(|m| {
-            let m = m.unwrap();
-            (
-                m.channel.topic.clone(),
-                m.sequence,
-                m.log_time,
-                m.publish_time,
-                m.data,
-            )
-        })
-        .collect();
+type Content = (Vec<common::StoredMessage>, Vec<(String, Vec<u8>)>);
+
+fn content(rec: &Recording) -> Content {
     let atts = rec
         .attachment_infos()
         .iter()
         .map(|a| (a.name.clone(), rec.attachment_data(a).unwrap()))
         .collect();
-    (msgs, atts)
+    (common::all_messages(rec), atts)
 }
 
 #[test]

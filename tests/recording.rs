@@ -6,7 +6,7 @@ mod common;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use common::{Example, G};
+use common::{all_messages, Example, G};
 use seastate::messages::{Imu, MessageType, SeaState};
 use seastate::recording::*;
 
@@ -18,23 +18,6 @@ fn example(dir: &Path, ex: &Example) -> PathBuf {
     let p = dir.join("example.mcap");
     ex.write(&p).unwrap();
     p
-}
-
-/// Every message as (topic, sequence, log time, publish time, bytes).
-fn all_messages(rec: &Recording) -> Vec<(String, u32, u64, u64, Vec<u8>)> {
-    rec.messages(&Selection::all())
-        .unwrap()
-        .map(|m| {
-            let m = m.unwrap();
-            (
-                m.channel.topic.clone(),
-                m.sequence,
-                m.log_time,
-                m.publish_time,
-                m.data,
-            )
-        })
-        .collect()
 }
 
 #[test]
@@ -294,8 +277,11 @@ fn a_message_that_breaks_its_schema_is_refused_when_validating() {
     assert!(err.contains("linear_acceleration/x"), "{err}");
 }
 
-/// Byte ranges and messages of every chunk, from the index.
-fn chunk_layout(p: &Path) -> Vec<(u64, u64, Vec<(u16, u32)>)> {
+/// A chunk's first and one-past-last byte and its messages as (channel id, sequence).
+type ChunkLayout = (u64, u64, Vec<(u16, u32)>);
+
+/// Every chunk of a file, from its index.
+fn chunk_layout(p: &Path) -> Vec<ChunkLayout> {
     let bytes = std::fs::read(p).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let mut out = Vec::new();

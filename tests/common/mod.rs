@@ -189,6 +189,26 @@ impl Example {
     }
 }
 
+/// A message as stored: topic, sequence, log time, publish time, bytes.
+pub type StoredMessage = (String, u32, u64, u64, Vec<u8>);
+
+/// Every message of a recording as stored, in file order.
+pub fn all_messages(rec: &seastate::recording::Recording) -> Vec<StoredMessage> {
+    rec.messages(&seastate::recording::Selection::all())
+        .unwrap()
+        .map(|m| {
+            let m = m.unwrap();
+            (
+                m.channel.topic.clone(),
+                m.sequence,
+                m.log_time,
+                m.publish_time,
+                m.data,
+            )
+        })
+        .collect()
+}
+
 /// Path of the seastate binary under test.
 pub fn seastate_bin() -> &'static str {
     env!("CARGO_BIN_EXE_seastate")
