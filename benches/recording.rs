@@ -16,21 +16,33 @@ fn imu(k: usize, i: usize) -> Imu {
         timestamp: Time::from_nanos((t * 1e9) as u64),
         frame_id: format!("imu{}", i + 1),
         angular_velocity: Vector3::new(0.01 * (t + i as f64).sin(), 0.02 * t.cos(), 0.001 * t),
-        linear_acceleration: Vector3::new(0.1 * t.sin(), 0.05 * (2.0 * t).cos(), -9.81 + 0.3 * (0.7 * t).sin()),
+        linear_acceleration: Vector3::new(
+            0.1 * t.sin(),
+            0.05 * (2.0 * t).cos(),
+            -9.81 + 0.3 * (0.7 * t).sin(),
+        ),
     }
 }
 
 fn main() {
-    let seconds: usize = std::env::var("BENCH_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(600);
+    let seconds: usize = std::env::var("BENCH_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(600);
     let samples = seconds * RATE_HZ;
     let n = samples * IMUS;
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bench.mcap");
 
     let t0 = Instant::now();
-    let opts = WriterOptions { validate: false, ..WriterOptions::stage("bench") };
+    let opts = WriterOptions {
+        validate: false,
+        ..WriterOptions::stage("bench")
+    };
     let mut w = RecordingWriter::create(&path, &opts).unwrap();
-    let chans: Vec<_> = (0..IMUS).map(|i| w.channel::<Imu>(&format!("/imu/{}", i + 1)).unwrap()).collect();
+    let chans: Vec<_> = (0..IMUS)
+        .map(|i| w.channel::<Imu>(&format!("/imu/{}", i + 1)).unwrap())
+        .collect();
     for k in 0..samples {
         for (i, &ch) in chans.iter().enumerate() {
             let m = imu(k, i);
@@ -69,9 +81,25 @@ fn main() {
 
     let mps = |k: usize, s: f64| k as f64 / s / 1e6;
     println!("recording benchmark: {IMUS} IMUs at {RATE_HZ} Hz for {seconds} s = {n} seastate.Imu messages");
-    println!("  file: {bytes} bytes ({:.1} bytes/message; JSON payload {:.1} bytes/message)", bytes as f64 / n as f64, payload as f64 / n as f64);
-    println!("  write (typed, zstd):       {write_s:7.3} s  {:6.3} M messages/s", mps(n, write_s));
-    println!("  read all, indexed (raw):   {read_s:7.3} s  {:6.3} M messages/s", mps(n, read_s));
-    println!("  read one topic, decoded:   {typed_s:7.3} s  {:6.3} M messages/s", mps(samples, typed_s));
-    println!("  sequential (no summary):   {seq_s:7.3} s  {:6.3} M messages/s ({seq} recovered)", mps(seq, seq_s));
+    println!(
+        "  file: {bytes} bytes ({:.1} bytes/message; JSON payload {:.1} bytes/message)",
+        bytes as f64 / n as f64,
+        payload as f64 / n as f64
+    );
+    println!(
+        "  write (typed, zstd):       {write_s:7.3} s  {:6.3} M messages/s",
+        mps(n, write_s)
+    );
+    println!(
+        "  read all, indexed (raw):   {read_s:7.3} s  {:6.3} M messages/s",
+        mps(n, read_s)
+    );
+    println!(
+        "  read one topic, decoded:   {typed_s:7.3} s  {:6.3} M messages/s",
+        mps(samples, typed_s)
+    );
+    println!(
+        "  sequential (no summary):   {seq_s:7.3} s  {:6.3} M messages/s ({seq} recovered)",
+        mps(seq, seq_s)
+    );
 }

@@ -184,3 +184,34 @@ fn usage_errors_exit_2() {
     let o = seastate(&["frobnicate"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn a_corrupt_chunk_and_an_orphan_channel_get_one_clear_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = write_example(dir.path());
+    let mut bytes = std::fs::read(&good).unwrap();
+    // After the magic (8) comes the header record; the first chunk follows it. Its uncompressed
+    // CRC sits after opcode, length and three u64 fields.
+    let header_len = u64::from_le_bytes(bytes[9..17].try_into().unwrap()) as usize;
+    let chunk = 8 + 9 + header_len;
+    assert_eq!(bytes[chunk], 0x06, "a chunk follows the header");
+    bytes[chunk + 9 + 24] ^= 0x5a;
+    let p = dir.path().join("crc.mcap");
+    std::fs::write(&p, &bytes).unwrap();
+    let o = seastate(&["inspect", p.to_str().unwrap()]);
+    assert_one_clear_line(&o, "crc.mcap", &format!("chunk at byte {chunk}: CRC mismatch"));
+
+    // A channel record naming schema id 9, which no schema record defines.
+    let rec = common::hand_made_mcap(&[
+        common::header_record("hand-made"),
+        common::channel_record(1, 9, "/imu/1"),
+    ]);
+    let p = dir.path().join("orphan.mcap");
+    std::fs::write(&p, rec).unwrap();
+    let o = seastate(&["inspect", p.to_str().unwrap()]);
+    assert_one_clear_line(
+        &o,
+        "orphan.mcap",
+        "refers to schema id 9, which the file does not define",
+    );
+}

@@ -165,3 +165,72 @@ fn vendored_foxglove_schemas_are_byte_for_byte_the_published_ones() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+#[test]
+fn files_written_by_other_tools_read_and_inspect() {
+    setup();
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::new(python())
+        .arg(repo().join("tests/interop/write_foreign.py"))
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let expected = [
+        ("/binary", 30u64),
+        ("/json/a", 50),
+        ("/json/b", 20),
+        ("/schemaless", 5),
+    ];
+    for name in [
+        "lz4-chunks.mcap",
+        "uncompressed-chunks.mcap",
+        "unchunked.mcap",
+        "no-index.mcap",
+    ] {
+        let p = dir.path().join(name);
+        let rec = Recording::open(&p).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let report = seastate::inspect::inspect_recording(&rec, true).unwrap();
+        assert!(report.ok(), "{name}: {:?}", report.problems);
+        let counts: Vec<_> = report
+            .topics
+            .iter()
+            .map(|t| (t.topic.as_str(), t.count))
+            .collect();
+        assert_eq!(counts, expected, "{name}");
+        let a = report.topics.iter().find(|t| t.topic == "/json/a").unwrap();
+        // value = 0..49: mean 24.5, rate 50 Hz (20 ms apart).
+        let value = a.fields.iter().find(|f| f.field == "value").unwrap();
+        assert_eq!((value.mean, value.min, value.max), (24.5, 0.0, 49.0), "{name}");
+        assert!((a.rate_hz.unwrap() - 50.0).abs() < 1e-9, "{name}");
+        let bin = report.topics.iter().find(|t| t.topic == "/binary").unwrap();
+        assert!(
+            bin.summary.contains("protobuf messages: values not decoded"),
+            "{name}"
+        );
+        assert!(
+            report
+                .warnings
+                .iter()
+                .any(|w| w.contains("/schemaless: JSON messages without a schema")),
+            "{name}"
+        );
+        assert_eq!(report.attachments[0].name, "setup.json");
+        assert_eq!(report.metadata[0].name, "operator");
+        let indexed = matches!(rec.read_mode(), seastate::recording::ReadMode::Indexed);
+        assert_eq!(
+            indexed,
+            name.ends_with("chunks.mcap"),
+            "{name}: {:?}",
+            rec.read_mode()
+        );
+        // Pass-through of a foreign file keeps it whole as well.
+        let copy = dir.path().join(format!("copy-{name}"));
+        let mut w = RecordingWriter::create(&copy, &WriterOptions::stage("copy")).unwrap();
+        copy_recording(&rec, &mut w, &[]).unwrap();
+        w.finish().unwrap();
+        let back = Recording::open(&copy).unwrap();
+        assert_eq!(common::all_messages(&back), common::all_messages(&rec), "{name}");
+        assert_eq!(back.metadata().len(), 2);
+    }
+}

@@ -486,33 +486,12 @@ fn not_mcap_and_empty_files_are_named_as_such() {
     assert!(e.contains("missing.mcap") && e.contains("cannot open"), "{e}");
 }
 
-/// A minimal MCAP written record by record, for damage the writer would never make.
-fn hand_made_mcap(records: &[(u8, Vec<u8>)]) -> Vec<u8> {
-    let mut out = mcap::MAGIC.to_vec();
-    for (op, body) in records {
-        out.push(*op);
-        out.extend((body.len() as u64).to_le_bytes());
-        out.extend(body);
-    }
-    out
-}
-
-fn string(s: &str) -> Vec<u8> {
-    let mut v = (s.len() as u32).to_le_bytes().to_vec();
-    v.extend(s.as_bytes());
-    v
-}
-
 #[test]
 fn a_channel_whose_schema_is_missing_is_an_error() {
-    let mut header = string("");
-    header.extend(string("hand"));
-    let mut channel = 1u16.to_le_bytes().to_vec(); // channel id
-    channel.extend(5u16.to_le_bytes()); // schema id 5: never defined
-    channel.extend(string("/imu/1"));
-    channel.extend(string("json"));
-    channel.extend(0u32.to_le_bytes()); // empty metadata map
-    let bytes = hand_made_mcap(&[(0x01, header), (0x04, channel)]);
+    let bytes = common::hand_made_mcap(&[
+        common::header_record("hand"),
+        common::channel_record(1, 5, "/imu/1"),
+    ]);
     let dir = tmp();
     let p = dir.path().join("orphan.mcap");
     std::fs::write(&p, bytes).unwrap();

@@ -175,27 +175,27 @@ impl Recording {
                 },
             });
         }
-        match read_summary(&mut src)? {
-            Some((catalogue, chunk_indexes)) if !chunk_indexes.is_empty() || catalogue.message_count == 0 => {
-                Ok(Self {
-                    path,
-                    len,
-                    catalogue,
-                    chunk_indexes,
-                    mode: ReadMode::Indexed,
-                })
-            }
-            found => {
-                let reason = match found {
-                    Some(_) => "the summary has no chunk index".to_string(),
-                    None => "the file has no summary (truncated, or written without an index)".to_string(),
-                };
+        let summary = read_summary(&mut src)?;
+        let reason = match &summary {
+            Some(sum) if sum.usable() => None,
+            Some(_) => Some("its summary lacks statistics, channels or chunk indexes"),
+            None => Some("it has no summary: truncated, or written without one"),
+        };
+        match (summary, reason) {
+            (Some(sum), None) => Ok(Self {
+                path,
+                len,
+                catalogue: sum.catalogue,
+                chunk_indexes: sum.chunk_indexes,
+                mode: ReadMode::Indexed,
+            }),
+            (_, reason) => {
                 let (catalogue, stopped_at, truncated) = scan_catalogue(&mut src)?;
                 Ok(Self {
                     path,
                     len,
                     mode: ReadMode::Sequential {
-                        reason,
+                        reason: reason.unwrap_or_default().to_string(),
                         messages: catalogue.message_count,
                         stopped_at,
                         truncated,
@@ -767,9 +767,27 @@ fn widen(span: &mut Option<(u64, u64)>, t: u64) {
     });
 }
 
+/// What a summary section holds.
+struct SummaryContents {
+    catalogue: Catalogue,
+    chunk_indexes: Vec<ChunkIndex>,
+    statistics: Option<mcap::records::Statistics>,
+}
+
+impl SummaryContents {
+    /// Whether the summary alone says where every message is: statistics that count them,
+    /// every channel declared, and a chunk index for each chunk (none needed when empty).
+    fn usable(&self) -> bool {
+        let Some(st) = &self.statistics else { return false };
+        let channels_known = self.catalogue.channels.len() as u64 == u64::from(st.channel_count);
+        let chunks_known = st.chunk_count > 0 && self.chunk_indexes.len() as u64 == u64::from(st.chunk_count);
+        channels_known && (st.message_count == 0 || chunks_known)
+    }
+}
+
 /// Reads the summary section through the footer. `Ok(None)` when the file has no complete
 /// footer or no summary; an error when the summary is there but damaged.
-fn read_summary(src: &mut Source) -> Result<Option<(Catalogue, Vec<ChunkIndex>)>> {
+fn read_summary(src: &mut Source) -> Result<Option<SummaryContents>> {
     let magic_len = mcap::MAGIC.len() as u64;
     let footer_len = RECORD_PREFIX + FOOTER_BODY;
     if src.len < 2 * magic_len + footer_len {
@@ -813,6 +831,7 @@ fn read_summary(src: &mut Source) -> Result<Option<(Catalogue, Vec<ChunkIndex>)>
     let mut cat = Catalogue::default();
     let mut chunk_indexes = Vec::new();
     let mut metadata_indexes = Vec::new();
+    let mut statistics = None;
     let mut pos = 0usize;
     while pos < summary.len() {
         let offset = summary_start + pos as u64;
@@ -846,18 +865,15 @@ fn read_summary(src: &mut Source) -> Result<Option<(Catalogue, Vec<ChunkIndex>)>
             Record::MetadataIndex(mi) => metadata_indexes.push(mi),
             Record::Statistics(st) => {
                 cat.message_count = st.message_count;
-                cat.channel_counts = st.channel_message_counts;
+                cat.channel_counts = st.channel_message_counts.clone();
                 if st.message_count > 0 {
                     cat.time_span = Some((st.message_start_time, st.message_end_time));
                 }
+                statistics = Some(st);
             }
             _ => {}
         }
         pos = body_start + len;
-    }
-    if cat.channel_counts.is_empty() && !chunk_indexes.is_empty() {
-        // No statistics: the counts are not known without reading. Fall back to a scan.
-        return Ok(None);
     }
     for mi in metadata_indexes {
         let (opcode, body) = src.record_at(mi.offset)?;
@@ -876,7 +892,11 @@ fn read_summary(src: &mut Source) -> Result<Option<(Catalogue, Vec<ChunkIndex>)>
             cat.header = Some((h.profile, h.library));
         }
     }
-    Ok(Some((cat, chunk_indexes)))
+    Ok(Some(SummaryContents {
+        catalogue: cat,
+        chunk_indexes,
+        statistics,
+    }))
 }
 
 /// Scans the whole file front to back, collecting what it declares and counting messages.

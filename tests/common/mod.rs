@@ -209,6 +209,42 @@ pub fn all_messages(rec: &seastate::recording::Recording) -> Vec<StoredMessage> 
         .collect()
 }
 
+/// A string as MCAP encodes it: u32 length, then the bytes.
+pub fn mcap_string(s: &str) -> Vec<u8> {
+    let mut v = (s.len() as u32).to_le_bytes().to_vec();
+    v.extend(s.as_bytes());
+    v
+}
+
+/// A minimal MCAP written record by record (magic, then each (opcode, body)), for damage the
+/// writer would never make. No footer: readers take it as cut short.
+pub fn hand_made_mcap(records: &[(u8, Vec<u8>)]) -> Vec<u8> {
+    let mut out = mcap::MAGIC.to_vec();
+    for (op, body) in records {
+        out.push(*op);
+        out.extend((body.len() as u64).to_le_bytes());
+        out.extend(body);
+    }
+    out
+}
+
+/// A channel record (opcode 0x04) on `topic`, JSON, pointing at schema `schema_id`.
+pub fn channel_record(id: u16, schema_id: u16, topic: &str) -> (u8, Vec<u8>) {
+    let mut body = id.to_le_bytes().to_vec();
+    body.extend(schema_id.to_le_bytes());
+    body.extend(mcap_string(topic));
+    body.extend(mcap_string("json"));
+    body.extend(0u32.to_le_bytes()); // empty metadata map
+    (0x04, body)
+}
+
+/// A header record (opcode 0x01) with an empty profile.
+pub fn header_record(library: &str) -> (u8, Vec<u8>) {
+    let mut body = mcap_string("");
+    body.extend(mcap_string(library));
+    (0x01, body)
+}
+
 /// Path of the seastate binary under test.
 pub fn seastate_bin() -> &'static str {
     env!("CARGO_BIN_EXE_seastate")
