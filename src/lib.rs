@@ -8,3 +8,4 @@ pub mod inspect;
 pub mod messages;
 pub mod recording;
 pub mod schema;
+pub mod simulate;

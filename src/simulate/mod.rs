@@ -1,0 +1,6 @@
+//! `seastate simulate`: CSAD in DP in long-crested seas, with any IMU rig, to labelled MCAP.
+//!
+//! Pure physics modules (waves, vessel, excitation, fluid memory, IMU, DP) and a thin MCAP
+//! adapter.
+
+pub mod waves;

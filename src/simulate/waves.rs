@@ -1,0 +1,560 @@
+//! Long-crested waves: spectra, realisations and the surface elevation (thesis section 4.6).
+//!
+//! A sea is a sum of harmonic components ζ(t, x) = Σ aᵢ cos(ωᵢ t − kᵢ x·d + εᵢ) (thesis eq. 52)
+//! travelling in one direction d, with deep-water wave numbers kᵢ = ωᵢ²/g. Units: model scale,
+//! SI, ω in rad/s.
+
+use rand::Rng;
+use rand_chacha::rand_core::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// Standard gravity [m/s²].
+pub const G: f64 = 9.80665;
+
+/// A one-sided wave spectrum S(ω) [m² s / rad].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "name", rename_all = "kebab-case")]
+pub enum Spectrum {
+    /// ITTC two-parameter spectrum, the modified Pierson–Moskowitz spectrum in Hs and Tp
+    /// (Fossen 2011 eq. 8.12; DNV-RP-C205 eq. 3.5.5.1):
+    /// S(ω) = 5/16 Hs² ωp⁴ ω⁻⁵ exp(−5/4 (ωp/ω)⁴), whose zeroth moment is exactly Hs²/16.
+    Ittc { hs: f64, tp: f64 },
+    /// JONSWAP: the ITTC shape times the peak enhancement γ^r, r = exp(−(ω−ωp)²/(2σ²ωp²)),
+    /// σ = 0.07 below the peak and 0.09 above (DNV-RP-C205 eq. 3.5.5.3). Scaled so that m0 is
+    /// exactly Hs²/16 (computed, rather than DNV's approximation 1 − 0.287 ln γ).
+    Jonswap { hs: f64, tp: f64, gamma: f64 },
+}
+
+/// Why a spectrum or sea cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WaveError {
+    #[error("{field} must be a finite positive number, got {value}")]
+    NotPositive { field: &'static str, value: f64 },
+    #[error("gamma must be in [1, 10] for JONSWAP, got {0}")]
+    Gamma(f64),
+    #[error("{field} must be at least {min}, got {value}")]
+    TooFew {
+        field: &'static str,
+        min: usize,
+        value: usize,
+    },
+}
+
+fn positive(field: &'static str, value: f64) -> Result<f64, WaveError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(WaveError::NotPositive { field, value })
+    }
+}
+
+/// Peak enhancement exponent of JONSWAP.
+fn jonswap_peak(gamma: f64, omega: f64, wp: f64) -> f64 {
+    let sigma = if omega <= wp { 0.07 } else { 0.09 };
+    let r = (-(omega - wp).powi(2) / (2.0 * sigma * sigma * wp * wp)).exp();
+    gamma.powf(r)
+}
+
+/// m0 of the unnormalised JONSWAP spectrum relative to the ITTC one. With u = ωp/ω the ITTC
+/// part is S dω = Hs²/16 · 5u³ exp(−5/4 u⁴) du, whose shape integrates to 1; Simpson's rule on
+/// u ∈ (0, 4] (the rest holds e^(−320)) gives the ratio to better than 1e-9 for γ ≤ 10.
+fn jonswap_normalisation(gamma: f64) -> f64 {
+    let n = 20_000;
+    let u_max = 4.0;
+    let h = u_max / n as f64;
+    let f = |u: f64| {
+        if u <= 0.0 {
+            return 0.0;
+        }
+        let shape = 5.0 * u.powi(3) * (-1.25 * u.powi(4)).exp();
+        shape * jonswap_peak(gamma, 1.0 / u, 1.0)
+    };
+    let mut sum = f(0.0) + f(u_max);
+    for i in 1..n {
+        let w = if i % 2 == 1 { 4.0 } else { 2.0 };
+        sum += w * f(i as f64 * h);
+    }
+    sum * h / 3.0
+}
+
+impl Spectrum {
+    /// Checks the parameters.
+    pub fn validate(&self) -> Result<(), WaveError> {
+        match *self {
+            Self::Ittc { hs, tp } => {
+                positive("hs", hs)?;
+                positive("tp", tp)?;
+            }
+            Self::Jonswap { hs, tp, gamma } => {
+                positive("hs", hs)?;
+                positive("tp", tp)?;
+                if !(1.0..=10.0).contains(&gamma) {
+                    return Err(WaveError::Gamma(gamma));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    pub fn hs(&self) -> f64 {
+        match *self {
+            Self::Ittc { hs, .. } | Self::Jonswap { hs, .. } => hs,
+        }
+    }
+
+    pub fn tp(&self) -> f64 {
+        match *self {
+            Self::Ittc { tp, .. } | Self::Jonswap { tp, .. } => tp,
+        }
+    }
+
+    /// Peak frequency ωp = 2π/Tp (eq. 54).
+    pub fn peak_frequency(&self) -> f64 {
+        2.0 * std::f64::consts::PI / self.tp()
+    }
+
+    /// The spectrum's name as written in labels.
+    pub fn label_name(&self) -> &'static str {
+        match self {
+            Self::Ittc { .. } => "ittc",
+            Self::Jonswap { .. } => "jonswap",
+        }
+    }
+
+    pub fn gamma(&self) -> Option<f64> {
+        match *self {
+            Self::Jonswap { gamma, .. } => Some(gamma),
+            Self::Ittc { .. } => None,
+        }
+    }
+
+    /// A density evaluator; JONSWAP's normalisation is computed once here.
+    pub fn density_fn(&self) -> impl Fn(f64) -> f64 {
+        let (hs, wp) = (self.hs(), self.peak_frequency());
+        let (gamma, norm) = match *self {
+            Self::Jonswap { gamma, .. } => (gamma, jonswap_normalisation(gamma)),
+            Self::Ittc { .. } => (1.0, 1.0),
+        };
+        move |omega: f64| {
+            if omega <= 0.0 {
+                return 0.0;
+            }
+            let ittc =
+                5.0 / 16.0 * hs * hs * wp.powi(4) * omega.powi(-5) * (-1.25 * (wp / omega).powi(4)).exp();
+            if gamma == 1.0 {
+                ittc
+            } else {
+                ittc * jonswap_peak(gamma, omega, wp) / norm
+            }
+        }
+    }
+
+    /// S(ω) [m² s/rad].
+    pub fn density(&self, omega: f64) -> f64 {
+        (self.density_fn())(omega)
+    }
+}
+
+/// One harmonic component of the surface elevation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WaveComponent {
+    /// Amplitude a [m].
+    pub amplitude: f64,
+    /// Frequency ω [rad/s].
+    pub omega: f64,
+    /// Phase ε [rad] at t = 0 and the origin of {n}.
+    pub phase: f64,
+}
+
+impl WaveComponent {
+    /// Deep-water wave number k = ω²/g [rad/m] (linear dispersion).
+    pub fn wave_number(&self) -> f64 {
+        self.omega * self.omega / G
+    }
+}
+
+/// How the components of an irregular sea are chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum Realisation {
+    /// The reference thesis' set-up (section 4.6): a grid of `grid` equally spaced frequencies
+    /// on (0, cutoff·ωp], of which the `components` carrying the most energy are kept, with
+    /// random phases and amplitudes scaled so that the sea keeps the spectrum's m0 = Hs²/16.
+    /// Our reading of the MSS wave block's parameters (40 frequencies, 5 waves, cut-off 3).
+    Thesis {
+        grid: usize,
+        components: usize,
+        cutoff: f64,
+    },
+    /// `components` equal bins over [lower·ωp, cutoff·ωp], one frequency drawn uniformly inside
+    /// each bin (so the record never repeats) with amplitude √(2 S(ω) Δω) and a random phase.
+    Binned {
+        components: usize,
+        lower: f64,
+        cutoff: f64,
+    },
+}
+
+impl Realisation {
+    /// The thesis' 40-frequency grid, 5 components, cut-off factor 3.
+    pub const THESIS: Self = Self::Thesis {
+        grid: 40,
+        components: 5,
+        cutoff: 3.0,
+    };
+    /// The project's default: 200 components over [0.5 ωp, 4 ωp] (the spectrum outside holds
+    /// 0.4 % of m0 for ITTC).
+    pub const REALISTIC: Self = Self::Binned {
+        components: 200,
+        lower: 0.5,
+        cutoff: 4.0,
+    };
+
+    pub fn label(&self) -> String {
+        match *self {
+            Self::Thesis {
+                grid,
+                components,
+                cutoff,
+            } => {
+                format!("thesis: {components} strongest of a {grid}-frequency grid, cut-off {cutoff}")
+            }
+            Self::Binned {
+                components,
+                lower,
+                cutoff,
+            } => {
+                format!("binned: {components} components drawn in bins over [{lower}, {cutoff}] wp")
+            }
+        }
+    }
+
+    pub fn component_count(&self) -> usize {
+        match *self {
+            Self::Thesis { components, .. } | Self::Binned { components, .. } => components,
+        }
+    }
+}
+
+/// A long-crested sea: components travelling towards `direction` [rad] in {n} (from north
+/// towards east).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sea {
+    pub direction: f64,
+    pub components: Vec<WaveComponent>,
+}
+
+impl Sea {
+    /// One regular wave of height H (crest to trough) and period T.
+    pub fn regular(height: f64, period: f64, direction: f64, phase: f64) -> Result<Self, WaveError> {
+        positive("height", height)?;
+        positive("period", period)?;
+        Ok(Self {
+            direction,
+            components: vec![WaveComponent {
+                amplitude: 0.5 * height,
+                omega: 2.0 * std::f64::consts::PI / period,
+                phase,
+            }],
+        })
+    }
+
+    /// An irregular realisation of `spectrum`, every random choice drawn from `seed`.
+    pub fn irregular(
+        spectrum: &Spectrum,
+        how: Realisation,
+        direction: f64,
+        seed: u64,
+    ) -> Result<Self, WaveError> {
+        spectrum.validate()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let s = spectrum.density_fn();
+        let wp = spectrum.peak_frequency();
+        let two_pi = 2.0 * std::f64::consts::PI;
+        let components = match how {
+            Realisation::Thesis {
+                grid,
+                components,
+                cutoff,
+            } => {
+                if grid < 2 {
+                    return Err(WaveError::TooFew {
+                        field: "grid",
+                        min: 2,
+                        value: grid,
+                    });
+                }
+                if components < 1 || components > grid {
+                    return Err(WaveError::TooFew {
+                        field: "components",
+                        min: 1,
+                        value: components,
+                    });
+                }
+                positive("cutoff", cutoff)?;
+                let dw = cutoff * wp / grid as f64;
+                let mut cells: Vec<(f64, f64)> = (1..=grid)
+                    .map(|k| (k as f64 * dw, s(k as f64 * dw) * dw))
+                    .collect();
+                cells.sort_by(|a, b| b.1.total_cmp(&a.1));
+                cells.truncate(components);
+                cells.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let kept: f64 = cells.iter().map(|c| c.1).sum();
+                let m0 = spectrum.hs().powi(2) / 16.0;
+                cells
+                    .into_iter()
+                    .map(|(omega, energy)| WaveComponent {
+                        amplitude: (2.0 * energy * m0 / kept).sqrt(),
+                        omega,
+                        phase: rng.random::<f64>() * two_pi,
+                    })
+                    .collect()
+            }
+            Realisation::Binned {
+                components,
+                lower,
+                cutoff,
+            } => {
+                if components < 1 {
+                    return Err(WaveError::TooFew {
+                        field: "components",
+                        min: 1,
+                        value: components,
+                    });
+                }
+                positive("cutoff", cutoff)?;
+                if !(lower >= 0.0 && lower < cutoff) {
+                    return Err(WaveError::NotPositive {
+                        field: "lower (below cutoff)",
+                        value: lower,
+                    });
+                }
+                let (lo, hi) = (lower * wp, cutoff * wp);
+                let dw = (hi - lo) / components as f64;
+                (0..components)
+                    .map(|i| {
+                        let omega = lo + (i as f64 + rng.random::<f64>()) * dw;
+                        WaveComponent {
+                            amplitude: (2.0 * s(omega) * dw).sqrt(),
+                            omega,
+                            phase: rng.random::<f64>() * two_pi,
+                        }
+                    })
+                    .collect()
+            }
+        };
+        Ok(Self {
+            direction,
+            components,
+        })
+    }
+
+    /// Zeroth spectral moment of the realisation, Σ aᵢ²/2 [m²].
+    pub fn m0(&self) -> f64 {
+        self.components
+            .iter()
+            .map(|c| 0.5 * c.amplitude * c.amplitude)
+            .sum()
+    }
+
+    /// Phase of component `c` at time t and position (north, east): ωt − k(x cos χ + y sin χ) + ε.
+    pub fn phase_at(&self, c: &WaveComponent, t: f64, north: f64, east: f64) -> f64 {
+        let along = north * self.direction.cos() + east * self.direction.sin();
+        c.omega * t - c.wave_number() * along + c.phase
+    }
+
+    /// Surface elevation ζ [m], positive up, at time t and position (north, east).
+    pub fn elevation(&self, t: f64, north: f64, east: f64) -> f64 {
+        self.components
+            .iter()
+            .map(|c| c.amplitude * self.phase_at(c, t, north, east).cos())
+            .sum()
+    }
+}
+
+/// The sea states of the reference thesis' Table 3 (model scale): Hs and Tp ranges.
+pub const THESIS_SEA_STATES: [(u8, &str, (f64, f64), (f64, f64)); 4] = [
+    (1, "moderate", (0.0125, 0.025), (0.84, 0.97)),
+    (2, "rough", (0.025, 0.04), (0.97, 1.1)),
+    (3, "very rough", (0.04, 0.06), (1.1, 1.25)),
+    (4, "high", (0.06, 0.09), (1.25, 1.44)),
+];
+
+/// The Table 3 sea state whose Hs range holds `hs` (the upper bound belongs to the next one).
+pub fn thesis_sea_state(hs: f64) -> Option<u8> {
+    THESIS_SEA_STATES
+        .iter()
+        .find(|(_, _, (lo, hi), _)| hs >= *lo && (hs < *hi || *hi == 0.09 && hs <= *hi))
+        .map(|s| s.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// ∫ S dω by Simpson's rule over (0, 20 ωp].
+    fn m0_of(s: &Spectrum) -> f64 {
+        let f = s.density_fn();
+        let (n, hi) = (200_000, 20.0 * s.peak_frequency());
+        let h = hi / n as f64;
+        let mut sum = f(hi);
+        for i in 1..n {
+            sum += if i % 2 == 1 { 4.0 } else { 2.0 } * f(i as f64 * h);
+        }
+        sum * h / 3.0
+    }
+
+    #[test]
+    fn spectra_hold_hs_squared_over_16() {
+        // Eq. 53: Hs = 4√m0. The tail beyond 20 ωp holds 1 − exp(−5/4 / 20⁴) ≈ 8e-6 of m0.
+        for s in [
+            Spectrum::Ittc { hs: 0.05, tp: 1.1 },
+            Spectrum::Jonswap {
+                hs: 0.05,
+                tp: 1.1,
+                gamma: 1.0,
+            },
+            Spectrum::Jonswap {
+                hs: 0.03,
+                tp: 0.9,
+                gamma: 3.3,
+            },
+            Spectrum::Jonswap {
+                hs: 0.08,
+                tp: 1.4,
+                gamma: 5.0,
+            },
+        ] {
+            let m0 = m0_of(&s);
+            assert!(
+                (4.0 * m0.sqrt() / s.hs() - 1.0).abs() < 1e-4,
+                "{s:?}: Hs from m0 {}",
+                4.0 * m0.sqrt()
+            );
+        }
+    }
+
+    #[test]
+    fn spectra_peak_at_tp() {
+        for s in [
+            Spectrum::Ittc { hs: 0.05, tp: 1.1 },
+            Spectrum::Jonswap {
+                hs: 0.05,
+                tp: 1.1,
+                gamma: 3.3,
+            },
+        ] {
+            let wp = s.peak_frequency();
+            let f = s.density_fn();
+            let best = (1..4000)
+                .map(|i| i as f64 * 1e-3 * wp * 3.0)
+                .max_by(|a, b| f(*a).total_cmp(&f(*b)))
+                .unwrap();
+            assert!((best / wp - 1.0).abs() < 2e-3, "{s:?}: peak at {best}, wp {wp}");
+        }
+        // γ = 3.3 raises the peak by γ·A_γ ≈ 3.3 × 0.657 ≈ 2.2 (DNV's normalisation, 1-2 % off ours).
+        let ratio = Spectrum::Jonswap {
+            hs: 0.05,
+            tp: 1.1,
+            gamma: 3.3,
+        }
+        .density(5.712)
+            / Spectrum::Ittc { hs: 0.05, tp: 1.1 }.density(5.712);
+        assert!(
+            (ratio - 3.3 * (1.0 - 0.287 * 3.3f64.ln())).abs() < 0.05,
+            "{ratio}"
+        );
+    }
+
+    #[test]
+    fn realisations_are_reproducible_from_the_seed() {
+        let s = Spectrum::Ittc { hs: 0.05, tp: 1.1 };
+        let a = Sea::irregular(&s, Realisation::REALISTIC, 0.3, 42).unwrap();
+        let b = Sea::irregular(&s, Realisation::REALISTIC, 0.3, 42).unwrap();
+        let c = Sea::irregular(&s, Realisation::REALISTIC, 0.3, 43).unwrap();
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+    }
+
+    #[test]
+    fn the_thesis_realisation_keeps_m0_in_five_components() {
+        let s = Spectrum::Ittc { hs: 0.05, tp: 1.1 };
+        let sea = Sea::irregular(&s, Realisation::THESIS, 0.0, 1).unwrap();
+        assert_eq!(sea.components.len(), 5);
+        assert!((4.0 * sea.m0().sqrt() - 0.05).abs() < 1e-12);
+        // The strongest cells of a 40-point grid on (0, 3 ωp] straddle the peak.
+        let wp = s.peak_frequency();
+        assert!(
+            sea.components
+                .iter()
+                .all(|c| (0.75..1.4).contains(&(c.omega / wp))),
+            "{sea:?}"
+        );
+    }
+
+    #[test]
+    fn binned_realisation_keeps_the_energy_inside_its_band() {
+        // m0 of the realisation versus ∫ S over [0.5 ωp, 4 ωp]: the binned sum is a Monte Carlo
+        // estimate with one point per bin; for 200 bins on a smooth spectrum it is within 1 %.
+        let s = Spectrum::Jonswap {
+            hs: 0.04,
+            tp: 1.0,
+            gamma: 3.3,
+        };
+        let sea = Sea::irregular(&s, Realisation::REALISTIC, 0.0, 7).unwrap();
+        let hs = 4.0 * sea.m0().sqrt();
+        assert!((hs / 0.04 - 1.0).abs() < 0.01, "Hs of the realisation {hs}");
+        let wp = s.peak_frequency();
+        assert!(sea
+            .components
+            .iter()
+            .all(|c| c.omega >= 0.5 * wp && c.omega <= 4.0 * wp));
+    }
+
+    #[test]
+    fn a_regular_wave_moves_at_its_phase_speed() {
+        // A crest at x = 0, t = 0 is at x = c t later, c = ω/k = g/ω (deep water).
+        let sea = Sea::regular(0.04, 1.0, 0.0, 0.0).unwrap();
+        let w = sea.components[0].omega;
+        let (t, x) = (0.37, G / w * 0.37);
+        assert!((sea.elevation(t, x, 0.0) - 0.02).abs() < 1e-12);
+        assert!(
+            (sea.elevation(0.0, 0.0, 5.0) - 0.02).abs() < 1e-12,
+            "long-crested: nothing changes across the crest"
+        );
+    }
+
+    #[test]
+    fn bad_parameters_are_refused_by_name() {
+        let e = Spectrum::Ittc { hs: -1.0, tp: 1.0 }
+            .validate()
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("hs"), "{e}");
+        let e = Spectrum::Ittc {
+            hs: 0.04,
+            tp: f64::NAN,
+        }
+        .validate()
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("tp"), "{e}");
+        assert!(Spectrum::Jonswap {
+            hs: 0.04,
+            tp: 1.0,
+            gamma: 0.5
+        }
+        .validate()
+        .is_err());
+        assert!(Sea::regular(0.0, 1.0, 0.0, 0.0).is_err());
+    }
+
+    #[test]
+    fn table_3_sea_states() {
+        assert_eq!(thesis_sea_state(0.0125), Some(1));
+        assert_eq!(thesis_sea_state(0.025), Some(2));
+        assert_eq!(thesis_sea_state(0.09), Some(4));
+        assert_eq!(thesis_sea_state(0.1), None);
+    }
+}
