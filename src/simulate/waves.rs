@@ -373,20 +373,53 @@ impl Sea {
     }
 }
 
-/// The sea states of the reference thesis' Table 3 (model scale): Hs and Tp ranges.
-pub const THESIS_SEA_STATES: [(u8, &str, (f64, f64), (f64, f64)); 4] = [
-    (1, "moderate", (0.0125, 0.025), (0.84, 0.97)),
-    (2, "rough", (0.025, 0.04), (0.97, 1.1)),
-    (3, "very rough", (0.04, 0.06), (1.1, 1.25)),
-    (4, "high", (0.06, 0.09), (1.25, 1.44)),
+/// A sea state of the reference thesis' Table 3 (model scale).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeaStateRange {
+    pub code: u8,
+    pub name: &'static str,
+    /// Hs range [m].
+    pub hs: (f64, f64),
+    /// Tp range [s].
+    pub tp: (f64, f64),
+}
+
+/// Table 3 of the reference thesis: the four sea states of its irregular-sea data.
+pub const THESIS_SEA_STATES: [SeaStateRange; 4] = [
+    SeaStateRange {
+        code: 1,
+        name: "moderate",
+        hs: (0.0125, 0.025),
+        tp: (0.84, 0.97),
+    },
+    SeaStateRange {
+        code: 2,
+        name: "rough",
+        hs: (0.025, 0.04),
+        tp: (0.97, 1.1),
+    },
+    SeaStateRange {
+        code: 3,
+        name: "very rough",
+        hs: (0.04, 0.06),
+        tp: (1.1, 1.25),
+    },
+    SeaStateRange {
+        code: 4,
+        name: "high",
+        hs: (0.06, 0.09),
+        tp: (1.25, 1.44),
+    },
 ];
 
-/// The Table 3 sea state whose Hs range holds `hs` (the upper bound belongs to the next one).
+/// The Table 3 sea state whose Hs range holds `hs` (a shared bound belongs to the higher one).
 pub fn thesis_sea_state(hs: f64) -> Option<u8> {
+    let last = THESIS_SEA_STATES.len() - 1;
     THESIS_SEA_STATES
         .iter()
-        .find(|(_, _, (lo, hi), _)| hs >= *lo && (hs < *hi || *hi == 0.09 && hs <= *hi))
-        .map(|s| s.0)
+        .enumerate()
+        .find(|(i, r)| hs >= r.hs.0 && (hs < r.hs.1 || *i == last && hs <= r.hs.1))
+        .map(|(_, r)| r.code)
 }
 
 #[cfg(test)]
