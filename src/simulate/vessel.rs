@@ -1,0 +1,614 @@
+//! The vessel model from a data file: rigid-body mass, restoring, viscous damping, frequency-
+//! dependent added mass and damping, force and motion RAOs, drift coefficients, thrusters.
+//!
+//! CSAD (`vessels/csad.json`, see `vessels/README.md` for provenance and conventions) is
+//! embedded; another vessel is another file in the same layout.
+
+use nalgebra::{Complex, Matrix6, Vector6};
+use serde::Deserialize;
+
+/// The embedded default vessel.
+pub const CSAD_JSON: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/vessels/csad.json"));
+
+/// A vessel file that cannot be used, with the field that is wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum VesselError {
+    #[error("vessel file is not valid JSON for the vessel layout: {0}")]
+    Parse(String),
+    #[error("vessel field {field}: {problem}")]
+    Field { field: String, problem: String },
+}
+
+fn field(field: impl Into<String>, problem: impl Into<String>) -> VesselError {
+    VesselError::Field {
+        field: field.into(),
+        problem: problem.into(),
+    }
+}
+
+#[derive(Debug, Deserialize)]
+struct RaoFile {
+    amplitude: Vec<Vec<Vec<f64>>>,
+    phase_rad: Vec<Vec<Vec<f64>>>,
+}
+
+#[derive(Debug, Deserialize)]
+struct DriftFile {
+    surge: Vec<Vec<f64>>,
+    sway: Vec<Vec<f64>>,
+    yaw: Vec<Vec<f64>>,
+}
+
+/// Thruster data as the vessel file gives it.
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
+pub struct ThrusterData {
+    /// (x, y) of each thruster in {b} [m].
+    pub positions_m: Vec<[f64; 2]>,
+    /// Fixed azimuth of each thruster [rad].
+    pub azimuth_rad: Vec<f64>,
+    /// Thrust coefficient of each thruster.
+    pub k: Vec<f64>,
+    /// Largest thrust of one thruster [N].
+    pub thrust_max_n: f64,
+    /// Saturation of the commanded generalised force (surge, sway, yaw), thesis eq. 102.
+    pub tau_max: [f64; 3],
+    /// Rate limit of the commanded generalised force, thesis eq. 102.
+    pub tau_dot_max: [f64; 3],
+}
+
+#[derive(Debug, Deserialize)]
+struct MainFile {
+    lpp_m: f64,
+    breadth_m: f64,
+    draught_m: f64,
+    mass_kg: f64,
+}
+
+#[derive(Debug, Deserialize)]
+struct VesselFile {
+    name: String,
+    #[serde(default)]
+    scale: Option<f64>,
+    rho: f64,
+    g: f64,
+    main_particulars: MainFile,
+    mrb: Vec<Vec<f64>>,
+    c: Vec<Vec<f64>>,
+    bv: Vec<Vec<f64>>,
+    frequencies_rad_s: Vec<f64>,
+    headings_deg: Vec<f64>,
+    added_mass: Vec<Vec<Vec<f64>>>,
+    damping: Vec<Vec<Vec<f64>>>,
+    force_rao: RaoFile,
+    motion_rao: RaoFile,
+    #[serde(default)]
+    drift: Option<DriftFile>,
+    thrusters: ThrusterData,
+}
+
+/// A transfer function tabulated over frequency × heading for each of the 6 DOF, stored as
+/// complex values amp·e^{i·phase} so that interpolation never meets a phase wrap.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rao {
+    /// [dof][freq][heading], flattened.
+    values: Vec<Complex<f64>>,
+    n_freq: usize,
+    n_head: usize,
+}
+
+/// Where a frequency lies on the grid: lower index and weight of the upper neighbour.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridPoint {
+    i: usize,
+    w: f64,
+}
+
+impl Rao {
+    fn at_index(&self, dof: usize, f: usize, h: usize) -> Complex<f64> {
+        self.values[(dof * self.n_freq + f) * self.n_head + h]
+    }
+
+    /// Bilinear interpolation of the complex value in ω and in heading (periodic).
+    pub fn interpolate(&self, dof: usize, omega: GridPoint, heading: GridPoint) -> Complex<f64> {
+        let f1 = (omega.i + 1).min(self.n_freq - 1);
+        let h1 = (heading.i + 1) % self.n_head;
+        let lo = self.at_index(dof, omega.i, heading.i) * (1.0 - heading.w)
+            + self.at_index(dof, omega.i, h1) * heading.w;
+        let hi =
+            self.at_index(dof, f1, heading.i) * (1.0 - heading.w) + self.at_index(dof, f1, h1) * heading.w;
+        lo * (1.0 - omega.w) + hi * omega.w
+    }
+}
+
+/// Mean drift coefficients (surge, sway, yaw) per wave amplitude squared [N/m², N·m/m²].
+#[derive(Debug, Clone, PartialEq)]
+pub struct DriftTable {
+    /// [component][freq][heading], flattened.
+    values: Vec<f64>,
+    n_freq: usize,
+    n_head: usize,
+}
+
+impl DriftTable {
+    pub fn interpolate(&self, component: usize, omega: GridPoint, heading: GridPoint) -> f64 {
+        let v = |f: usize, h: usize| self.values[(component * self.n_freq + f) * self.n_head + h];
+        let f1 = (omega.i + 1).min(self.n_freq - 1);
+        let h1 = (heading.i + 1) % self.n_head;
+        let lo = v(omega.i, heading.i) * (1.0 - heading.w) + v(omega.i, h1) * heading.w;
+        let hi = v(f1, heading.i) * (1.0 - heading.w) + v(f1, h1) * heading.w;
+        lo * (1.0 - omega.w) + hi * omega.w
+    }
+}
+
+/// The hydrodynamic model of one vessel at zero speed.
+#[derive(Debug, Clone)]
+pub struct Vessel {
+    pub name: String,
+    pub scale: Option<f64>,
+    pub rho: f64,
+    pub g: f64,
+    pub lpp: f64,
+    pub breadth: f64,
+    pub draught: f64,
+    pub mass: f64,
+    pub mrb: Matrix6<f64>,
+    /// Restoring matrix C (thesis' G).
+    pub c: Matrix6<f64>,
+    /// Linear viscous damping from the file.
+    pub bv: Matrix6<f64>,
+    /// Frequency grid [rad/s], ascending.
+    pub omega: Vec<f64>,
+    /// Heading grid [rad], ascending over [0, 2π), equally spaced.
+    pub headings: Vec<f64>,
+    pub added_mass: Vec<Matrix6<f64>>,
+    pub damping: Vec<Matrix6<f64>>,
+    pub force_rao: Rao,
+    pub motion_rao: Rao,
+    pub drift: Option<DriftTable>,
+    pub thrusters: ThrusterData,
+}
+
+fn matrix6(name: &str, rows: &[Vec<f64>]) -> Result<Matrix6<f64>, VesselError> {
+    if rows.len() != 6 || rows.iter().any(|r| r.len() != 6) {
+        return Err(field(name, "must be a 6×6 matrix"));
+    }
+    let m = Matrix6::from_fn(|i, j| rows[i][j]);
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(field(name, "holds a value that is not a finite number"));
+    }
+    Ok(m)
+}
+
+fn table(
+    name: &str,
+    amp: &[Vec<Vec<f64>>],
+    phase: &[Vec<Vec<f64>>],
+    n_freq: usize,
+    n_head: usize,
+) -> Result<Rao, VesselError> {
+    let shape_ok = |t: &[Vec<Vec<f64>>]| {
+        t.len() == 6
+            && t.iter()
+                .all(|f| f.len() == n_freq && f.iter().all(|h| h.len() == n_head))
+    };
+    if !shape_ok(amp) || !shape_ok(phase) {
+        return Err(field(
+            name,
+            format!("amplitude and phase_rad must be [6][{n_freq}][{n_head}]"),
+        ));
+    }
+    let mut values = Vec::with_capacity(6 * n_freq * n_head);
+    for dof in 0..6 {
+        for f in 0..n_freq {
+            for h in 0..n_head {
+                let (a, p) = (amp[dof][f][h], phase[dof][f][h]);
+                if !a.is_finite() || !p.is_finite() {
+                    return Err(field(
+                        name,
+                        format!("dof {dof}, frequency {f}, heading {h} is not finite"),
+                    ));
+                }
+                values.push(Complex::from_polar(a, p));
+            }
+        }
+    }
+    Ok(Rao {
+        values,
+        n_freq,
+        n_head,
+    })
+}
+
+impl Vessel {
+    /// CSAD, embedded.
+    pub fn csad() -> Self {
+        Self::from_json(CSAD_JSON).expect("the embedded CSAD data is valid")
+    }
+
+    /// Reads and checks a vessel file's contents.
+    pub fn from_json(text: &str) -> Result<Self, VesselError> {
+        let f: VesselFile = serde_json::from_str(text).map_err(|e| VesselError::Parse(e.to_string()))?;
+        let n_freq = f.frequencies_rad_s.len();
+        let n_head = f.headings_deg.len();
+        if n_freq < 2 {
+            return Err(field("frequencies_rad_s", "needs at least 2 frequencies"));
+        }
+        if f.frequencies_rad_s
+            .windows(2)
+            .any(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater))
+            || f.frequencies_rad_s[0].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+        {
+            return Err(field(
+                "frequencies_rad_s",
+                "must be positive and strictly ascending",
+            ));
+        }
+        if n_head < 2 {
+            return Err(field("headings_deg", "needs at least 2 headings"));
+        }
+        let step = 360.0 / n_head as f64;
+        if f.headings_deg
+            .iter()
+            .enumerate()
+            .any(|(i, h)| (h - i as f64 * step).abs() > 1e-9)
+        {
+            return Err(field(
+                "headings_deg",
+                format!("must be 0, {step}, … equally spaced over 360 deg"),
+            ));
+        }
+        let mats = |name: &str, v: &[Vec<Vec<f64>>]| -> Result<Vec<Matrix6<f64>>, VesselError> {
+            if v.len() != n_freq {
+                return Err(field(
+                    name,
+                    format!("must hold one 6×6 matrix per frequency ({n_freq})"),
+                ));
+            }
+            v.iter()
+                .enumerate()
+                .map(|(k, m)| matrix6(&format!("{name}[{k}]"), m))
+                .collect()
+        };
+        let added_mass = mats("added_mass", &f.added_mass)?;
+        let damping = mats("damping", &f.damping)?;
+        let force_rao = table(
+            "force_rao",
+            &f.force_rao.amplitude,
+            &f.force_rao.phase_rad,
+            n_freq,
+            n_head,
+        )?;
+        let motion_rao = table(
+            "motion_rao",
+            &f.motion_rao.amplitude,
+            &f.motion_rao.phase_rad,
+            n_freq,
+            n_head,
+        )?;
+        let drift = match &f.drift {
+            None => None,
+            Some(d) => {
+                let mut values = Vec::with_capacity(3 * n_freq * n_head);
+                for (name, t) in [
+                    ("drift.surge", &d.surge),
+                    ("drift.sway", &d.sway),
+                    ("drift.yaw", &d.yaw),
+                ] {
+                    if t.len() != n_freq || t.iter().any(|r| r.len() != n_head) {
+                        return Err(field(name, format!("must be [{n_freq}][{n_head}]")));
+                    }
+                    values.extend(t.iter().flatten().copied());
+                }
+                Some(DriftTable {
+                    values,
+                    n_freq,
+                    n_head,
+                })
+            }
+        };
+        let t = &f.thrusters;
+        let n = t.positions_m.len();
+        if n == 0 || t.azimuth_rad.len() != n || t.k.len() != n {
+            return Err(field(
+                "thrusters",
+                "positions_m, azimuth_rad and k must have one entry per thruster",
+            ));
+        }
+        for (name, v) in [
+            ("rho", f.rho),
+            ("g", f.g),
+            ("main_particulars.mass_kg", f.main_particulars.mass_kg),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(field(name, "must be a positive number"));
+            }
+        }
+        let vessel = Self {
+            name: f.name,
+            scale: f.scale,
+            rho: f.rho,
+            g: f.g,
+            lpp: f.main_particulars.lpp_m,
+            breadth: f.main_particulars.breadth_m,
+            draught: f.main_particulars.draught_m,
+            mass: f.main_particulars.mass_kg,
+            mrb: matrix6("mrb", &f.mrb)?,
+            c: matrix6("c", &f.c)?,
+            bv: matrix6("bv", &f.bv)?,
+            omega: f.frequencies_rad_s,
+            headings: (0..n_head).map(|i| (i as f64 * step).to_radians()).collect(),
+            added_mass,
+            damping,
+            force_rao,
+            motion_rao,
+            drift,
+            thrusters: f.thrusters,
+        };
+        if vessel.mrb.symmetric_eigenvalues().min() <= 0.0 {
+            return Err(field("mrb", "must be positive definite"));
+        }
+        Ok(vessel)
+    }
+
+    /// Lowest and highest frequency of the data [rad/s].
+    pub fn frequency_range(&self) -> (f64, f64) {
+        (self.omega[0], self.omega[self.omega.len() - 1])
+    }
+
+    /// Grid position of ω, or None outside the data's range.
+    pub fn frequency_point(&self, omega: f64) -> Option<GridPoint> {
+        let (lo, hi) = self.frequency_range();
+        if !(omega >= lo && omega <= hi) {
+            return None;
+        }
+        let i = self
+            .omega
+            .partition_point(|&w| w <= omega)
+            .saturating_sub(1)
+            .min(self.omega.len() - 2);
+        let w = (omega - self.omega[i]) / (self.omega[i + 1] - self.omega[i]);
+        Some(GridPoint { i, w })
+    }
+
+    /// Grid position of a relative heading β [rad] (any value; wrapped to [0, 2π)).
+    pub fn heading_point(&self, beta: f64) -> GridPoint {
+        let step = std::f64::consts::TAU / self.headings.len() as f64;
+        let x = beta.rem_euclid(std::f64::consts::TAU) / step;
+        let i = (x.floor() as usize) % self.headings.len();
+        GridPoint { i, w: x - x.floor() }
+    }
+
+    /// A(ω) by linear interpolation (clamped at the ends).
+    pub fn added_mass_at(&self, omega: f64) -> Matrix6<f64> {
+        self.interpolate_matrix(&self.added_mass, omega)
+    }
+
+    /// B(ω) by linear interpolation (clamped at the ends).
+    pub fn damping_at(&self, omega: f64) -> Matrix6<f64> {
+        self.interpolate_matrix(&self.damping, omega)
+    }
+
+    fn interpolate_matrix(&self, m: &[Matrix6<f64>], omega: f64) -> Matrix6<f64> {
+        let (lo, hi) = self.frequency_range();
+        let p = self
+            .frequency_point(omega.clamp(lo, hi))
+            .expect("clamped into range");
+        m[p.i] * (1.0 - p.w) + m[(p.i + 1).min(m.len() - 1)] * p.w
+    }
+
+    /// Steady-state response to a unit-amplitude regular wave from the frequency-domain
+    /// equation of motion X = [−ω²(MRB + A(ω)) + iω(B(ω) + B_extra) + C]⁻¹ F(ω, β)
+    /// (Faltinsen 1990 ch. 3; the check the design notes describe).
+    pub fn frequency_response(
+        &self,
+        omega: f64,
+        beta: f64,
+        b_extra: &Matrix6<f64>,
+    ) -> Option<Vector6<Complex<f64>>> {
+        let fp = self.frequency_point(omega)?;
+        let hp = self.heading_point(beta);
+        let f = Vector6::from_fn(|i, _| self.force_rao.interpolate(i, fp, hp));
+        let m = (self.mrb + self.added_mass_at(omega)).map(|v| Complex::new(v, 0.0));
+        let b = (self.damping_at(omega) + b_extra).map(|v| Complex::new(0.0, omega * v));
+        let k = self.c.map(|v| Complex::new(v, 0.0)) - m * Complex::new(omega * omega, 0.0) + b;
+        k.lu().solve(&f)
+    }
+
+    /// Equivalent linear roll damping added to B44 so that the frequency-domain roll response
+    /// matches the roll motion RAO of the data near roll resonance.
+    ///
+    /// The data's roll RAO contains viscous roll damping the file does not list (design notes;
+    /// vessels/README.md). We take one constant B44 (N·m·s/rad) that minimises the squared error
+    /// of |roll| over the frequencies within ±25 % of the roll natural frequency, at the
+    /// headings 60°, 90° and 120° where roll is excited; golden-section search on [0, 100].
+    pub fn calibrate_roll_damping(&self) -> RollCalibration {
+        let (_, wn) = self.natural_period(3);
+        let freqs: Vec<usize> = (0..self.omega.len())
+            .filter(|&k| (self.omega[k] / wn - 1.0).abs() <= 0.25)
+            .collect();
+        let headings = [60f64, 90.0, 120.0].map(f64::to_radians);
+        let cost = |b44: f64| -> f64 {
+            let mut extra = self.bv;
+            extra[(3, 3)] += b44;
+            let mut sum = 0.0;
+            for &k in &freqs {
+                for &beta in &headings {
+                    let x = self
+                        .frequency_response(self.omega[k], beta, &extra)
+                        .expect("grid frequency");
+                    let hp = self.heading_point(beta);
+                    let target = self
+                        .motion_rao
+                        .interpolate(3, GridPoint { i: k, w: 0.0 }, hp)
+                        .norm();
+                    sum += (x[3].norm() - target).powi(2);
+                }
+            }
+            sum
+        };
+        let (mut a, mut b) = (0.0f64, 100.0f64);
+        let r = (5f64.sqrt() - 1.0) / 2.0;
+        let (mut c, mut d) = (b - r * (b - a), a + r * (b - a));
+        let (mut fc, mut fd) = (cost(c), cost(d));
+        while b - a > 1e-4 {
+            if fc < fd {
+                b = d;
+                d = c;
+                fd = fc;
+                c = b - r * (b - a);
+                fc = cost(c);
+            } else {
+                a = c;
+                c = d;
+                fc = fd;
+                d = a + r * (b - a);
+                fd = cost(d);
+            }
+        }
+        let b44 = 0.5 * (a + b);
+        RollCalibration {
+            b44_added: b44,
+            natural_frequency: wn,
+            frequencies: freqs.iter().map(|&k| self.omega[k]).collect(),
+            rms_error: (cost(b44) / (freqs.len() * headings.len()) as f64).sqrt(),
+        }
+    }
+
+    /// Uncoupled natural period of DOF `dof` [s] and frequency [rad/s]:
+    /// ωn = √(C_ii / (MRB_ii + A_ii(ωn))), solved by fixed-point iteration on ωn.
+    pub fn natural_period(&self, dof: usize) -> (f64, f64) {
+        let mut wn = 1.0;
+        for _ in 0..200 {
+            let m = self.mrb[(dof, dof)] + self.added_mass_at(wn)[(dof, dof)];
+            let next = (self.c[(dof, dof)] / m).sqrt();
+            if (next - wn).abs() < 1e-12 {
+                break;
+            }
+            wn = next;
+        }
+        (std::f64::consts::TAU / wn, wn)
+    }
+}
+
+/// The result of [`Vessel::calibrate_roll_damping`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct RollCalibration {
+    /// Added roll damping [N·m·s/rad].
+    pub b44_added: f64,
+    /// Roll natural frequency used to choose the band [rad/s].
+    pub natural_frequency: f64,
+    pub frequencies: Vec<f64>,
+    /// RMS error of |roll| per unit wave amplitude after calibration [rad/m].
+    pub rms_error: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csad_loads_with_its_grids() {
+        let v = Vessel::csad();
+        assert_eq!(v.omega.len(), 47);
+        assert_eq!(v.headings.len(), 36);
+        assert_eq!(v.thrusters.positions_m.len(), 6);
+        let (lo, hi) = v.frequency_range();
+        assert!((lo - 0.2094395).abs() < 1e-7 && (hi - 9.363913).abs() < 1e-6);
+    }
+
+    #[test]
+    fn interpolation_reproduces_grid_points_and_wraps_heading() {
+        let v = Vessel::csad();
+        let fp = v.frequency_point(v.omega[30]).unwrap();
+        let hp = v.heading_point(std::f64::consts::PI); // 180°: grid index 18
+        let direct = v.force_rao.at_index(2, 30, 18);
+        assert!((v.force_rao.interpolate(2, fp, hp) - direct).norm() < 1e-9 * direct.norm());
+        // 355° lies between 350° and 0° (index 35 and 0).
+        let hp = v.heading_point(355f64.to_radians());
+        assert_eq!(hp.i, 35);
+        assert!((hp.w - 0.5).abs() < 1e-12);
+        assert!(v.frequency_point(0.1).is_none() && v.frequency_point(10.0).is_none());
+    }
+
+    #[test]
+    fn force_raos_reproduce_motion_raos_in_heave_and_pitch() {
+        // Design notes: with this phase convention X = [−ω²(M+A) + iωB + C]⁻¹ F gives the motion
+        // RAO in heave and pitch. Checked where the response is not tiny (|X| > 1 % of the
+        // long-wave value) at head, beam and quartering seas. Bv is included: it has no heave or
+        // pitch terms, so it changes nothing there.
+        let v = Vessel::csad();
+        for beta in [0.0f64, 45.0, 90.0, 135.0, 180.0].map(f64::to_radians) {
+            let hp = v.heading_point(beta);
+            for k in 0..v.omega.len() {
+                let x = v.frequency_response(v.omega[k], beta, &v.bv).unwrap();
+                let fp = GridPoint { i: k, w: 0.0 };
+                for dof in [2usize, 4] {
+                    let target = v.motion_rao.interpolate(dof, fp, hp);
+                    let scale = if dof == 2 { 1.0 } else { 0.05 };
+                    if target.norm() > 0.01 * scale {
+                        let err = (x[dof] - target).norm() / target.norm();
+                        assert!(
+                            err < 0.02,
+                            "dof {dof} beta {beta:.2} omega {:.3}: {err:.4}",
+                            v.omega[k]
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn natural_periods_are_those_of_the_hull() {
+        // Fixed-point values (vessels/README.md): heave 1.064 s, roll 1.481 s, pitch 1.034 s.
+        let v = Vessel::csad();
+        for (dof, t) in [(2, 1.064), (3, 1.481), (4, 1.034)] {
+            let (tn, _) = v.natural_period(dof);
+            assert!((tn - t).abs() < 0.002, "dof {dof}: {tn}");
+        }
+    }
+
+    #[test]
+    fn roll_damping_is_calibrated_against_the_roll_rao() {
+        // The design notes find 9–12 N·m·s missing between 3.7 and 5.3 rad/s; one constant should
+        // land in that band and bring the roll peak within 10 %.
+        let v = Vessel::csad();
+        let cal = v.calibrate_roll_damping();
+        assert!((5.0..15.0).contains(&cal.b44_added), "{cal:?}");
+        let mut extra = v.bv;
+        extra[(3, 3)] += cal.b44_added;
+        let beta = 90f64.to_radians();
+        let hp = v.heading_point(beta);
+        let (peak_k, peak) = (0..v.omega.len())
+            .map(|k| {
+                (
+                    k,
+                    v.motion_rao.interpolate(3, GridPoint { i: k, w: 0.0 }, hp).norm(),
+                )
+            })
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        let x = v.frequency_response(v.omega[peak_k], beta, &extra).unwrap();
+        assert!(
+            (x[3].norm() / peak - 1.0).abs() < 0.10,
+            "roll peak {} vs RAO {peak}",
+            x[3].norm()
+        );
+    }
+
+    #[test]
+    fn a_broken_vessel_file_names_the_field() {
+        let mut v: serde_json::Value = serde_json::from_str(CSAD_JSON).unwrap();
+        v["mrb"] = serde_json::json!([[1.0, 0.0], [0.0, 1.0]]);
+        let e = Vessel::from_json(&v.to_string()).unwrap_err().to_string();
+        assert!(e.contains("mrb") && e.contains("6×6"), "{e}");
+        let mut v: serde_json::Value = serde_json::from_str(CSAD_JSON).unwrap();
+        v["frequencies_rad_s"][3] = serde_json::json!(0.0);
+        let e = Vessel::from_json(&v.to_string()).unwrap_err().to_string();
+        assert!(e.contains("frequencies_rad_s"), "{e}");
+        let mut v: serde_json::Value = serde_json::from_str(CSAD_JSON).unwrap();
+        v.as_object_mut().unwrap().remove("thrusters");
+        let e = Vessel::from_json(&v.to_string()).unwrap_err().to_string();
+        assert!(e.contains("thrusters"), "{e}");
+    }
+}
