@@ -103,6 +103,21 @@ pub struct GridPoint {
     w: f64,
 }
 
+impl GridPoint {
+    /// Exactly on grid point `i`.
+    pub fn at(i: usize) -> Self {
+        Self { i, w: 0.0 }
+    }
+    /// The lower grid index.
+    pub fn index(&self) -> usize {
+        self.i
+    }
+    /// Weight of the upper neighbour, in [0, 1).
+    pub fn weight(&self) -> f64 {
+        self.w
+    }
+}
+
 impl Rao {
     fn at_index(&self, dof: usize, f: usize, h: usize) -> Complex<f64> {
         self.values[(dof * self.n_freq + f) * self.n_head + h]
