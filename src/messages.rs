@@ -54,6 +54,9 @@ impl Vector3 {
     pub fn new(x: f64, y: f64, z: f64) -> Self {
         Self { x, y, z }
     }
+    pub fn from_arr(v: [f64; 3]) -> Self {
+        Self::new(v[0], v[1], v[2])
+    }
     pub fn to_array(self) -> [f64; 3] {
         [self.x, self.y, self.z]
     }

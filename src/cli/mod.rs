@@ -1,6 +1,7 @@
 //! Subcommands. Each is a thin shell over a library stage: parse flags, call, report.
 
 mod inspect;
+mod simulate;
 
 use std::process::ExitCode;
 
@@ -19,6 +20,8 @@ enum Command {
     /// Show what recordings hold: per topic the schema, count, rate, time span and values;
     /// attachments and metadata.
     Inspect(inspect::Args),
+    /// Simulate CSAD in DP in a regular or irregular long-crested sea, with IMUs, to labelled MCAP.
+    Simulate(Box<simulate::Args>),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -26,6 +29,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
         Command::Inspect(args) => inspect::run(&args),
+        Command::Simulate(args) => simulate::run(&args),
     }
 }
 

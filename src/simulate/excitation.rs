@@ -130,9 +130,8 @@ impl WaveLoads {
             }
             let phi = c.omega * t - c.wave_number * along + c.phase;
             let e = Complex::from_polar(c.amplitude, phi);
-            for j in 0..6 {
-                let f = c.lower[j] * (1.0 - w) + c.upper[j] * w;
-                tau[j] += (f * e).re;
+            for (t, (lo, hi)) in tau.iter_mut().zip(c.lower.iter().zip(&c.upper)) {
+                *t += ((lo * (1.0 - w) + hi * w) * e).re;
             }
             if self.with_drift {
                 let a2 = c.amplitude * c.amplitude;

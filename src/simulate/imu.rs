@@ -371,8 +371,8 @@ mod tests {
         let mut sum2 = [0.0; 3];
         for _ in 0..n {
             let s = m.sample(&[0.0; 6], &[0.0; 6], &[0.0; 6], G, 0.01, &mut rng);
-            for k in 0..3 {
-                sum2[k] += (s.specific_force[k] - ideal.specific_force[k]).powi(2);
+            for (k, acc) in sum2.iter_mut().enumerate() {
+                *acc += (s.specific_force[k] - ideal.specific_force[k]).powi(2);
             }
         }
         let want = ImuNoise::thesis().accel_std_m_s2;

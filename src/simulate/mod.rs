@@ -3,8 +3,13 @@
 //! Pure physics modules (waves, vessel, excitation, fluid memory, IMU, DP) and a thin MCAP
 //! adapter.
 
+pub mod case;
+pub mod dp;
+pub mod dynamics;
 pub mod excitation;
 pub mod imu;
 pub mod kinematics;
+pub mod memory;
+pub mod output;
 pub mod vessel;
 pub mod waves;

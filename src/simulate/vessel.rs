@@ -429,63 +429,92 @@ impl Vessel {
         k.lu().solve(&f)
     }
 
-    /// Equivalent linear roll damping added to B44 so that the frequency-domain roll response
-    /// matches the roll motion RAO of the data near roll resonance.
-    ///
-    /// The data's roll RAO contains viscous roll damping the file does not list (design notes;
-    /// vessels/README.md). We take one constant B44 (N·m·s/rad) that minimises the squared error
-    /// of |roll| over the frequencies within ±25 % of the roll natural frequency, at the
-    /// headings 60°, 90° and 120° where roll is excited; golden-section search on [0, 100].
-    pub fn calibrate_roll_damping(&self) -> RollCalibration {
-        let (_, wn) = self.natural_period(3);
-        let freqs: Vec<usize> = (0..self.omega.len())
-            .filter(|&k| (self.omega[k] / wn - 1.0).abs() <= 0.25)
-            .collect();
-        let headings = [60f64, 90.0, 120.0].map(f64::to_radians);
-        let cost = |b44: f64| -> f64 {
-            let mut extra = self.bv;
-            extra[(3, 3)] += b44;
-            let mut sum = 0.0;
-            for &k in &freqs {
-                for &beta in &headings {
-                    let x = self
-                        .frequency_response(self.omega[k], beta, &extra)
-                        .expect("grid frequency");
-                    let hp = self.heading_point(beta);
-                    let target = self
-                        .motion_rao
-                        .interpolate(3, GridPoint { i: k, w: 0.0 }, hp)
-                        .norm();
-                    sum += (x[3].norm() - target).powi(2);
-                }
-            }
-            sum
-        };
-        let (mut a, mut b) = (0.0f64, 100.0f64);
-        let r = (5f64.sqrt() - 1.0) / 2.0;
-        let (mut c, mut d) = (b - r * (b - a), a + r * (b - a));
-        let (mut fc, mut fd) = (cost(c), cost(d));
-        while b - a > 1e-4 {
-            if fc < fd {
-                b = d;
-                d = c;
-                fd = fc;
-                c = b - r * (b - a);
-                fc = cost(c);
+    /// |roll| per unit wave amplitude from the frequency-domain equation with `b44` added to
+    /// the viscous roll damping.
+    fn roll_response(&self, omega: f64, beta: f64, b44: f64) -> f64 {
+        let mut extra = self.bv;
+        extra[(3, 3)] += b44;
+        self.frequency_response(omega, beta, &extra)
+            .map_or(0.0, |x| x[3].norm())
+    }
+
+    /// The extra linear B44 that makes the frequency-domain roll equal |target| (bisection;
+    /// roll falls monotonically with damping). None when even zero damping is too little.
+    fn roll_damping_needed(&self, omega: f64, beta: f64, target: f64) -> Option<f64> {
+        let f = |b: f64| self.roll_response(omega, beta, b) - target;
+        if f(0.0) <= 0.0 {
+            return None;
+        }
+        let (mut lo, mut hi) = (0.0, 200.0);
+        if f(hi) > 0.0 {
+            return None;
+        }
+        for _ in 0..50 {
+            let m = 0.5 * (lo + hi);
+            if f(m) > 0.0 {
+                lo = m;
             } else {
-                a = c;
-                c = d;
-                fc = fd;
-                d = a + r * (b - a);
-                fd = cost(d);
+                hi = m;
             }
         }
-        let b44 = 0.5 * (a + b);
+        Some(0.5 * (lo + hi))
+    }
+
+    /// Roll damping calibrated against the roll motion RAO of the data.
+    ///
+    /// The data's roll RAO holds viscous roll damping the file does not list (design notes;
+    /// vessels/README.md). Solving, per heading and frequency, for the extra linear B44 that
+    /// reproduces the RAO shows that it grows with the roll velocity amplitude ω|H| rather
+    /// than being one constant (at 4.1 rad/s: 5.9 N·m·s at 45°, 9.6 at 90°, where |H| is 1.5×
+    /// larger): the signature of a linearised quadratic (eddy-making) roll damping (Himeno
+    /// 1981; Faltinsen 1990 §5). We fit B_needed = b_lin + b_q·ω|H| by least squares over the
+    /// headings 30–150° and the frequencies within [0.75, 1.25]·ω_n, then turn b_q into a
+    /// quadratic coefficient B₂ (moment B₂|p|p) through the equivalent linearisation of a
+    /// harmonic roll at the reference wave amplitude ζ_ref: B_eq = 8/(3π)·B₂·ω φₐ (Faltinsen
+    /// 1990 eq. 5.?; Journée & Massie 2001 eq. 6.37), φₐ = ζ_ref|H|, so B₂ = 3π b_q/(8 ζ_ref).
+    /// The RAO does not say at which wave amplitude it was linearised; ζ_ref = 0.01 m (model
+    /// scale, 0.9 m full scale) is our choice, inside the sea states the project simulates.
+    pub fn calibrate_roll_damping(&self) -> RollCalibration {
+        let (_, wn) = self.natural_period(3);
+        let reference_amplitude = 0.01;
+        let mut rows = Vec::new();
+        for k in 0..self.omega.len() {
+            let omega = self.omega[k];
+            if !(0.75 * wn..=1.25 * wn).contains(&omega) {
+                continue;
+            }
+            for beta_deg in (30..=150).step_by(15) {
+                let beta = f64::from(beta_deg).to_radians();
+                let target = self
+                    .motion_rao
+                    .interpolate(3, GridPoint::at(k), self.heading_point(beta))
+                    .norm();
+                if let Some(b) = self.roll_damping_needed(omega, beta, target) {
+                    rows.push((omega * target, b));
+                }
+            }
+        }
+        // Least squares for b = b_lin + b_q x, x = ω|H|.
+        let n = rows.len() as f64;
+        let (sx, sy) = rows.iter().fold((0.0, 0.0), |a, r| (a.0 + r.0, a.1 + r.1));
+        let (mx, my) = (sx / n, sy / n);
+        let sxx: f64 = rows.iter().map(|r| (r.0 - mx).powi(2)).sum();
+        let sxy: f64 = rows.iter().map(|r| (r.0 - mx) * (r.1 - my)).sum();
+        let b_q = (sxy / sxx).max(0.0);
+        let linear = (my - b_q * mx).max(0.0);
+        let rms = (rows
+            .iter()
+            .map(|r| (linear + b_q * r.0 - r.1).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt();
         RollCalibration {
-            b44_added: b44,
+            linear,
+            quadratic: 3.0 * std::f64::consts::PI * b_q / (8.0 * reference_amplitude),
+            reference_amplitude,
             natural_frequency: wn,
-            frequencies: freqs.iter().map(|&k| self.omega[k]).collect(),
-            rms_error: (cost(b44) / (freqs.len() * headings.len()) as f64).sqrt(),
+            points: rows.len(),
+            rms_residual: rms,
         }
     }
 
@@ -505,16 +534,28 @@ impl Vessel {
     }
 }
 
-/// The result of [`Vessel::calibrate_roll_damping`].
+/// The result of [`Vessel::calibrate_roll_damping`]: roll moment −(linear·p + quadratic·|p|p).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RollCalibration {
-    /// Added roll damping [N·m·s/rad].
-    pub b44_added: f64,
+    /// Added linear roll damping [N·m·s/rad].
+    pub linear: f64,
+    /// Quadratic roll damping B₂ [N·m·s²/rad²].
+    pub quadratic: f64,
+    /// Wave amplitude at which the data's RAO is taken to be linearised [m].
+    pub reference_amplitude: f64,
     /// Roll natural frequency used to choose the band [rad/s].
     pub natural_frequency: f64,
-    pub frequencies: Vec<f64>,
-    /// RMS error of |roll| per unit wave amplitude after calibration [rad/m].
-    pub rms_error: f64,
+    /// Heading–frequency points of the fit.
+    pub points: usize,
+    /// RMS residual of the fitted damping [N·m·s/rad].
+    pub rms_residual: f64,
+}
+
+impl RollCalibration {
+    /// Equivalent linear damping at roll velocity amplitude `p_amp` [rad/s] of a harmonic roll.
+    pub fn equivalent(&self, p_amp: f64) -> f64 {
+        self.linear + 8.0 / (3.0 * std::f64::consts::PI) * self.quadratic * p_amp
+    }
 }
 
 #[cfg(test)]
@@ -585,30 +626,31 @@ mod tests {
 
     #[test]
     fn roll_damping_is_calibrated_against_the_roll_rao() {
-        // The design notes find 9–12 N·m·s missing between 3.7 and 5.3 rad/s; one constant should
-        // land in that band and bring the roll peak within 10 %.
+        // With the calibrated damping linearised at the reference amplitude (a fixed point in
+        // the roll amplitude), the frequency-domain roll is within 10 % of the data's RAO near
+        // resonance at quartering and beam seas.
         let v = Vessel::csad();
         let cal = v.calibrate_roll_damping();
-        assert!((5.0..15.0).contains(&cal.b44_added), "{cal:?}");
-        let mut extra = v.bv;
-        extra[(3, 3)] += cal.b44_added;
-        let beta = 90f64.to_radians();
-        let hp = v.heading_point(beta);
-        let (peak_k, peak) = (0..v.omega.len())
-            .map(|k| {
-                (
-                    k,
-                    v.motion_rao.interpolate(3, GridPoint { i: k, w: 0.0 }, hp).norm(),
-                )
-            })
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-            .unwrap();
-        let x = v.frequency_response(v.omega[peak_k], beta, &extra).unwrap();
-        assert!(
-            (x[3].norm() / peak - 1.0).abs() < 0.10,
-            "roll peak {} vs RAO {peak}",
-            x[3].norm()
-        );
+        assert!(cal.linear >= 0.0 && cal.quadratic > 0.0, "{cal:?}");
+        for beta_deg in [45.0f64, 90.0, 135.0] {
+            let beta = beta_deg.to_radians();
+            for omega in [3.7f64, 4.1, 4.6, 5.3] {
+                let target = v
+                    .motion_rao
+                    .interpolate(3, v.frequency_point(omega).unwrap(), v.heading_point(beta))
+                    .norm();
+                let mut amp = target;
+                for _ in 0..50 {
+                    let b = cal.equivalent(omega * cal.reference_amplitude * amp);
+                    amp = v.roll_response(omega, beta, b);
+                }
+                let err = (amp / target - 1.0).abs();
+                assert!(
+                    err < 0.10,
+                    "β {beta_deg} ω {omega}: {amp:.3} vs {target:.3} ({cal:?})"
+                );
+            }
+        }
     }
 
     #[test]

@@ -1,0 +1,234 @@
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{bail, Context};
+use seastate::recording::WriterOptions;
+use seastate::simulate::case::{CaseConfig, DpCase, Record, SeaConfig, VesselModel};
+use seastate::simulate::imu::{ImuNoise, Rig};
+use seastate::simulate::output::simulate_to_file;
+use seastate::simulate::vessel::Vessel;
+use seastate::simulate::waves::{Realisation, Spectrum};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Output MCAP file.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Replace an existing output file.
+    #[arg(long)]
+    force: bool,
+    /// A case file (JSON, the `case.json` layout of docs/simulate.md); flags below are ignored.
+    #[arg(long, value_name = "FILE")]
+    case: Option<PathBuf>,
+    /// A vessel data file in the layout of vessels/csad.json (default: CSAD, embedded).
+    #[arg(long, value_name = "FILE")]
+    vessel: Option<PathBuf>,
+    /// An IMU rig file (JSON: {"imus": [...]}; default: Table 10 of the reference thesis).
+    #[arg(long, value_name = "FILE")]
+    rig: Option<PathBuf>,
+    /// Regular wave: height H [m] (crest to trough). Give --period too.
+    #[arg(long)]
+    height: Option<f64>,
+    /// Regular wave period [s].
+    #[arg(long)]
+    period: Option<f64>,
+    /// Irregular sea: significant wave height [m]. Give --tp too.
+    #[arg(long)]
+    hs: Option<f64>,
+    /// Irregular sea: peak period [s].
+    #[arg(long)]
+    tp: Option<f64>,
+    /// Spectrum of an irregular sea: ittc or jonswap.
+    #[arg(long, default_value = "ittc")]
+    spectrum: String,
+    /// JONSWAP peak enhancement factor.
+    #[arg(long, default_value_t = 3.3)]
+    gamma: f64,
+    /// Realisation of an irregular sea: realistic (200 binned components) or thesis (5 of a 40-frequency grid).
+    #[arg(long, default_value = "realistic")]
+    realisation: String,
+    /// Relative wave direction [deg], waves going to: 0 following, 90 towards starboard, 180 head sea.
+    #[arg(long, default_value_t = 180.0)]
+    direction: f64,
+    /// Length of the record [s].
+    #[arg(long, default_value_t = 40.0)]
+    duration: f64,
+    /// Integration step [s].
+    #[arg(long, default_value_t = 0.01)]
+    dt: f64,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// IMU sample rate [Hz].
+    #[arg(long, default_value_t = 100.0)]
+    imu_rate: f64,
+    /// IMU noise: none or thesis (section 9.1.2 of the reference thesis).
+    #[arg(long, default_value = "none")]
+    noise: String,
+    /// Add the mean wave drift forces.
+    #[arg(long)]
+    drift: bool,
+    /// Simulate without the DP system (the vessel drifts freely).
+    #[arg(long)]
+    no_dp: bool,
+    /// Topics and rates: a comma list of imu, motion=HZ, co_acceleration=HZ, wave_elevation=HZ,
+    /// pose=HZ, measurement=HZ, dp=HZ; topics not named are left out. Default: everything.
+    #[arg(long)]
+    record: Option<String>,
+}
+
+/// Parses `--record`.
+pub fn parse_record(spec: &str) -> anyhow::Result<Record> {
+    let mut r = Record {
+        imu: false,
+        motion_hz: 0.0,
+        co_acceleration_hz: 0.0,
+        wave_elevation_hz: 0.0,
+        pose_hz: 0.0,
+        measurement_hz: 0.0,
+        dp_hz: 0.0,
+    };
+    for item in spec.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let (name, rate) = match item.split_once('=') {
+            Some((n, v)) => (
+                n,
+                Some(
+                    v.parse::<f64>()
+                        .with_context(|| format!("--record: {item}: the rate is not a number"))?,
+                ),
+            ),
+            None => (item, None),
+        };
+        let d = Record::default();
+        let slot = match name {
+            "imu" => {
+                r.imu = true;
+                continue;
+            }
+            "motion" => (&mut r.motion_hz, d.motion_hz),
+            "co_acceleration" => (&mut r.co_acceleration_hz, d.co_acceleration_hz),
+            "wave_elevation" => (&mut r.wave_elevation_hz, d.wave_elevation_hz),
+            "pose" => (&mut r.pose_hz, d.pose_hz),
+            "measurement" => (&mut r.measurement_hz, d.measurement_hz),
+            "dp" => (&mut r.dp_hz, d.dp_hz),
+            other => bail!("--record: unknown topic {other:?} (imu, motion, co_acceleration, wave_elevation, pose, measurement, dp)"),
+        };
+        *slot.0 = rate.unwrap_or(slot.1);
+    }
+    Ok(r)
+}
+
+fn case_from_flags(a: &Args) -> anyhow::Result<CaseConfig> {
+    let sea = match (a.height, a.period, a.hs, a.tp) {
+        (Some(h), Some(t), None, None) => SeaConfig::Regular {
+            height_m: h,
+            period_s: t,
+            direction_deg: a.direction,
+            phase_rad: 0.0,
+        },
+        (None, None, Some(hs), Some(tp)) => {
+            let spectrum = match a.spectrum.as_str() {
+                "ittc" => Spectrum::Ittc { hs, tp },
+                "jonswap" => Spectrum::Jonswap {
+                    hs,
+                    tp,
+                    gamma: a.gamma,
+                },
+                other => bail!("--spectrum: unknown spectrum {other:?} (ittc or jonswap)"),
+            };
+            let realisation = match a.realisation.as_str() {
+                "realistic" => Realisation::REALISTIC,
+                "thesis" => Realisation::THESIS,
+                other => bail!("--realisation: unknown realisation {other:?} (realistic or thesis)"),
+            };
+            SeaConfig::Irregular {
+                spectrum,
+                realisation,
+                direction_deg: a.direction,
+            }
+        }
+        (None, None, None, None) => {
+            bail!("no sea: give --height and --period (regular) or --hs and --tp (irregular), or --case FILE")
+        }
+        _ => bail!("give either --height and --period (regular wave) or --hs and --tp (irregular sea)"),
+    };
+    let mut rig = match &a.rig {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
+            serde_json::from_str::<Rig>(&text).with_context(|| format!("{}: not a rig file", p.display()))?
+        }
+        None => Rig::thesis_table_10(),
+    };
+    match a.noise.as_str() {
+        "none" => {}
+        "thesis" => rig = rig.with_noise(ImuNoise::thesis()),
+        other => bail!("--noise: unknown noise model {other:?} (none or thesis)"),
+    }
+    Ok(CaseConfig {
+        id: a
+            .output
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        duration_s: a.duration,
+        dt_s: a.dt,
+        seed: a.seed,
+        epoch_ns: 0,
+        sea,
+        drift: a.drift,
+        dp: DpCase {
+            enabled: !a.no_dp,
+            ..DpCase::default()
+        },
+        imu_rate_hz: a.imu_rate,
+        rig: Some(rig),
+        record: match &a.record {
+            Some(s) => parse_record(s)?,
+            None => Record::default(),
+        },
+    })
+}
+
+/// Loads the vessel (embedded CSAD unless a file is given) and prepares its physics.
+pub fn load_vessel(path: Option<&PathBuf>) -> anyhow::Result<VesselModel> {
+    let vessel = match path {
+        None => Vessel::csad(),
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
+            Vessel::from_json(&text).with_context(|| format!("{}", p.display()))?
+        }
+    };
+    VesselModel::prepare(vessel).map_err(anyhow::Error::msg)
+}
+
+pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
+    let case = match &a.case {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
+            serde_json::from_str::<CaseConfig>(&text)
+                .with_context(|| format!("{}: not a valid case file", p.display()))?
+        }
+        None => case_from_flags(a)?,
+    };
+    let model = load_vessel(a.vessel.as_ref())?;
+    let summary = simulate_to_file(
+        &model,
+        &case,
+        &a.output,
+        &WriterOptions::stage("simulate").force(a.force),
+    )?;
+    for w in &summary.warnings {
+        eprintln!("seastate: warning: {}: {w}", a.output.display());
+    }
+    eprintln!(
+        "{}: {} steps, Hs {} m, Tp {} s, direction {}° (sector {}), max position error {:.4} m",
+        a.output.display(),
+        summary.steps,
+        summary.hs,
+        summary.tp,
+        summary.direction_deg,
+        summary.sector,
+        summary.max_position_error_m
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,136 @@
+//! The MCAP adapter of the simulator: channels, attachments and the file, around `run_case`.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::case::{build_sea, run_case, CaseConfig, CaseError, CaseSummary, Emitted, VesselModel};
+use super::imu::Rig;
+use crate::messages::*;
+use crate::recording::{ChannelHandle, RecordingError, RecordingWriter, WriterOptions};
+
+/// A case that failed: in its set-up or physics, or in writing the file.
+#[derive(Debug, thiserror::Error)]
+pub enum SimulateError {
+    #[error(transparent)]
+    Case(#[from] CaseError),
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
+}
+
+/// What the file says about the vessel model it was simulated with.
+#[derive(Debug, Serialize)]
+struct VesselAttachment<'a> {
+    name: &'a str,
+    scale: Option<f64>,
+    lpp_m: f64,
+    breadth_m: f64,
+    draught_m: f64,
+    mass_kg: f64,
+    frequency_range_rad_s: (f64, f64),
+    roll_damping_calibration: &'a super::vessel::RollCalibration,
+    added_mass_infinite: Vec<Vec<f64>>,
+    fluid_memory_fit: Vec<FitSummary>,
+    thrusters: &'a super::vessel::ThrusterData,
+}
+
+/// One fluid-memory model's fit, as recorded in the file.
+#[derive(Debug, Serialize)]
+struct FitSummary {
+    dof: (usize, usize),
+    order: usize,
+    a_inf: f64,
+    rel_error: f64,
+    max_rel_error_wave_band: f64,
+}
+
+/// Channels of one simulated file.
+struct Channels {
+    label: ChannelHandle,
+    imus: Vec<ChannelHandle>,
+    pose: ChannelHandle,
+    measurement: ChannelHandle,
+    motion: ChannelHandle,
+    acc: ChannelHandle,
+    wave: ChannelHandle,
+    guidance: ChannelHandle,
+    observer: ChannelHandle,
+    thrust: ChannelHandle,
+}
+
+/// Simulates `case` and writes it to `path` (atomically; nothing is left behind on failure).
+pub fn simulate_to_file(
+    model: &VesselModel,
+    case: &CaseConfig,
+    path: &Path,
+    options: &WriterOptions,
+) -> Result<CaseSummary, SimulateError> {
+    // Check the sea before creating anything.
+    let (sea, ..) = build_sea(case)?;
+    let mut w = RecordingWriter::create(path, options)?;
+    let rig = case.rig.clone().unwrap_or_else(Rig::thesis_table_10);
+    let ch = Channels {
+        label: w.channel::<SeaState>("/sea_state/truth")?,
+        imus: rig
+            .imus
+            .iter()
+            .map(|i| w.channel::<Imu>(&format!("/imu/{}", i.id)))
+            .collect::<Result<_, _>>()?,
+        pose: w.channel::<PoseInFrame>("/vessel/pose")?,
+        measurement: w.channel::<PoseInFrame>("/dp/measurement")?,
+        motion: w.channel::<VesselMotion>("/truth/motion")?,
+        acc: w.channel::<BodyAcceleration>("/truth/co_acceleration")?,
+        wave: w.channel::<WaveElevation>("/truth/wave_elevation")?,
+        guidance: w.channel::<DpGuidance>("/dp/guidance")?,
+        observer: w.channel::<DpObserver>("/dp/observer")?,
+        thrust: w.channel::<DpThrust>("/dp/thrust")?,
+    };
+    let summary = run_case(model, case, |t, m| match m {
+        Emitted::Label(x) => w.write(ch.label, t, &x),
+        Emitted::Imu(i, x) => w.write(ch.imus[i], t, &x),
+        Emitted::Pose(x) => w.write(ch.pose, t, &x),
+        Emitted::Measurement(x) => w.write(ch.measurement, t, &x),
+        Emitted::Motion(x) => w.write(ch.motion, t, &x),
+        Emitted::CoAcceleration(x) => w.write(ch.acc, t, &x),
+        Emitted::WaveElevation(x) => w.write(ch.wave, t, &x),
+        Emitted::Guidance(x) => w.write(ch.guidance, t, &x),
+        Emitted::Observer(x) => w.write(ch.observer, t, &x),
+        Emitted::Thrust(x) => w.write(ch.thrust, t, &x),
+    })??;
+    let v = &model.vessel;
+    let vessel = VesselAttachment {
+        name: &v.name,
+        scale: v.scale,
+        lpp_m: v.lpp,
+        breadth_m: v.breadth,
+        draught_m: v.draught,
+        mass_kg: v.mass,
+        frequency_range_rad_s: v.frequency_range(),
+        roll_damping_calibration: &model.roll,
+        added_mass_infinite: (0..6)
+            .map(|i| (0..6).map(|j| model.a_inf[(i, j)]).collect())
+            .collect(),
+        fluid_memory_fit: model
+            .fit
+            .iter()
+            .map(|r| FitSummary {
+                dof: (r.row, r.col),
+                order: r.order,
+                a_inf: r.a_inf,
+                rel_error: r.rel_error,
+                max_rel_error_wave_band: r.max_rel_error_wave_band,
+            })
+            .collect(),
+        thrusters: &v.thrusters,
+    };
+    let t0 = case.epoch_ns;
+    w.attach_json("vessel.json", t0, &vessel)?;
+    w.attach_json("rig.json", t0, &rig)?;
+    w.attach_json(
+        "case.json",
+        t0,
+        &serde_json::json!({ "config": case, "sea_components": sea.components, "sea_direction_ned_rad": sea.direction, "summary": summary }),
+    )?;
+    w.finish()?;
+    Ok(summary)
+}
