@@ -6,6 +6,7 @@ use std::sync::OnceLock;
 
 use seastate::simulate::case::{run_case, CaseConfig, DpCase, Emitted, Record, SeaConfig, VesselModel};
 use seastate::simulate::vessel::Vessel;
+use seastate::simulate::waves::{Realisation, Spectrum};
 
 fn model() -> &'static VesselModel {
     static MODEL: OnceLock<VesselModel> = OnceLock::new();
@@ -38,6 +39,7 @@ fn case(sea: SeaConfig, duration: f64) -> CaseConfig {
         imu_rate_hz: 100.0,
         rig: None,
         record: motion_only(),
+        initial_offset: [0.0; 6],
     }
 }
 
@@ -134,5 +136,151 @@ fn regular_waves_reproduce_the_motion_raos() {
     eprintln!(
         "worst amplitude error against the motion RAOs: {:.1} %",
         100.0 * worst
+    );
+}
+
+fn calm(offset: [f64; 6], duration: f64) -> CaseConfig {
+    CaseConfig {
+        initial_offset: offset,
+        ..case(SeaConfig::Calm {}, duration)
+    }
+}
+
+/// Mean period between upward zero crossings of x − mean(x) over the first `cycles` cycles.
+fn decay_period(track: &Track, dof: usize, cycles: usize) -> f64 {
+    let xs: Vec<f64> = track.iter().map(|s| s.1[dof]).collect();
+    let tail_mean = xs[xs.len() * 3 / 4..].iter().sum::<f64>() / (xs.len() - xs.len() * 3 / 4) as f64;
+    let mut ups = Vec::new();
+    for i in 1..xs.len() {
+        let (a, b) = (xs[i - 1] - tail_mean, xs[i] - tail_mean);
+        if a < 0.0 && b >= 0.0 {
+            // Linear interpolation of the crossing time.
+            ups.push(track[i - 1].0 + (track[i].0 - track[i - 1].0) * (-a / (b - a)));
+        }
+        if ups.len() > cycles {
+            break;
+        }
+    }
+    assert!(ups.len() > cycles, "dof {dof}: only {} crossings", ups.len());
+    (ups[cycles] - ups[0]) / cycles as f64
+}
+
+#[test]
+fn free_decay_periods_are_the_natural_periods() {
+    // Released from a heave, roll or pitch offset in calm water, the hull oscillates at its
+    // natural period T = 2π √((M + A(ωn))_ii / C_ii) (uncoupled; Faltinsen 1990 §3). Within 5 %:
+    // heave and pitch are coupled through C35 and A35 and the decay is damped (a damped
+    // period is longer by 1/√(1 − ζ²), 2 % at ζ = 0.2), which the uncoupled estimate ignores.
+    let v = &model().vessel;
+    for (dof, offset) in [(2usize, 0.01), (3, 3f64.to_radians()), (4, 0.5f64.to_radians())] {
+        let mut off = [0.0; 6];
+        off[dof] = offset;
+        let (track, _) = run(&calm(off, 12.0));
+        let measured = decay_period(&track, dof, 3);
+        let (tn, _) = v.natural_period(dof);
+        eprintln!("dof {dof}: decay period {measured:.4} s, natural period {tn:.4} s");
+        assert!(
+            (measured / tn - 1.0).abs() < 0.05,
+            "dof {dof}: decay {measured:.4} s vs natural {tn:.4} s"
+        );
+    }
+}
+
+/// Welch estimate of a one-sided spectrum [m² s/rad] with Hann windows of `seg` samples and
+/// 50 % overlap, at ω_k = 2π k/(seg·dt) for k < kmax.
+fn welch(x: &[f64], dt: f64, seg: usize, kmax: usize) -> Vec<(f64, f64)> {
+    let win: Vec<f64> = (0..seg)
+        .map(|i| 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / seg as f64).cos())
+        .collect();
+    let u: f64 = win.iter().map(|w| w * w).sum::<f64>();
+    let mut acc = vec![0.0; kmax];
+    let mut count = 0;
+    let mut start = 0;
+    while start + seg <= x.len() {
+        let s = &x[start..start + seg];
+        let mean = s.iter().sum::<f64>() / seg as f64;
+        for (k, a) in acc.iter_mut().enumerate() {
+            let (mut re, mut im) = (0.0, 0.0);
+            for (i, (xi, wi)) in s.iter().zip(&win).enumerate() {
+                let ph = std::f64::consts::TAU * (k * i) as f64 / seg as f64;
+                re += (xi - mean) * wi * ph.cos();
+                im -= (xi - mean) * wi * ph.sin();
+            }
+            *a += re * re + im * im;
+        }
+        count += 1;
+        start += seg / 2;
+    }
+    // One-sided density in ω: 2·|X|²·dt / (U·2π).
+    acc.iter()
+        .enumerate()
+        .map(|(k, a)| {
+            (
+                std::f64::consts::TAU * k as f64 / (seg as f64 * dt),
+                2.0 * a / count as f64 * dt / (u * std::f64::consts::TAU),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_long_irregular_sea_has_the_requested_hs_and_tp() {
+    // 30 minutes of the realistic realisation (200 components drawn in bins): 4√m0 of the
+    // recorded elevation within 3 % of Hs (the realisation leaves 0.4 % of m0 outside its band;
+    // a 30-minute record of a sea with Tp ≈ 1.2 s holds some 1500 waves, so the sampling error of
+    // m0 is about 1/√(T·Δω_s/π) ≈ 2 % at worst), and the Welch spectrum peaks within one
+    // frequency bin (2π/60 s = 0.105 rad/s) of 2π/Tp. Each Welch ordinate of 59 half-overlapping
+    // segments still scatters by about 1/√(59·0.7) ≈ 15 %, as much as the spectrum falls two
+    // bins from its peak, so the peak is read from the spectrum smoothed over 5 bins (a
+    // 0.5 rad/s band, narrower than JONSWAP's peak).
+    let (hs, tp) = (0.05, 1.2);
+    let mut c = case(
+        SeaConfig::Irregular {
+            spectrum: Spectrum::Jonswap { hs, tp, gamma: 3.3 },
+            realisation: Realisation::REALISTIC,
+            direction_deg: 150.0,
+        },
+        1800.0,
+    );
+    c.record = Record {
+        wave_elevation_hz: 10.0,
+        motion_hz: 0.0,
+        ..motion_only()
+    };
+    let (_, emitted) = run(&c);
+    let zeta: Vec<f64> = emitted
+        .iter()
+        .filter_map(|e| {
+            if let Emitted::WaveElevation(w) = e {
+                Some(w.elevation)
+            } else {
+                None
+            }
+        })
+        .collect();
+    assert_eq!(zeta.len(), 18001);
+    let mean = zeta.iter().sum::<f64>() / zeta.len() as f64;
+    let m0 = zeta.iter().map(|z| (z - mean).powi(2)).sum::<f64>() / zeta.len() as f64;
+    let hs_rec = 4.0 * m0.sqrt();
+    eprintln!("Hs from the record: {hs_rec:.5} m (requested {hs})");
+    assert!((hs_rec / hs - 1.0).abs() < 0.03, "Hs {hs_rec}");
+    let spectrum = welch(&zeta, 0.1, 600, 200);
+    let smooth: Vec<(f64, f64)> = (2..spectrum.len() - 2)
+        .map(|k| {
+            (
+                spectrum[k].0,
+                spectrum[k - 2..=k + 2].iter().map(|s| s.1).sum::<f64>() / 5.0,
+            )
+        })
+        .collect();
+    let (w_peak, _) = smooth.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+    let wp = std::f64::consts::TAU / tp;
+    let bin = std::f64::consts::TAU / 60.0;
+    eprintln!("spectral peak {w_peak:.3} rad/s, requested {wp:.3}, bin {bin:.3}");
+    assert!((w_peak - wp).abs() <= bin, "peak {w_peak} vs {wp}");
+    let m0_spec: f64 = spectrum.iter().map(|s| s.1).sum::<f64>() * bin;
+    assert!(
+        (m0_spec / m0 - 1.0).abs() < 0.05,
+        "Welch m0 {m0_spec} vs variance {m0}"
     );
 }

@@ -186,6 +186,7 @@ fn case_from_flags(a: &Args) -> anyhow::Result<CaseConfig> {
             Some(s) => parse_record(s)?,
             None => Record::default(),
         },
+        initial_offset: [0.0; 6],
     })
 }
 

@@ -39,6 +39,8 @@ fn default_true() -> bool {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum SeaConfig {
+    /// No waves: free decay from `initial_offset`, or DP alone. Writes no sea-state label.
+    Calm {},
     Regular {
         height_m: f64,
         period_s: f64,
@@ -62,6 +64,7 @@ impl SeaConfig {
     pub fn direction_deg(&self) -> f64 {
         match self {
             Self::Regular { direction_deg, .. } | Self::Irregular { direction_deg, .. } => *direction_deg,
+            Self::Calm {} => 0.0,
         }
     }
 }
@@ -150,6 +153,9 @@ pub struct CaseConfig {
     pub rig: Option<Rig>,
     #[serde(default)]
     pub record: Record,
+    /// Displacement from the set-point at t = 0: north, east, down [m], roll, pitch, yaw [rad].
+    #[serde(default)]
+    pub initial_offset: [f64; 6],
 }
 
 /// A case that cannot be run, with the field that is wrong.
@@ -307,6 +313,24 @@ pub fn build_sea(case: &CaseConfig) -> Result<(Sea, f64, f64, SpectrumLabel, Sea
     let chi = case.sea.direction_deg().to_radians() + heading;
     let sea_err = |e| CaseError::Sea(e, case.id.clone());
     match &case.sea {
+        SeaConfig::Calm {} => {
+            let label = SpectrumLabel {
+                name: "calm".into(),
+                gamma: None,
+                components: Some(0),
+                realisation: None,
+            };
+            Ok((
+                Sea {
+                    direction: chi,
+                    components: Vec::new(),
+                },
+                0.0,
+                0.0,
+                label,
+                SeaKind::Regular,
+            ))
+        }
         SeaConfig::Regular {
             height_m,
             period_s,
@@ -454,7 +478,9 @@ pub fn run_case<E>(
     let mut dp = if case.dp.enabled {
         let mut config = DpConfig::csad(m3, d3, model.thruster_layout());
         // Notch the observer's wave filter at this sea's peak (thesis eq. 94a, 99).
-        config.observer = config.observer.with_peak_period(tp);
+        if tp > 0.0 {
+            config.observer = config.observer.with_peak_period(tp);
+        }
         let dp = DpSystem::new(config, setpoint).map_err(|e| CaseError::Field {
             id: id.into(),
             field: "dp".into(),
@@ -466,9 +492,19 @@ pub fn run_case<E>(
     };
 
     let mut y = vec![0.0; model.hull.n_states()];
-    y[ETA] = setpoint[0];
-    y[ETA + 1] = setpoint[1];
-    y[ETA + 5] = setpoint[2];
+    for (i, off) in case.initial_offset.iter().enumerate() {
+        if !off.is_finite() {
+            return Err(CaseError::Field {
+                id: id.into(),
+                field: format!("initial_offset[{i}]"),
+                problem: "must be finite".into(),
+            });
+        }
+        y[ETA + i] = *off;
+    }
+    y[ETA] += setpoint[0];
+    y[ETA + 1] += setpoint[1];
+    y[ETA + 5] += setpoint[2];
     let mut rk4 = Rk4::new(y.len());
     let mut scratch = vec![0.0; y.len()];
     let mut tau = [0.0; 6];
@@ -498,8 +534,11 @@ pub fn run_case<E>(
         valid_from: Time::from_nanos(case.epoch_ns),
         valid_to: Time::from_nanos(ns(steps as f64 * dt)),
     };
-    if let Err(e) = emit(case.epoch_ns, Emitted::Label(label.clone())) {
-        return Ok(Err(e));
+    let calm = matches!(case.sea, SeaConfig::Calm {});
+    if !calm {
+        if let Err(e) = emit(case.epoch_ns, Emitted::Label(label.clone())) {
+            return Ok(Err(e));
+        }
     }
 
     macro_rules! out {

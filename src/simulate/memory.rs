@@ -211,10 +211,11 @@ pub struct FitOptions {
     /// hull has no sharp resonance; lightly damped poles only appear when the fit bends
     /// between sparse grid points.
     pub min_damping_ratio: f64,
-    /// Weight of the passivity penalty on diagonal pairs (0: none): a Re K of
-    /// −floor · max|B| at a check point costs this times as much as a 100 % error at a
-    /// floor-level data point.
-    pub passivity_weight: f64,
+    /// Weight of the inequality constraints (0: none): passivity of diagonal pairs,
+    /// Re K(iω) ≥ 0, from a quarter of the lowest to 30 times the highest grid frequency, and
+    /// |Re K| ≤ |B(ω_max)| above the grid for every pair. A violation of floor · max|B| at a
+    /// check point costs this times as much as a 100 % error at a floor-level data point.
+    pub constraint_weight: f64,
 }
 
 impl Default for FitOptions {
@@ -232,7 +233,7 @@ impl Default for FitOptions {
             max_pole_rad_s: 100.0,
             min_decay_rad_s: 0.02,
             min_damping_ratio: 0.1,
-            passivity_weight: 1.0,
+            constraint_weight: 1.0,
         }
     }
 }
@@ -426,6 +427,14 @@ fn lstsq_svd(m: &[f64], rows: usize, cols: usize, y: &[f64]) -> Option<Vec<f64>>
 // ---------------------------------------------------------------------------------------------
 // One pair.
 
+/// A check point of the inequality constraints.
+#[derive(Debug, Clone, Copy)]
+struct Check {
+    s: C64,
+    lo: f64,
+    hi: f64,
+}
+
 /// Data, weights and constraints of one pair.
 struct PairData {
     /// s̃_k = iω_k/ω₀.
@@ -441,11 +450,10 @@ struct PairData {
     n_re: Vec<f64>,
     n_im: Vec<f64>,
     in_band: Vec<bool>,
-    /// Diagonal pair: passivity, Re K(iω) ≥ 0, is imposed on `s_check` by a hinge penalty of
-    /// weight `w_pass` per unit of Re K.
-    passive: bool,
-    s_check: Vec<C64>,
-    w_pass: f64,
+    /// Inequality constraints lo ≤ Re K(s) ≤ hi on check points, imposed by a hinge penalty
+    /// of weight `w_check` per unit of Re K.
+    checks: Vec<Check>,
+    w_check: f64,
 }
 
 /// Passivity is checked from a quarter of the lowest to this many times the highest grid
@@ -489,12 +497,33 @@ impl PairData {
             n_re: Vec::with_capacity(k),
             n_im: Vec::with_capacity(k),
             in_band: Vec::with_capacity(k),
-            passive: passive && o.passivity_weight > 0.0 && max_b > 0.0,
-            s_check: check_grid(omega).iter().map(|w| C64::new(0.0, w / w0)).collect(),
-            // A negative Re K of one floor costs as much as a 100 % error at a floor-level
-            // data point, times the option.
-            w_pass: o.passivity_weight / fb,
+            checks: Vec::new(),
+            // A violation of one floor costs as much as a 100 % error at a floor-level data
+            // point, times the option.
+            w_check: o.constraint_weight / fb,
         };
+        if o.constraint_weight > 0.0 {
+            // Diagonal: Re K ≥ 0 everywhere. Beyond the grid, where nothing is known, the
+            // damping may not exceed its magnitude at the highest frequency (B decays towards
+            // B∞ = 0): this is what keeps A∞ = A(ω) − (2/π) PV∫ B(x)/(x² − ω²) dx
+            // (Kramers–Kronig) from drifting with an invented damping tail.
+            let top = omega[k - 1];
+            let b_top = b[k - 1].abs();
+            for w in check_grid(omega) {
+                let beyond = w > top;
+                let (lo, hi) = match (passive, beyond) {
+                    (true, false) => (0.0, f64::INFINITY),
+                    (true, true) => (0.0, b_top),
+                    (false, true) => (-b_top, b_top),
+                    (false, false) => continue,
+                };
+                p.checks.push(Check {
+                    s: C64::new(0.0, w / w0),
+                    lo,
+                    hi,
+                });
+            }
+        }
         for i in 0..k {
             let w = omega[i];
             let band = w >= o.wave_band.0 && w <= o.wave_band.1;
@@ -529,9 +558,9 @@ struct Projected {
 }
 
 /// Variable projection: the best numerator and A∞ for the denominator `f`, for the weighted
-/// residual of D_fit = P(s̃)/Q(s̃) + iωA∞ against D plus, for a diagonal pair, the hinge
-/// penalty w·min(Re K, 0) on the check grid. The hinge is handled by an active set: solve,
-/// add the rows Re K = 0 where Re K < 0, solve again, until the set repeats.
+/// residual of D_fit = P(s̃)/Q(s̃) + iωA∞ against D plus the hinge penalties of the checks,
+/// w·(Re K − bound) where a bound is violated. The hinge is handled by an active set: solve,
+/// add the rows Re K = bound where a bound is violated, solve again, until the set repeats.
 fn project(data: &PairData, f: &[Factor]) -> Option<Projected> {
     let n: usize = f.iter().map(|x| x.degree()).sum();
     let nb = n - 1; // numerator coefficients
@@ -550,13 +579,25 @@ fn project(data: &PairData, f: &[Factor]) -> Option<Projected> {
     for i in 0..k {
         powers(data.s[i], &mut basis[i * nb..(i + 1) * nb]);
     }
-    let nc = if data.passive { data.s_check.len() } else { 0 };
+    let nc = data.checks.len();
     let mut check = vec![C64::new(0.0, 0.0); nc * nb];
-    for i in 0..nc {
-        powers(data.s_check[i], &mut check[i * nb..(i + 1) * nb]);
+    for (i, ch) in data.checks.iter().enumerate() {
+        powers(ch.s, &mut check[i * nb..(i + 1) * nb]);
     }
     let re_k = |x: &[f64], i: usize| -> f64 { (0..nb).map(|c| check[i * nb + c].re * x[c]).sum::<f64>() };
-    let mut active: Vec<usize> = Vec::new();
+    // Target of a violated check, None if satisfied.
+    let target = |x: &[f64], i: usize| -> Option<f64> {
+        let v = re_k(x, i);
+        let ch = &data.checks[i];
+        if v < ch.lo {
+            Some(ch.lo)
+        } else if v > ch.hi {
+            Some(ch.hi)
+        } else {
+            None
+        }
+    };
+    let mut active: Vec<(usize, f64)> = Vec::new();
     let mut x = Vec::new();
     for _ in 0..10 {
         let rt = rows + active.len();
@@ -572,10 +613,11 @@ fn project(data: &PairData, f: &[Factor]) -> Option<Projected> {
             y[2 * i] = data.w_re[i] * data.d[i].re;
             y[2 * i + 1] = data.w_im[i] * data.d[i].im;
         }
-        for (t, &e) in active.iter().enumerate() {
+        for (t, &(e, goal)) in active.iter().enumerate() {
             for c in 0..nb {
-                m[c * rt + rows + t] = data.w_pass * check[e * nb + c].re;
+                m[c * rt + rows + t] = data.w_check * check[e * nb + c].re;
             }
+            y[rows + t] = data.w_check * goal;
         }
         x = match lstsq_qr(&mut m.clone(), rt, cols, &y) {
             Some(x) => x,
@@ -584,7 +626,7 @@ fn project(data: &PairData, f: &[Factor]) -> Option<Projected> {
         if nc == 0 {
             break;
         }
-        let next: Vec<usize> = (0..nc).filter(|&i| re_k(&x, i) < 0.0).collect();
+        let next: Vec<(usize, f64)> = (0..nc).filter_map(|i| target(&x, i).map(|g| (i, g))).collect();
         if next == active {
             break;
         }
@@ -600,7 +642,7 @@ fn project(data: &PairData, f: &[Factor]) -> Option<Projected> {
         residual[2 * i + 1] = data.w_im[i] * e.im;
     }
     for i in 0..nc {
-        residual[rows + i] = data.w_pass * re_k(&num, i).min(0.0);
+        residual[rows + i] = data.w_check * target(&num, i).map_or(0.0, |g| re_k(&num, i) - g);
     }
     let cost = residual.iter().map(|v| v * v).sum::<f64>();
     cost.is_finite().then_some(Projected {
@@ -805,7 +847,7 @@ fn refine(data: &PairData, start: &[Factor], o: &FitOptions, pb: PoleBounds) -> 
             match project(data, &theta_to_factors(start, &t2)) {
                 Some(pp) if pp.cost < cur.cost => {
                     let gain = (cur.cost - pp.cost) / cur.cost.max(f64::MIN_POSITIVE);
-                    small_steps = if gain < 1e-9 { small_steps + 1 } else { 0 };
+                    small_steps = if gain < 1e-6 { small_steps + 1 } else { 0 };
                     theta = t2;
                     cur = pp;
                     lambda = (lambda / 3.0).max(1e-12);
@@ -1046,10 +1088,10 @@ fn check_inputs(
             reason: "band_weight must be > 0, the others >= 0",
         });
     }
-    if !(o.min_damping_ratio >= 0.0 && o.min_damping_ratio <= 1.0 && o.passivity_weight >= 0.0) {
+    if !(o.min_damping_ratio >= 0.0 && o.min_damping_ratio <= 1.0 && o.constraint_weight >= 0.0) {
         return Err(FitError::InvalidOptions {
-            field: "min_damping_ratio/passivity_weight",
-            reason: "need 0 <= min_damping_ratio <= 1 and passivity_weight >= 0",
+            field: "min_damping_ratio/constraint_weight",
+            reason: "need 0 <= min_damping_ratio <= 1 and constraint_weight >= 0",
         });
     }
     if !(positive(o.max_pole_rad_s) && positive(o.min_decay_rad_s)) || o.min_decay_rad_s >= o.max_pole_rad_s {
