@@ -284,3 +284,211 @@ fn a_long_irregular_sea_has_the_requested_hs_and_tp() {
         "Welch m0 {m0_spec} vs variance {m0}"
     );
 }
+
+fn irregular(hs: f64, tp: f64, direction: f64, duration: f64) -> CaseConfig {
+    case(
+        SeaConfig::Irregular {
+            spectrum: Spectrum::Jonswap { hs, tp, gamma: 3.3 },
+            realisation: Realisation::REALISTIC,
+            direction_deg: direction,
+        },
+        duration,
+    )
+}
+
+#[test]
+fn noise_free_imus_measure_the_second_derivative_of_their_position() {
+    // p_s = p + R(Θ) l (thesis eq. 23); the accelerometer must read R_s^bᵀ R_n^b (p̈_s − g^n).
+    // p̈_s by central differences of the recorded motion at 100 Hz has a truncation error of
+    // h²/12·|d⁴p/dt⁴| ≈ (0.01²/12)·ω²·|p̈| ≈ 7e-4·|p̈| at ω = 9 rad/s, the top of the sea: the
+    // dynamic part of the reading must agree to 1 % RMS.
+    let mut c = irregular(0.06, 1.3, 120.0, 20.0);
+    c.record = Record {
+        imu: true,
+        ..motion_only()
+    };
+    let (track, emitted) = run(&c);
+    let rig = seastate::simulate::imu::Rig::thesis_table_10();
+    for (i, spec) in rig.imus.iter().enumerate() {
+        let readings: Vec<[f64; 3]> = emitted
+            .iter()
+            .filter_map(|e| match e {
+                Emitted::Imu(k, m) if *k == i => Some(m.linear_acceleration.to_array()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(readings.len(), track.len());
+        let r_bs = spec.sensor_to_body();
+        let lever = spec.lever();
+        let pos = |k: usize| {
+            let e = track[k].1;
+            nalgebra::Vector3::new(e[0], e[1], e[2])
+                + seastate::simulate::kinematics::rotation(e[3], e[4], e[5]) * lever
+        };
+        let h = 0.01;
+        let (mut err2, mut sig2) = (0.0, 0.0);
+        let mean = readings
+            .iter()
+            .fold([0.0; 3], |a, r| [a[0] + r[0], a[1] + r[1], a[2] + r[2]])
+            .map(|v| v / readings.len() as f64);
+        for k in 1..track.len() - 1 {
+            let p_dd = (pos(k + 1) - 2.0 * pos(k) + pos(k - 1)) / (h * h);
+            let e = track[k].1;
+            let f_b = seastate::simulate::kinematics::rotation(e[3], e[4], e[5]).transpose()
+                * (p_dd - nalgebra::Vector3::new(0.0, 0.0, model().vessel.g));
+            let f_s = r_bs.transpose() * f_b;
+            for a in 0..3 {
+                err2 += (f_s[a] - readings[k][a]).powi(2);
+                sig2 += (readings[k][a] - mean[a]).powi(2);
+            }
+        }
+        let rel = (err2 / sig2).sqrt();
+        eprintln!(
+            "{}: finite-difference mismatch {:.3} % of the dynamic signal",
+            spec.id,
+            100.0 * rel
+        );
+        assert!(rel < 0.01, "{}: {rel}", spec.id);
+    }
+}
+
+fn roll_series(direction: f64) -> Vec<f64> {
+    let (track, _) = run(&irregular(0.05, 1.3, direction, 30.0));
+    track.iter().map(|s| s.1[3]).collect()
+}
+
+fn rms(x: &[f64]) -> f64 {
+    (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt()
+}
+
+#[test]
+fn roll_is_symmetric_about_the_centre_plane() {
+    // A port–starboard symmetric hull: in head sea the waves excite no roll; beam seas from port
+    // and from starboard (β = 90° and 270°, the same waves) give the same roll with opposite
+    // sign. Not exactly: the DP's measurement noise is the same draw, not mirrored, and drives
+    // a little sway–yaw–roll of its own.
+    let head = roll_series(180.0);
+    let port = roll_series(90.0);
+    let starboard = roll_series(270.0);
+    let (r_head, r_beam) = (rms(&head), rms(&port));
+    eprintln!("roll RMS: head {r_head:.2e} rad, beam {r_beam:.2e} rad");
+    assert!(
+        r_head < 0.01 * r_beam,
+        "head sea rolls: {r_head} vs beam {r_beam}"
+    );
+    let sum: Vec<f64> = port.iter().zip(&starboard).map(|(a, b)| a + b).collect();
+    assert!(
+        rms(&sum) < 0.01 * r_beam,
+        "mirror mismatch {}",
+        rms(&sum) / r_beam
+    );
+}
+
+/// Moving average over `w` samples, aligned with the window's centre.
+fn low_pass(x: &[f64], w: usize) -> Vec<f64> {
+    (w..=x.len())
+        .map(|k| x[k - w..k].iter().sum::<f64>() / w as f64)
+        .collect()
+}
+
+#[test]
+fn dp_holds_station_in_the_highest_sea_state() {
+    // Table 3, sea state 4 (Hs 0.06–0.09 m, Tp 1.25–1.44 s): Hs 0.09 m, Tp 1.35 s, bow-quartering
+    // (β = 150°), first-order wave loads as in the thesis' data, for 10 minutes. The DP answers
+    // for the low-frequency motion (the observer filters the wave-frequency motion out, on
+    // purpose: no thruster can follow 5 rad/s). Stated bounds on the low-frequency error (10-s
+    // moving average) after the first minute, model scale (full scale ×90): horizontal max
+    // 0.05 m (4.5 m), RMS 0.01 m; heading max 3°. The wave-frequency motion is reported.
+    // (With the mean drift on, this sea pushes with about 2.5 N in surge and 3 N in sway, at the
+    // limit of the model's thrusters; docs/simulate.md reports that case.)
+    let c = irregular(0.09, 1.35, 150.0, 600.0);
+    let (track, _) = run(&c);
+    let series =
+        |dof: usize| -> Vec<f64> { track.iter().filter(|s| s.0 >= 55.0).map(|s| s.1[dof]).collect() };
+    let (n, e, psi) = (series(0), series(1), series(5));
+    let w = 1000;
+    let (n_lf, e_lf, psi_lf) = (low_pass(&n, w), low_pass(&e, w), low_pass(&psi, w));
+    let horizontal: Vec<f64> = n_lf.iter().zip(&e_lf).map(|(a, b)| a.hypot(*b)).collect();
+    let max_pos = horizontal.iter().copied().fold(0.0, f64::max);
+    let max_psi = psi_lf.iter().fold(0.0f64, |a, v| a.max(v.abs())).to_degrees();
+    let wf_n: Vec<f64> = n_lf.iter().enumerate().map(|(k, lf)| n[k + w / 2] - lf).collect();
+    eprintln!(
+        "station keeping, low frequency: position max {max_pos:.4} m, RMS {:.4} m, heading max {max_psi:.2}°; \
+         wave-frequency surge RMS {:.4} m",
+        rms(&horizontal),
+        rms(&wf_n)
+    );
+    assert!(max_pos < 0.05 && rms(&horizontal) < 0.01 && max_psi < 3.0);
+}
+
+#[test]
+fn dp_brings_the_vessel_back_to_its_set_point() {
+    // Released 0.2 m north, 0.1 m east and 5° off its set-point in calm water, the DP returns
+    // it within 1 cm and 0.5° in under 60 s (model scale).
+    let (track, _) = run(&calm([0.2, 0.1, 0.0, 0.0, 0.0, 5f64.to_radians()], 90.0));
+    let settled = track
+        .iter()
+        .rposition(|s| (s.1[0].powi(2) + s.1[1].powi(2)).sqrt() > 0.01 || s.1[5].to_degrees().abs() > 0.5)
+        .map_or(0.0, |k| track[k].0);
+    eprintln!("settled after {settled:.1} s");
+    assert!(settled < 60.0, "still off after {settled} s");
+}
+
+#[test]
+fn a_twenty_minute_run_stays_finite() {
+    let (track, _) = run(&irregular(0.08, 1.3, 60.0, 1200.0));
+    assert_eq!(track.len(), 120_001);
+    assert!(track
+        .iter()
+        .all(|s| s.1.iter().chain(&s.2).chain(&s.3).all(|v| v.is_finite())));
+}
+
+#[test]
+fn bad_cases_are_refused_by_name() {
+    let err = |c: CaseConfig| {
+        run_case(model(), &c, |_, _| Ok::<_, ()>(()))
+            .err()
+            .expect("refused")
+            .to_string()
+    };
+    let e = err(irregular(-0.05, 1.2, 0.0, 10.0));
+    assert!(e.contains("hs"), "{e}");
+    let e = err(irregular(0.05, f64::NAN, 0.0, 10.0));
+    assert!(e.contains("tp"), "{e}");
+    let e = err(case(
+        SeaConfig::Regular {
+            height_m: 0.02,
+            period_s: 0.5,
+            direction_deg: 0.0,
+            phase_rad: 0.0,
+        },
+        10.0,
+    ));
+    assert!(
+        e.contains("period_s") && e.contains("outside the vessel data"),
+        "{e}"
+    );
+    let e = err(CaseConfig {
+        dt_s: 0.2,
+        ..irregular(0.05, 1.2, 0.0, 10.0)
+    });
+    assert!(e.contains("dt_s"), "{e}");
+    let mut c = irregular(0.05, 1.2, 0.0, 10.0);
+    c.record.pose_hz = 30.0;
+    let e = err(c);
+    assert!(e.contains("record.pose_hz") && e.contains("whole number"), "{e}");
+}
+
+#[test]
+fn a_sea_beyond_the_data_is_warned_about() {
+    // Tp 0.84 s (ωp 7.5 rad/s) with components up to 4 ωp: much of the sea lies above the
+    // data's 9.36 rad/s and excites nothing; the summary says so.
+    let mut warnings = Vec::new();
+    let c = irregular(0.02, 0.84, 0.0, 2.0);
+    let s = run_case(model(), &c, |_, _| Ok::<_, ()>(())).unwrap().unwrap();
+    warnings.extend(s.warnings);
+    assert!(
+        warnings.iter().any(|w| w.contains("above the vessel data")),
+        "{warnings:?}"
+    );
+}

@@ -597,40 +597,81 @@ fn project(data: &PairData, f: &[Factor]) -> Option<Projected> {
             None
         }
     };
-    let mut active: Vec<(usize, f64)> = Vec::new();
-    let mut x = Vec::new();
-    for _ in 0..10 {
+    // Data rows, column-major.
+    let mut m0 = vec![0.0; rows * cols];
+    let mut y0 = vec![0.0; rows];
+    for i in 0..k {
+        for c in 0..nb {
+            let phi = basis[i * nb + c];
+            m0[c * rows + 2 * i] = data.w_re[i] * phi.re;
+            m0[c * rows + 2 * i + 1] = data.w_im[i] * phi.im;
+        }
+        m0[nb * rows + 2 * i + 1] = data.w_im[i] * data.omega[i];
+        y0[2 * i] = data.w_re[i] * data.d[i].re;
+        y0[2 * i + 1] = data.w_im[i] * data.d[i].im;
+    }
+    // Least squares with the rows Re K = bound of the active checks.
+    let solve = |active: &[(usize, f64)]| -> Option<Vec<f64>> {
         let rt = rows + active.len();
         let mut m = vec![0.0; rt * cols];
         let mut y = vec![0.0; rt];
-        for i in 0..k {
-            for c in 0..nb {
-                let phi = basis[i * nb + c];
-                m[c * rt + 2 * i] = data.w_re[i] * phi.re;
-                m[c * rt + 2 * i + 1] = data.w_im[i] * phi.im;
-            }
-            m[nb * rt + 2 * i + 1] = data.w_im[i] * data.omega[i];
-            y[2 * i] = data.w_re[i] * data.d[i].re;
-            y[2 * i + 1] = data.w_im[i] * data.d[i].im;
+        for c in 0..cols {
+            m[c * rt..c * rt + rows].copy_from_slice(&m0[c * rows..(c + 1) * rows]);
         }
+        y[..rows].copy_from_slice(&y0);
         for (t, &(e, goal)) in active.iter().enumerate() {
             for c in 0..nb {
                 m[c * rt + rows + t] = data.w_check * check[e * nb + c].re;
             }
             y[rows + t] = data.w_check * goal;
         }
-        x = match lstsq_qr(&mut m.clone(), rt, cols, &y) {
-            Some(x) => x,
-            None => lstsq_svd(&m, rt, cols, &y)?,
+        lstsq_qr(&mut m.clone(), rt, cols, &y).or_else(|| lstsq_svd(&m, rt, cols, &y))
+    };
+    // The penalised objective: convex and piecewise quadratic in x.
+    let objective = |x: &[f64]| -> f64 {
+        let mut f = 0.0;
+        for (r, yr) in y0.iter().enumerate() {
+            let v: f64 = (0..cols).map(|c| m0[c * rows + r] * x[c]).sum::<f64>() - yr;
+            f += v * v;
+        }
+        for i in 0..nc {
+            if let Some(g) = target(x, i) {
+                let v = data.w_check * (re_k(x, i) - g);
+                f += v * v;
+            }
+        }
+        f
+    };
+    let violated =
+        |x: &[f64]| -> Vec<(usize, f64)> { (0..nc).filter_map(|i| target(x, i).map(|g| (i, g))).collect() };
+    // Semi-smooth Newton: solve with the violated checks active, then a backtracking line
+    // search on the objective, until the active set is stable.
+    let mut x = solve(&[])?;
+    let mut f = objective(&x);
+    for _ in 0..12 {
+        let active = violated(&x);
+        if active.is_empty() {
+            break;
+        }
+        let Some(xn) = solve(&active) else {
+            break;
         };
-        if nc == 0 {
+        let mut t = 1.0;
+        let mut moved = false;
+        while t > 1e-3 {
+            let xt: Vec<f64> = x.iter().zip(&xn).map(|(a, b)| a + t * (b - a)).collect();
+            let ft = objective(&xt);
+            if ft < f {
+                x = xt;
+                f = ft;
+                moved = true;
+                break;
+            }
+            t *= 0.5;
+        }
+        if !moved || (t == 1.0 && violated(&x) == active) {
             break;
         }
-        let next: Vec<(usize, f64)> = (0..nc).filter_map(|i| target(&x, i).map(|g| (i, g))).collect();
-        if next == active {
-            break;
-        }
-        active = next;
     }
     let a_inf = x[nb];
     let num = x[..nb].to_vec();
@@ -1396,7 +1437,7 @@ mod tests {
         })
     }
 
-    /// One fit of the CSAD data, shared by the tests (about 0.3 s in the dev profile).
+    /// One fit of the CSAD data, shared by the tests (about 0.5 s in the dev profile).
     fn csad_fit() -> &'static RadiationFit {
         static FIT: OnceLock<RadiationFit> = OnceLock::new();
         FIT.get_or_init(|| {
@@ -1500,7 +1541,7 @@ mod tests {
     fn csad_heave_and_pitch_match_the_data() {
         // 2–9.4 rad/s: the wave band of the 1:90 model and the heave/pitch resonances
         // (5.9 and 6.1 rad/s). Damping within 5 %, added mass within 2 %, as asked; the fit
-        // reaches 0.5 % and 1.6 %.
+        // reaches 0.5 % and 1.5 % (heave), 0.5 % and 1.1 % (pitch).
         for dof in [2, 4] {
             let (eb, ea) = band_errors(dof, dof, 2.0, 9.4, 0.0);
             assert!(eb < 0.05, "({dof},{dof}) damping error {eb}");
@@ -1528,7 +1569,8 @@ mod tests {
     #[test]
     fn csad_couplings_match_the_data() {
         // Couplings change sign (sway–roll damping at 5–6 rad/s), so errors are relative to
-        // max(|X|, 5 % of max|X|). The fit reaches about 1 %; assert 5 %.
+        // max(|X|, 5 % of max|X|). The fit reaches 0.5–0.9 %, 2 % for the heave–pitch added
+        // mass; assert 5 %.
         for (i, j) in [(1, 3), (1, 5), (3, 5), (2, 4)] {
             let (eb, ea) = band_errors(i, j, 0.0, 10.0, 0.05);
             assert!(eb < 0.05, "({i},{j}) damping error {eb}");
@@ -1585,7 +1627,7 @@ mod tests {
         }
         // A radiation model must not generate energy: Re K_ii(iω) ≥ 0. Allowed: −0.1 % of
         // max B_ii, on the grid and on a dense grid from 0.01 to 1000 rad/s. The worst is heave
-        // at −0.04 % between the penalty's check points above the grid.
+        // at −0.025 % between the penalty's check points.
         for i in 0..6 {
             let (m, _) = find(fit, i, i);
             let max_b = b.iter().fold(0.0f64, |x, y| x.max(y[(i, i)].abs()));
@@ -1628,12 +1670,13 @@ mod tests {
     fn heave_and_pitch_a_inf_agree_with_kramers_kronig() {
         // Heave and pitch damping has decayed at the top of the grid, so the Kramers–Kronig
         // estimate hardly depends on the unknown tail (a B ~ ω⁻⁴ tail instead of zero moves it
-        // by 0.5 %); the fit's A∞ carries its added-mass error (≤ 1.6 % of A(ω₀), about 2.5 %
-        // of A∞). 5 % allows both. The A∞ in the vessel file, 297.4 and 121.6, is 16 % and
-        // 17 % above these estimates.
+        // by 0.5 %), but it depends on ω₀ by ±1.5 % (B interpolated linearly on a coarse grid
+        // at high frequency); the fit's A∞ carries its added-mass error (≤ 1.6 % of A). 5 %
+        // allows all of it; the fit is 0.8 % (heave) and 2.2 % (pitch) below. The A∞ in the
+        // vessel file, 297.4 and 121.6, is 18 % above.
         let fit = csad_fit();
         for dof in [2, 4] {
-            let kk = kramers_kronig_a_inf(dof, 30); // ω₀ = 1.57 rad/s
+            let kk = kramers_kronig_a_inf(dof, 40); // ω₀ = 3.70 rad/s
             let got = fit.a_inf[(dof, dof)];
             assert!((got - kk).abs() < 0.05 * kk, "({dof},{dof}) A∞ {got} vs {kk}");
         }
@@ -1838,8 +1881,23 @@ mod tests {
             );
         }
         eprintln!("skipped {:?}", fit.skipped);
+        let (_, _, b) = csad();
+        for i in 0..6 {
+            let (m, _) = find(fit, i, i);
+            let max_b = b.iter().fold(0.0f64, |x, y| x.max(y[(i, i)].abs()));
+            let worst = (0..20000)
+                .map(|q| m.response(0.01 * 1e5f64.powf(q as f64 / 19999.0)).re / max_b)
+                .fold(f64::INFINITY, f64::min);
+            eprintln!("({i},{i}) min Re K / max B on 0.01..1000 rad/s: {worst:.2e}");
+        }
+        for (i, j) in [(1, 3), (1, 5), (3, 5), (2, 4)] {
+            eprintln!(
+                "({i},{j}) errors (floor 5 %) {:?}",
+                band_errors(i, j, 0.0, 10.0, 0.05)
+            );
+        }
         for dof in [2, 4] {
-            eprintln!("KK A∞({dof},{dof}) = {:.2}", kramers_kronig_a_inf(dof, 30));
+            eprintln!("KK A∞({dof},{dof}) = {:.2}", kramers_kronig_a_inf(dof, 40));
         }
     }
 }
