@@ -447,8 +447,7 @@ fn a_twenty_minute_run_stays_finite() {
 fn bad_cases_are_refused_by_name() {
     let err = |c: CaseConfig| {
         run_case(model(), &c, |_, _| Ok::<_, ()>(()))
-            .err()
-            .expect("refused")
+            .unwrap_err()
             .to_string()
     };
     let e = err(irregular(-0.05, 1.2, 0.0, 10.0));
