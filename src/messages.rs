@@ -106,6 +106,64 @@ pub struct Pose {
     pub orientation: Quaternion,
 }
 
+/// Serialises numbers at single precision (7 significant digits): sensor samples and
+/// accelerations. 1e-7 relative is a thousand times below the noise of any IMU the project
+/// models, and halves the size of a recording. Reads any JSON number back as f64.
+pub mod single {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &super::Vector3, s: S) -> Result<S::Ok, S::Error> {
+        super::Vector3Single {
+            x: v.x as f32,
+            y: v.y as f32,
+            z: v.z as f32,
+        }
+        .serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<super::Vector3, D::Error> {
+        super::Vector3::deserialize(d)
+    }
+
+    pub mod option {
+        use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+        pub fn serialize<S: Serializer>(v: &Option<super::super::Vector3>, s: S) -> Result<S::Ok, S::Error> {
+            v.map(|v| super::super::Vector3Single {
+                x: v.x as f32,
+                y: v.y as f32,
+                z: v.z as f32,
+            })
+            .serialize(s)
+        }
+
+        pub fn deserialize<'de, D: Deserializer<'de>>(
+            d: D,
+        ) -> Result<Option<super::super::Vector3>, D::Error> {
+            Option::<super::super::Vector3>::deserialize(d)
+        }
+    }
+
+    pub mod scalar {
+        use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+        pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+            (*v as f32).serialize(s)
+        }
+
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+            f64::deserialize(d)
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct Vector3Single {
+    x: f32,
+    y: f32,
+    z: f32,
+}
+
 /// `foxglove.PoseInFrame`: pose of CO in NED (simulation) or the basin frame (lab).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PoseInFrame {
@@ -122,9 +180,11 @@ impl MessageType for PoseInFrame {
 pub struct Imu {
     pub timestamp: Time,
     pub frame_id: String,
-    /// [rad/s]
+    /// [rad/s], stored at single precision.
+    #[serde(with = "single")]
     pub angular_velocity: Vector3,
-    /// Specific force [m/s²].
+    /// Specific force [m/s²], stored at single precision.
+    #[serde(with = "single")]
     pub linear_acceleration: Vector3,
 }
 impl MessageType for Imu {
@@ -136,12 +196,14 @@ impl MessageType for Imu {
 pub struct BodyAcceleration {
     pub timestamp: Time,
     pub frame_id: String,
-    /// [m/s²], gravity removed.
+    /// [m/s²], gravity removed; stored at single precision.
+    #[serde(with = "single")]
     pub linear: Vector3,
-    /// [rad/s²]
+    /// [rad/s²], stored at single precision.
+    #[serde(with = "single")]
     pub angular: Vector3,
-    /// [rad/s]
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// [rad/s], stored at single precision.
+    #[serde(default, skip_serializing_if = "Option::is_none", with = "single::option")]
     pub angular_velocity: Option<Vector3>,
     pub method: String,
 }
@@ -165,6 +227,8 @@ impl MessageType for VesselMotion {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WaveElevation {
     pub timestamp: Time,
+    /// [m], stored at single precision.
+    #[serde(with = "single::scalar")]
     pub elevation: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub north: Option<f64>,

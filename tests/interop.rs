@@ -56,7 +56,33 @@ fn project_files(dir: &Path) -> Vec<PathBuf> {
     let mut w = RecordingWriter::create(&copy, &WriterOptions::stage("copy")).unwrap();
     copy_recording(&input, &mut w, &[]).unwrap();
     w.finish().unwrap();
-    vec![example, small_chunks, copy, repo().join("fixtures/example.mcap")]
+    let simulated = dir.join("simulated.mcap");
+    let o = Command::new(common::seastate_bin())
+        .args([
+            "simulate",
+            "--hs",
+            "0.05",
+            "--tp",
+            "1.2",
+            "--direction",
+            "120",
+            "--duration",
+            "4",
+            "--noise",
+            "thesis",
+            "-o",
+        ])
+        .arg(&simulated)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    vec![
+        example,
+        small_chunks,
+        copy,
+        repo().join("fixtures/example.mcap"),
+        simulated,
+    ]
 }
 
 fn run_checker(cmd: &mut Command, files: &[PathBuf]) -> Vec<serde_json::Value> {

@@ -55,13 +55,18 @@ fn written_recording_reads_back_through_the_index() {
             "schema bytes as embedded"
         );
     }
-    // Typed values come back as written: heave acceleration a·ω²·cos(ωt) − g, exactly (JSON
-    // round-trips f64 exactly with serde_json's shortest representation).
+    // Typed values come back as written: heave acceleration a·ω²·cos(ωt) − g, to the single
+    // precision IMU samples are stored at: the shortest decimal that reads back as the same f32
+    // lies within one f32 ulp, relative 2⁻²³ ≈ 1.2e-7.
     let imu = rec.read_typed::<Imu>("/imu/3", (None, None)).unwrap();
     assert_eq!(imu.len() as u64, n);
     for (k, s) in imu.iter().enumerate() {
         let t = k as f64 / ex.rate;
-        assert_eq!(s.message.linear_acceleration.z, ex.heave(t)[2] - G);
+        let expected = ex.heave(t)[2] - G;
+        assert!(
+            (s.message.linear_acceleration.z - expected).abs() <= 1.2e-7 * expected.abs(),
+            "{k}"
+        );
         assert_eq!(s.message.timestamp.nanos(), s.log_time);
     }
     let label = rec

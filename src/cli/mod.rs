@@ -21,6 +21,7 @@ enum Command {
     /// attachments and metadata.
     Inspect(inspect::Args),
     /// Simulate CSAD in DP in a regular or irregular long-crested sea, with IMUs, to labelled MCAP.
+    #[command(allow_negative_numbers = true)]
     Simulate(Box<simulate::Args>),
 }
 

@@ -3,6 +3,7 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use seastate::recording::WriterOptions;
+use seastate::simulate::campaign::{CampaignSpec, ManifestRow, Shard, PRESETS};
 use seastate::simulate::case::{CaseConfig, DpCase, Record, SeaConfig, VesselModel};
 use seastate::simulate::imu::{ImuNoise, Rig};
 use seastate::simulate::output::simulate_to_file;
@@ -11,9 +12,22 @@ use seastate::simulate::waves::{Realisation, Spectrum};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Output MCAP file.
+    /// Output MCAP file; with --campaign, the folder that receives one file per case and the manifest.
     #[arg(short, long)]
     output: PathBuf,
+    /// Run a campaign: a preset (thesis-irregular, thesis-irregular-noisy, thesis-regular,
+    /// realistic) or a campaign file (JSON; docs/simulate.md).
+    #[arg(long, value_name = "PRESET|FILE")]
+    campaign: Option<String>,
+    /// Run only shard K of N (case i belongs to shard (i mod N) + 1), e.g. from a Slurm array.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Number of cases of a preset (its default when absent).
+    #[arg(long)]
+    count: Option<usize>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
     /// Replace an existing output file.
     #[arg(long)]
     force: bool,
@@ -203,6 +217,9 @@ pub fn load_vessel(path: Option<&PathBuf>) -> anyhow::Result<VesselModel> {
 }
 
 pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
+    if let Some(spec) = &a.campaign {
+        return run_campaign(a, spec);
+    }
     let case = match &a.case {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
@@ -232,4 +249,107 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         summary.max_position_error_m
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// Runs a campaign (or one shard of it) on all cores; a failed case is reported in the manifest
+/// and the rest go on. Exit code 1 when any case failed.
+fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
+    let mut spec = if PRESETS.contains(&spec_arg) {
+        CampaignSpec::preset(spec_arg, a.seed)
+    } else {
+        let text = std::fs::read_to_string(spec_arg).with_context(|| {
+            format!(
+                "{spec_arg}: neither a preset ({}) nor a readable campaign file",
+                PRESETS.join(", ")
+            )
+        })?;
+        serde_json::from_str::<CampaignSpec>(&text)
+            .with_context(|| format!("{spec_arg}: not a valid campaign file"))?
+    };
+    if let Some(n) = a.count {
+        spec.count = Some(n);
+    }
+    spec.validate()?;
+    let shard = match &a.shard {
+        Some(s) => Shard::parse(s)?,
+        None => Shard::ALL,
+    };
+    let dir = &a.output;
+    match dir.parent() {
+        Some(p) if !p.as_os_str().is_empty() && !p.is_dir() => {
+            bail!("{}: output folder {} does not exist", dir.display(), p.display())
+        }
+        _ => {}
+    }
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("{}: cannot create the output folder", dir.display()))?;
+    let manifest = if shard.n == 1 {
+        dir.join("manifest.csv")
+    } else {
+        dir.join(format!("manifest-{}-of-{}.csv", shard.k, shard.n))
+    };
+    if manifest.exists() && !a.force {
+        bail!(
+            "{}: already exists (use --force to overwrite)",
+            manifest.display()
+        );
+    }
+    let indices: Vec<usize> = (0..spec.len()).filter(|&i| shard.holds(i)).collect();
+    let model = load_vessel(a.vessel.as_ref())?;
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let bar = super::progress(indices.len() as u64, "simulate");
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let rows = std::sync::Mutex::new(Vec::with_capacity(indices.len()));
+    let options = WriterOptions::stage("simulate").force(a.force);
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(&index) = indices.get(k) else { break };
+                let row = match spec.case(index) {
+                    Err(e) => ManifestRow::failed(index, "", "", 0, &e.to_string()),
+                    Ok(case) => {
+                        let file = format!("{}.mcap", case.id);
+                        match simulate_to_file(&model, &case, &dir.join(&file), &options) {
+                            Ok(summary) => ManifestRow::ok(index, &file, &case, &summary),
+                            Err(e) => {
+                                bar.suspend(|| eprintln!("seastate: error: case {}: {e}", case.id));
+                                ManifestRow::failed(index, &file, &case.id, case.seed, &e.to_string())
+                            }
+                        }
+                    }
+                };
+                rows.lock().expect("no panics while holding the lock").push(row);
+                bar.inc(1);
+            });
+        }
+    });
+    bar.finish_and_clear();
+    let mut rows = rows.into_inner().expect("workers finished");
+    rows.sort_by_key(|r| r.index);
+    let mut text = String::from(ManifestRow::HEADER);
+    text.push('\n');
+    for r in &rows {
+        text.push_str(&r.to_csv());
+        text.push('\n');
+    }
+    let tmp = manifest.with_extension("csv.tmp");
+    std::fs::write(&tmp, text).with_context(|| format!("{}: cannot write", tmp.display()))?;
+    std::fs::rename(&tmp, &manifest).with_context(|| format!("{}: cannot write", manifest.display()))?;
+    let failed = rows.iter().filter(|r| r.status != "ok").count();
+    eprintln!(
+        "{}: {} cases, {} failed; manifest {}",
+        dir.display(),
+        rows.len(),
+        failed,
+        manifest.display()
+    );
+    Ok(if failed > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
 }

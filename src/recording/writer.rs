@@ -28,6 +28,8 @@ pub struct WriterOptions {
     pub command_line: Vec<String>,
     /// Target uncompressed chunk size in bytes.
     pub chunk_size: u64,
+    /// zstd level (0 for zstd's default, 3; 1–22).
+    pub compression_level: u32,
     /// Check every typed message against its embedded schema before writing it.
     /// On by default in debug builds (so every test checks what it writes), off in release.
     pub validate: bool,
@@ -40,6 +42,7 @@ impl Default for WriterOptions {
             stage: String::new(),
             command_line: std::env::args().collect(),
             chunk_size: 1 << 20,
+            compression_level: 0,
             validate: cfg!(debug_assertions),
         }
     }
@@ -147,6 +150,7 @@ impl RecordingWriter {
             .chunk_size(Some(options.chunk_size))
             // Stages run many files in parallel, one per core: keep each compressor on its thread.
             .compression_threads(0)
+            .compression_level(options.compression_level)
             .create(BufWriter::with_capacity(1 << 16, file));
         let mut tool_metadata = BTreeMap::new();
         tool_metadata.insert("version".to_string(), env!("CARGO_PKG_VERSION").to_string());

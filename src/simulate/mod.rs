@@ -3,6 +3,7 @@
 //! Pure physics modules (waves, vessel, excitation, fluid memory, IMU, DP) and a thin MCAP
 //! adapter.
 
+pub mod campaign;
 pub mod case;
 pub mod dp;
 pub mod dynamics;

@@ -1,0 +1,416 @@
+//! Campaigns: many cases from a preset or a file, deterministic from one seed, split into
+//! shards that hold the same cases whatever the shard count (case i belongs to shard i mod N).
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use super::case::{stream, CaseConfig, CaseSummary, DpCase, Record, SeaConfig};
+use super::imu::{ImuNoise, Rig};
+use super::waves::{Realisation, Spectrum, THESIS_SEA_STATES};
+
+/// The campaigns the project knows by name.
+pub const PRESETS: [&str; 4] = [
+    "thesis-irregular",
+    "thesis-irregular-noisy",
+    "thesis-regular",
+    "realistic",
+];
+
+/// A campaign as a file describes it: a preset (with optional changes) or explicit cases.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CampaignSpec {
+    #[serde(default)]
+    pub preset: Option<String>,
+    /// Number of cases of a preset (its own default when absent).
+    #[serde(default)]
+    pub count: Option<usize>,
+    /// Seed of every random choice of the campaign.
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub duration_s: Option<f64>,
+    /// Explicit cases (used as they are, after any preset cases).
+    #[serde(default)]
+    pub cases: Vec<CaseConfig>,
+}
+
+/// Why a campaign cannot be expanded.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CampaignError {
+    #[error("unknown preset {0:?}; the presets are {list}", list = PRESETS.join(", "))]
+    UnknownPreset(String),
+    #[error("shard {0}: must be K/N with 1 ≤ K ≤ N")]
+    Shard(String),
+    #[error("campaign: {0}")]
+    Invalid(String),
+}
+
+/// Which part of a campaign this run does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// 1-based.
+    pub k: usize,
+    pub n: usize,
+}
+
+impl Shard {
+    pub const ALL: Self = Self { k: 1, n: 1 };
+
+    pub fn parse(s: &str) -> Result<Self, CampaignError> {
+        let (k, n) = s.split_once('/').ok_or_else(|| CampaignError::Shard(s.into()))?;
+        let (k, n): (usize, usize) = (
+            k.trim().parse().map_err(|_| CampaignError::Shard(s.into()))?,
+            n.trim().parse().map_err(|_| CampaignError::Shard(s.into()))?,
+        );
+        if n == 0 || k == 0 || k > n {
+            return Err(CampaignError::Shard(s.into()));
+        }
+        Ok(Self { k, n })
+    }
+
+    pub fn holds(&self, index: usize) -> bool {
+        index % self.n == self.k - 1
+    }
+}
+
+/// What a dataset campaign keeps: the IMUs, the true CO acceleration (to check fusion against)
+/// and, where asked, the true elevation (the floor no motion-based estimator beats).
+fn record_for_dataset(rate: f64, elevation: bool) -> Record {
+    Record {
+        imu: true,
+        motion_hz: 0.0,
+        co_acceleration_hz: rate,
+        wave_elevation_hz: if elevation { rate } else { 0.0 },
+        pose_hz: 0.0,
+        measurement_hz: 0.0,
+        dp_hz: 0.0,
+    }
+}
+
+/// Draws sea state uniformly among Table 3's four, then Hs and Tp uniformly in its ranges
+/// (section 7.1).
+fn table_3_draw<R: Rng>(rng: &mut R) -> (f64, f64) {
+    let s = &THESIS_SEA_STATES[rng.random_range(0..THESIS_SEA_STATES.len())];
+    (rng.random_range(s.hs.0..s.hs.1), rng.random_range(s.tp.0..s.tp.1))
+}
+
+/// Case `index` of a preset campaign with seed `seed`; depends on nothing else.
+pub fn preset_case(preset: &str, seed: u64, index: usize) -> Result<CaseConfig, CampaignError> {
+    let mut rng = stream(seed, 1000 + index as u64);
+    let case_seed: u64 = rng.random();
+    let id = format!("{preset}-{index:06}");
+    let base = |sea: SeaConfig, duration: f64, rate: f64, rig: Rig| CaseConfig {
+        record: record_for_dataset(rate, preset == "realistic"),
+        id: id.clone(),
+        duration_s: duration,
+        dt_s: 0.01,
+        seed: case_seed,
+        epoch_ns: 0,
+        sea,
+        drift: false,
+        dp: DpCase::default(),
+        imu_rate_hz: rate,
+        rig: Some(rig),
+        initial_offset: [0.0; 6],
+    };
+    // Section 7.1: 2000 cases for each of 12 directions, the sector centres.
+    let sector_direction = (index % 12) as f64 * 30.0;
+    Ok(match preset {
+        "thesis-irregular" | "thesis-irregular-noisy" => {
+            let (hs, tp) = table_3_draw(&mut rng);
+            let rig = if preset.ends_with("noisy") {
+                Rig::thesis_table_10().with_noise(ImuNoise::thesis())
+            } else {
+                Rig::thesis_table_10()
+            };
+            let sea = SeaConfig::Irregular {
+                spectrum: Spectrum::Ittc { hs, tp },
+                realisation: Realisation::THESIS,
+                direction_deg: sector_direction,
+            };
+            base(sea, 40.0, 100.0, rig)
+        }
+        "thesis-regular" => {
+            // Section 9.2: regular waves, perfect IMUs, sampled at 20 Hz like the lab.
+            let (h, t) = table_3_draw(&mut rng);
+            let phase = rng.random_range(0.0..std::f64::consts::TAU);
+            let sea = SeaConfig::Regular {
+                height_m: h,
+                period_s: t,
+                direction_deg: sector_direction,
+                phase_rad: phase,
+            };
+            base(sea, 40.0, 20.0, Rig::thesis_table_10())
+        }
+        "realistic" => {
+            let (hs, tp) = table_3_draw(&mut rng);
+            let gamma = rng.random_range(1.0..5.0);
+            let direction = rng.random_range(0.0..360.0);
+            // Thesis noise plus a constant bias per IMU and axis, and a slow bias walk: gyro
+            // bias N(0, 0.05°/s), accelerometer bias N(0, 0.01 m/s²).
+            let mut rig = Rig::thesis_table_10();
+            for imu in &mut rig.imus {
+                let mut n = ImuNoise::thesis();
+                for k in 0..3 {
+                    n.gyro_bias_rad_s[k] =
+                        0.05f64.to_radians() * rng.sample::<f64, _>(rand_distr::StandardNormal);
+                    n.accel_bias_m_s2[k] = 0.01 * rng.sample::<f64, _>(rand_distr::StandardNormal);
+                    n.gyro_bias_walk[k] = 1e-4;
+                    n.accel_bias_walk[k] = 1e-4;
+                }
+                imu.noise = n;
+            }
+            let sea = SeaConfig::Irregular {
+                spectrum: Spectrum::Jonswap { hs, tp, gamma },
+                realisation: Realisation::REALISTIC,
+                direction_deg: direction,
+            };
+            base(sea, 120.0, 20.0, rig)
+        }
+        other => return Err(CampaignError::UnknownPreset(other.into())),
+    })
+}
+
+/// The default size of a preset campaign.
+pub fn preset_count(preset: &str) -> usize {
+    match preset {
+        "thesis-irregular" | "thesis-irregular-noisy" => 24_000,
+        "thesis-regular" => 2_400,
+        _ => 6_000,
+    }
+}
+
+impl CampaignSpec {
+    pub fn preset(name: &str, seed: u64) -> Self {
+        Self {
+            preset: Some(name.into()),
+            count: None,
+            seed,
+            duration_s: None,
+            cases: Vec::new(),
+        }
+    }
+
+    /// Number of cases in the whole campaign.
+    pub fn len(&self) -> usize {
+        self.preset
+            .as_deref()
+            .map_or(0, |p| self.count.unwrap_or_else(|| preset_count(p)))
+            + self.cases.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Case `index` of the campaign.
+    pub fn case(&self, index: usize) -> Result<CaseConfig, CampaignError> {
+        let from_preset = self.len() - self.cases.len();
+        let mut c = if index < from_preset {
+            preset_case(
+                self.preset.as_deref().expect("preset cases need a preset"),
+                self.seed,
+                index,
+            )?
+        } else {
+            let mut c = self.cases[index - from_preset].clone();
+            if c.id.is_empty() {
+                c.id = format!("case-{index:06}");
+            }
+            c
+        };
+        if let Some(d) = self.duration_s {
+            c.duration_s = d;
+        }
+        Ok(c)
+    }
+
+    /// Checks the preset name and that explicit case ids are unique file names.
+    pub fn validate(&self) -> Result<(), CampaignError> {
+        if let Some(p) = &self.preset {
+            if !PRESETS.contains(&p.as_str()) {
+                return Err(CampaignError::UnknownPreset(p.clone()));
+            }
+        }
+        let mut ids = std::collections::BTreeSet::new();
+        for (k, c) in self.cases.iter().enumerate() {
+            if !c.id.is_empty()
+                && !c
+                    .id
+                    .chars()
+                    .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
+            {
+                return Err(CampaignError::Invalid(format!(
+                    "cases[{k}].id {:?}: letters, digits, '-', '_' or '.' only",
+                    c.id
+                )));
+            }
+            if !c.id.is_empty() && !ids.insert(c.id.clone()) {
+                return Err(CampaignError::Invalid(format!(
+                    "cases[{k}].id {:?} is used twice",
+                    c.id
+                )));
+            }
+        }
+        if self.is_empty() {
+            return Err(CampaignError::Invalid(
+                "no cases: give a preset or a list of cases".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One manifest row.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ManifestRow {
+    pub index: usize,
+    pub file: String,
+    pub case_id: String,
+    pub seed: u64,
+    pub status: String,
+    pub kind: String,
+    pub spectrum: String,
+    pub hs: Option<f64>,
+    pub tp: Option<f64>,
+    pub direction_deg: Option<f64>,
+    pub sector: Option<u8>,
+    pub error: String,
+}
+
+impl ManifestRow {
+    pub const HEADER: &'static str =
+        "index,file,case_id,seed,status,kind,spectrum,hs_m,tp_s,direction_deg,sector,error";
+
+    pub fn ok(index: usize, file: &str, case: &CaseConfig, s: &CaseSummary) -> Self {
+        let spectrum = match &case.sea {
+            SeaConfig::Irregular { spectrum, .. } => spectrum.label_name().to_string(),
+            SeaConfig::Regular { .. } => "regular".into(),
+            SeaConfig::Calm {} => "calm".into(),
+        };
+        Self {
+            index,
+            file: file.into(),
+            case_id: case.id.clone(),
+            seed: case.seed,
+            status: "ok".into(),
+            kind: format!("{:?}", s.kind).to_lowercase(),
+            spectrum,
+            hs: Some(s.hs),
+            tp: Some(s.tp),
+            direction_deg: Some(s.direction_deg),
+            sector: Some(s.sector),
+            error: String::new(),
+        }
+    }
+
+    pub fn failed(index: usize, file: &str, case_id: &str, seed: u64, error: &str) -> Self {
+        Self {
+            index,
+            file: file.into(),
+            case_id: case_id.into(),
+            seed,
+            status: "failed".into(),
+            kind: String::new(),
+            spectrum: String::new(),
+            hs: None,
+            tp: None,
+            direction_deg: None,
+            sector: None,
+            error: error.into(),
+        }
+    }
+
+    /// The row as CSV (RFC 4180 quoting of the free-text fields).
+    pub fn to_csv(&self) -> String {
+        let q = |s: &str| {
+            if s.contains([',', '"', '\n']) {
+                format!("\"{}\"", s.replace('"', "\"\""))
+            } else {
+                s.to_string()
+            }
+        };
+        let o = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            self.index,
+            q(&self.file),
+            q(&self.case_id),
+            self.seed,
+            self.status,
+            self.kind,
+            self.spectrum,
+            o(self.hs),
+            o(self.tp),
+            o(self.direction_deg),
+            self.sector.map(|s| s.to_string()).unwrap_or_default(),
+            q(&self.error)
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_partition_the_campaign_whatever_their_number() {
+        let spec = CampaignSpec {
+            count: Some(50),
+            ..CampaignSpec::preset("thesis-irregular", 9)
+        };
+        let whole: Vec<CaseConfig> = (0..spec.len()).map(|i| spec.case(i).unwrap()).collect();
+        for n in [1usize, 3, 7] {
+            let mut seen = vec![0; spec.len()];
+            for k in 1..=n {
+                let shard = Shard { k, n };
+                for (i, c) in whole.iter().enumerate().filter(|(i, _)| shard.holds(*i)) {
+                    seen[i] += 1;
+                    assert_eq!(&spec.case(i).unwrap(), c, "case {i} is the same in every split");
+                }
+            }
+            assert!(
+                seen.iter().all(|&s| s == 1),
+                "every case in exactly one of {n} shards"
+            );
+        }
+        assert!(Shard::parse("0/3").is_err() && Shard::parse("4/3").is_err() && Shard::parse("x").is_err());
+        assert_eq!(Shard::parse("2/3").unwrap(), Shard { k: 2, n: 3 });
+    }
+
+    #[test]
+    fn the_thesis_preset_follows_section_7_1() {
+        let spec = CampaignSpec::preset("thesis-irregular", 1);
+        assert_eq!(spec.len(), 24_000);
+        let mut per_direction = [0usize; 12];
+        for i in 0..1200 {
+            let c = spec.case(i).unwrap();
+            let SeaConfig::Irregular {
+                spectrum: Spectrum::Ittc { hs, tp },
+                realisation,
+                direction_deg,
+            } = c.sea
+            else {
+                panic!("ITTC irregular sea")
+            };
+            assert_eq!(realisation, Realisation::THESIS);
+            assert!(THESIS_SEA_STATES
+                .iter()
+                .any(|s| hs >= s.hs.0 && hs < s.hs.1 && tp >= s.tp.0 && tp < s.tp.1));
+            per_direction[(direction_deg / 30.0) as usize] += 1;
+            assert_eq!((c.duration_s, c.imu_rate_hz), (40.0, 100.0));
+            assert!(c.rig.unwrap().imus.iter().all(|imu| imu.noise.is_silent()));
+        }
+        assert!(per_direction.iter().all(|&n| n == 100), "{per_direction:?}");
+    }
+
+    #[test]
+    fn unknown_presets_are_named() {
+        let e = CampaignSpec::preset("stormy", 0)
+            .validate()
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("stormy") && e.contains("thesis-irregular"), "{e}");
+    }
+}

@@ -1,0 +1,211 @@
+//! `seastate simulate` as a person and a cluster use it: one case, a campaign, shards, and bad input.
+
+mod common;
+
+use std::process::{Command, Output};
+
+use seastate::recording::Recording;
+
+fn seastate(args: &[&str]) -> Output {
+    Command::new(common::seastate_bin())
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn one_case_writes_a_labelled_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("case.mcap");
+    let o = seastate(&[
+        "simulate",
+        "--hs",
+        "0.04",
+        "--tp",
+        "1.1",
+        "--direction",
+        "90",
+        "--duration",
+        "5",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rec = Recording::open(&out).unwrap();
+    for topic in [
+        "/imu/imu1",
+        "/imu/imu4",
+        "/vessel/pose",
+        "/truth/motion",
+        "/truth/co_acceleration",
+        "/truth/wave_elevation",
+        "/sea_state/truth",
+        "/dp/thrust",
+        "/dp/measurement",
+    ] {
+        assert!(rec.has_topic(topic), "{topic}");
+    }
+    let label = rec
+        .read_typed::<seastate::messages::SeaState>("/sea_state/truth", (None, None))
+        .unwrap();
+    assert_eq!((label[0].message.hs, label[0].message.sector), (0.04, 4));
+    for name in ["vessel.json", "rig.json", "case.json"] {
+        assert!(rec.attachment_json(name).unwrap().is_some(), "{name}");
+    }
+    // Refused without --force; the file is kept as it was.
+    let before = std::fs::read(&out).unwrap();
+    let o = seastate(&[
+        "simulate",
+        "--hs",
+        "0.04",
+        "--tp",
+        "1.1",
+        "--duration",
+        "1",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("already exists"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+}
+
+#[test]
+fn bad_input_gets_one_line_and_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bad.mcap");
+    let o_path = out.to_str().unwrap();
+    for (args, needle) in [
+        (
+            vec!["--hs", "-0.04", "--tp", "1.1"],
+            "hs must be a finite positive number",
+        ),
+        (vec!["--hs", "0.04", "--tp", "NaN"], "tp must be"),
+        (
+            vec!["--height", "0.02", "--period", "0.4"],
+            "outside the vessel data",
+        ),
+        (vec!["--hs", "0.04", "--tp", "1.1", "--dt", "0.5"], "dt_s"),
+        (
+            vec!["--hs", "0.04", "--tp", "1.1", "--record", "imu,wind=3"],
+            "unknown topic",
+        ),
+        (
+            vec!["--hs", "0.04", "--tp", "1.1", "--spectrum", "bretschneider"],
+            "unknown spectrum",
+        ),
+        (vec!["--hs", "0.04"], "--hs and --tp"),
+    ] {
+        let mut all = vec!["simulate"];
+        all.extend(args.iter().copied());
+        all.extend(["--duration", "2", "-o", o_path]);
+        let o = seastate(&all);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert_eq!(
+            err.lines().filter(|l| l.starts_with("seastate: error:")).count(),
+            1,
+            "{args:?}: {err}"
+        );
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"));
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            0,
+            "{args:?}: nothing written"
+        );
+    }
+    let o = seastate(&[
+        "simulate",
+        "--hs",
+        "0.04",
+        "--tp",
+        "1.1",
+        "-o",
+        dir.path().join("no/dir/x.mcap").to_str().unwrap(),
+    ]);
+    assert!(stderr(&o).contains("does not exist"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_campaign_goes_on_past_a_bad_case_and_shards_split_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("campaign.json");
+    std::fs::write(
+        &spec,
+        r#"{"preset": "thesis-regular", "count": 4, "seed": 5, "duration_s": 3,
+            "cases": [{"id": "too-long-period", "duration_s": 2,
+                       "sea": {"kind": "regular", "height_m": 0.02, "period_s": 60, "direction_deg": 0}}]}"#,
+    )
+    .unwrap();
+    let whole = dir.path().join("whole");
+    let o = seastate(&[
+        "simulate",
+        "--campaign",
+        spec.to_str().unwrap(),
+        "-o",
+        whole.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("5 cases, 1 failed"), "{}", stderr(&o));
+    let manifest = std::fs::read_to_string(whole.join("manifest.csv")).unwrap();
+    let rows: Vec<&str> = manifest.lines().skip(1).collect();
+    assert_eq!(rows.len(), 5);
+    assert!(
+        rows[4].contains("too-long-period")
+            && rows[4].contains("failed")
+            && rows[4].contains("outside the vessel data"),
+        "{}",
+        rows[4]
+    );
+    assert!(
+        rows[..4].iter().all(|r| r.contains(",ok,regular,regular,")),
+        "{manifest}"
+    );
+    assert!(
+        !whole.join("too-long-period.mcap").exists(),
+        "no partial output for the failed case"
+    );
+    // Two shards make the same files as the whole.
+    let split = dir.path().join("split");
+    for k in ["1/2", "2/2"] {
+        let o = seastate(&[
+            "simulate",
+            "--campaign",
+            spec.to_str().unwrap(),
+            "--shard",
+            k,
+            "-o",
+            split.to_str().unwrap(),
+        ]);
+        assert_eq!(
+            o.status.code(),
+            Some(if k == "1/2" { 1 } else { 0 }),
+            "{k}: {}",
+            stderr(&o)
+        );
+    }
+    for i in 0..4 {
+        let name = format!("thesis-regular-{i:06}.mcap");
+        let a = Recording::open(whole.join(&name)).unwrap();
+        let b = Recording::open(split.join(&name)).unwrap();
+        assert_eq!(common::all_messages(&a), common::all_messages(&b), "{name}");
+    }
+    assert!(split.join("manifest-1-of-2.csv").exists() && split.join("manifest-2-of-2.csv").exists());
+    let o = seastate(&[
+        "simulate",
+        "--campaign",
+        "stormy",
+        "-o",
+        dir.path().join("x").to_str().unwrap(),
+    ]);
+    assert!(
+        stderr(&o).contains("neither a preset") || stderr(&o).contains("unknown preset"),
+        "{}",
+        stderr(&o)
+    );
+}
