@@ -40,6 +40,7 @@ fn case(sea: SeaConfig, duration: f64) -> CaseConfig {
         rig: None,
         record: motion_only(),
         initial_offset: [0.0; 6],
+        earth_rate_latitude_deg: None,
     }
 }
 

@@ -82,6 +82,9 @@ pub struct Args {
     /// Add the mean wave drift forces.
     #[arg(long)]
     drift: bool,
+    /// Include the earth's rotation in the IMU model at this latitude [deg].
+    #[arg(long, value_name = "DEG")]
+    latitude: Option<f64>,
     /// Simulate without the DP system (the vessel drifts freely).
     #[arg(long)]
     no_dp: bool,
@@ -201,6 +204,7 @@ fn case_from_flags(a: &Args) -> anyhow::Result<CaseConfig> {
             None => Record::default(),
         },
         initial_offset: [0.0; 6],
+        earth_rate_latitude_deg: a.latitude,
     })
 }
 

@@ -113,6 +113,7 @@ pub fn preset_case(preset: &str, seed: u64, index: usize) -> Result<CaseConfig, 
         imu_rate_hz: rate,
         rig: Some(rig),
         initial_offset: [0.0; 6],
+        earth_rate_latitude_deg: None,
     };
     // Section 7.1: 2000 cases for each of 12 directions, the sector centres.
     let sector_direction = (index % 12) as f64 * 30.0;

@@ -156,6 +156,9 @@ pub struct CaseConfig {
     /// Displacement from the set-point at t = 0: north, east, down [m], roll, pitch, yaw [rad].
     #[serde(default)]
     pub initial_offset: [f64; 6],
+    /// Latitude [deg] for the earth-rate terms of the IMU model (thesis eq. 35); none when absent.
+    #[serde(default)]
+    pub earth_rate_latitude_deg: Option<f64>,
 }
 
 /// A case that cannot be run, with the field that is wrong.
@@ -432,6 +435,13 @@ pub fn run_case<E>(
             });
         }
     }
+    if rig.coplanar(1e-3) {
+        warnings.push(format!(
+            "the rig's {} IMUs lie in one plane (or fewer than 4): the 12-unknown fusion of the thesis (eq. 43–44) \
+             cannot separate the accelerations; gyro-aided fusion still can with 3 or more",
+            rig.imus.len()
+        ));
+    }
     let mut loads = WaveLoads::new(model.vessel.clone(), &sea, case.drift);
     let coverage = loads.coverage();
     if coverage.energy_share > 0.05 {
@@ -464,6 +474,9 @@ pub fn run_case<E>(
         decimation(50.0, dt, id, "dt_s (the DP reads positions at 50 Hz)")?.expect("50 Hz");
 
     let mut imus: Vec<ImuModel> = rig.imus.iter().cloned().map(ImuModel::new).collect();
+    let earth = case
+        .earth_rate_latitude_deg
+        .map(|lat| super::imu::earth_rate_ned(lat.to_radians()));
     let mut imu_rng = stream(case.seed, STREAM_IMU);
     let mut meas_rng = stream(case.seed, STREAM_MEASUREMENT);
     let pos_noise = Normal::new(0.0, case.dp.measurement_noise[0].max(0.0)).expect("finite std");
@@ -596,7 +609,7 @@ pub fn run_case<E>(
         for (i, imu) in imus.iter_mut().enumerate() {
             if r.imu && k % imu_steps[i] == 0 {
                 let period = imu_steps[i] as f64 * dt;
-                let s = imu.sample(&eta, &nu, &nu_dot, g, period, &mut imu_rng);
+                let s = imu.sample(&eta, &nu, &nu_dot, g, earth.as_ref(), period, &mut imu_rng);
                 out!(
                     t_ns,
                     Emitted::Imu(

@@ -172,6 +172,14 @@ impl Rig {
     }
 }
 
+/// Earth's rotation rate [rad/s] (thesis section 4.1.1).
+pub const EARTH_RATE: f64 = 7.2921e-5;
+
+/// The earth's angular velocity in NED at latitude μ: Ω (cos μ, 0, −sin μ) (Fossen 2011 §2.1).
+pub fn earth_rate_ned(latitude: f64) -> Vector3<f64> {
+    Vector3::new(EARTH_RATE * latitude.cos(), 0.0, -EARTH_RATE * latitude.sin())
+}
+
 /// Specific force at lever arm l in {b} (thesis eq. 35 without the earth-rate terms):
 /// f = v̇ + ω×v + ω×(ω×l) + ω̇×l − R_n^b g^n, with g^n = (0, 0, g) in NED.
 pub fn specific_force_body(
@@ -225,30 +233,48 @@ impl ImuModel {
         }
     }
 
-    /// The exact (noise-free) reading for the motion (η, ν, ν̇).
-    pub fn ideal(&self, eta: &[f64; 6], nu: &[f64; 6], nu_dot: &[f64; 6], g: f64) -> ImuSample {
-        let f_b = specific_force_body(eta, nu, nu_dot, &self.lever, g);
+    /// The exact (noise-free) reading for the motion (η, ν, ν̇). With the earth's rate ω_ie (in
+    /// NED) the gyro also reads it, and the accelerometer the Coriolis term 2 ω_ie × (v + ω × l)
+    /// of eq. 35 (the centripetal part is in the local gravity g).
+    pub fn ideal(
+        &self,
+        eta: &[f64; 6],
+        nu: &[f64; 6],
+        nu_dot: &[f64; 6],
+        g: f64,
+        earth: Option<&Vector3<f64>>,
+    ) -> ImuSample {
+        let mut f_b = specific_force_body(eta, nu, nu_dot, &self.lever, g);
+        let mut w_b = Vector3::new(nu[3], nu[4], nu[5]);
+        if let Some(w_ie) = earth {
+            let w_ie_b = rotation(eta[3], eta[4], eta[5]).transpose() * w_ie;
+            let v_s = Vector3::new(nu[0], nu[1], nu[2]) + w_b.cross(&self.lever);
+            f_b += 2.0 * w_ie_b.cross(&v_s);
+            w_b += w_ie_b;
+        }
         let mut f_s = self.body_to_sensor * f_b;
         if self.spec.left_handed_accelerometer {
             f_s = -f_s;
         }
         ImuSample {
-            angular_velocity: self.body_to_sensor * Vector3::new(nu[3], nu[4], nu[5]),
+            angular_velocity: self.body_to_sensor * w_b,
             specific_force: f_s,
         }
     }
 
     /// A reading with bias and white noise; advances the bias random walk by `dt` [s] after.
+    #[allow(clippy::too_many_arguments)]
     pub fn sample<R: Rng>(
         &mut self,
         eta: &[f64; 6],
         nu: &[f64; 6],
         nu_dot: &[f64; 6],
         g: f64,
+        earth: Option<&Vector3<f64>>,
         dt: f64,
         rng: &mut R,
     ) -> ImuSample {
-        let mut s = self.ideal(eta, nu, nu_dot, g);
+        let mut s = self.ideal(eta, nu, nu_dot, g, earth);
         let n = self.spec.noise;
         if n.is_silent() {
             return s;
@@ -282,7 +308,7 @@ mod tests {
         let rig = Rig::thesis_table_10();
         for spec in rig.imus {
             let m = ImuModel::new(spec.clone());
-            let s = m.ideal(&[0.0; 6], &[0.0; 6], &[0.0; 6], G);
+            let s = m.ideal(&[0.0; 6], &[0.0; 6], &[0.0; 6], G, None);
             assert!((s.specific_force.norm() - G).abs() < 1e-12, "{}", spec.id);
             assert!(s.angular_velocity.norm() < 1e-15);
             if spec.orientation_deg[1] == 0.0 {
@@ -350,9 +376,9 @@ mod tests {
     fn the_left_handed_option_flips_the_accelerometer_only() {
         let mut spec = Rig::thesis_table_10().imus[2].clone();
         let nu = [0.0, 0.0, 0.0, 0.01, 0.02, 0.03];
-        let right = ImuModel::new(spec.clone()).ideal(&[0.0; 6], &nu, &[0.0; 6], G);
+        let right = ImuModel::new(spec.clone()).ideal(&[0.0; 6], &nu, &[0.0; 6], G, None);
         spec.left_handed_accelerometer = true;
-        let left = ImuModel::new(spec).ideal(&[0.0; 6], &nu, &[0.0; 6], G);
+        let left = ImuModel::new(spec).ideal(&[0.0; 6], &nu, &[0.0; 6], G, None);
         assert_eq!(left.specific_force, -right.specific_force);
         assert_eq!(left.angular_velocity, right.angular_velocity);
     }
@@ -366,11 +392,11 @@ mod tests {
         };
         let mut m = ImuModel::new(spec);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let ideal = m.ideal(&[0.0; 6], &[0.0; 6], &[0.0; 6], G);
+        let ideal = m.ideal(&[0.0; 6], &[0.0; 6], &[0.0; 6], G, None);
         let n = 20_000;
         let mut sum2 = [0.0; 3];
         for _ in 0..n {
-            let s = m.sample(&[0.0; 6], &[0.0; 6], &[0.0; 6], G, 0.01, &mut rng);
+            let s = m.sample(&[0.0; 6], &[0.0; 6], &[0.0; 6], G, None, 0.01, &mut rng);
             for (k, acc) in sum2.iter_mut().enumerate() {
                 *acc += (s.specific_force[k] - ideal.specific_force[k]).powi(2);
             }
@@ -384,6 +410,21 @@ mod tests {
                 want[k]
             );
         }
+    }
+
+    #[test]
+    fn a_still_gyro_reads_the_earth_rate() {
+        // At rest at 63.4° N (Trondheim) a level gyro reads Ω(cos μ, 0, −sin μ) in NED: about
+        // 15°/h in all, 13.4°/h of it vertical. Table 10's IMU 1 is upside down (φ = 180°), so
+        // its y and z axes read the opposite sign.
+        let lat = 63.4f64.to_radians();
+        let m = ImuModel::new(Rig::thesis_table_10().imus[0].clone());
+        let s = m.ideal(&[0.0; 6], &[0.0; 6], &[0.0; 6], G, Some(&earth_rate_ned(lat)));
+        assert!((s.angular_velocity.norm() - EARTH_RATE).abs() < 1e-15);
+        assert!((s.angular_velocity.x - EARTH_RATE * lat.cos()).abs() < 1e-15);
+        assert!((s.angular_velocity.z - EARTH_RATE * lat.sin()).abs() < 1e-15);
+        // Still, the Coriolis term vanishes: the accelerometer still reads g.
+        assert!((s.specific_force.norm() - G).abs() < 1e-12);
     }
 
     #[test]
