@@ -6,9 +6,10 @@ use std::time::Instant;
 
 use seastate::recording::WriterOptions;
 use seastate::simulate::campaign::CampaignSpec;
-use seastate::simulate::case::{run_case, VesselModel};
+use seastate::simulate::case::{run_case, CaseConfig, DpCase, Record, SeaConfig, VesselModel};
 use seastate::simulate::output::simulate_to_file;
 use seastate::simulate::vessel::Vessel;
+use seastate::simulate::waves::{Realisation, Spectrum};
 
 fn main() {
     let cases: usize = std::env::var("BENCH_CASES")
@@ -20,6 +21,52 @@ fn main() {
     let prepare = t0.elapsed().as_secs_f64();
     let dir = tempfile::tempdir().unwrap();
     println!("simulator benchmark, one core; vessel preparation (roll calibration, fluid-memory fit): {prepare:.3} s");
+    // The case of MCSimPython's timing (benches/mcsimpython_case.py): 40 s, RK4 at 0.01 s,
+    // 100 components, first-order loads, no DP, nothing recorded.
+    let peer = CaseConfig {
+        id: "peer".into(),
+        duration_s: 40.0,
+        dt_s: 0.01,
+        seed: 1,
+        epoch_ns: 0,
+        sea: SeaConfig::Irregular {
+            spectrum: Spectrum::Ittc { hs: 0.05, tp: 1.1 },
+            realisation: Realisation::Binned {
+                components: 100,
+                lower: 0.5,
+                cutoff: 4.0,
+            },
+            direction_deg: 180.0,
+        },
+        drift: false,
+        dp: DpCase {
+            enabled: false,
+            ..DpCase::default()
+        },
+        imu_rate_hz: 100.0,
+        rig: None,
+        record: Record {
+            imu: false,
+            motion_hz: 0.0,
+            co_acceleration_hz: 0.0,
+            wave_elevation_hz: 0.0,
+            pose_hz: 0.0,
+            measurement_hz: 0.0,
+            dp_hz: 0.0,
+        },
+        initial_offset: [0.0; 6],
+        earth_rate_latitude_deg: None,
+    };
+    let t0 = Instant::now();
+    for _ in 0..cases {
+        run_case(&model, &peer, |_, _| Ok::<_, ()>(())).unwrap().unwrap();
+    }
+    let per_case = t0.elapsed().as_secs_f64() / cases as f64;
+    println!(
+        "  mcsimpython-equivalent case (40 s, 100 components, no DP): {:.2} ms/case",
+        1e3 * per_case
+    );
+    println!("peer-case-seconds {per_case:.6}");
     for preset in ["thesis-irregular", "realistic"] {
         let spec = CampaignSpec::preset(preset, 1);
         let configs: Vec<_> = (0..cases).map(|i| spec.case(i).unwrap()).collect();

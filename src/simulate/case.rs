@@ -519,7 +519,6 @@ pub fn run_case<E>(
     y[ETA + 1] += setpoint[1];
     y[ETA + 5] += setpoint[2];
     let mut rk4 = Rk4::new(y.len());
-    let mut scratch = vec![0.0; y.len()];
     let mut tau = [0.0; 6];
     let mut last_dp: Option<DpOutput> = None;
     let mut measurement = [setpoint[0], setpoint[1], setpoint[2]];
@@ -592,7 +591,7 @@ pub fn run_case<E>(
             last_dp = Some(o);
         }
         // ν̇ at this instant, from the equations of motion with the thrust now applied.
-        let nu_dot = model.hull.derivative(t, &y, &mut loads, &tau, &mut scratch);
+        let nu_dot = rk4.first_stage(&model.hull, &mut loads, &tau, t, &y);
         max_pos = max_pos.max(((eta[0] - setpoint[0]).powi(2) + (eta[1] - setpoint[1]).powi(2)).sqrt());
         max_psi = max_psi.max(
             super::kinematics::wrap_pi(eta[5] - setpoint[2])
@@ -707,7 +706,7 @@ pub fn run_case<E>(
             }
         }
         if k < steps {
-            rk4.step(&model.hull, &mut loads, &tau, t, dt, &mut y);
+            rk4.complete(&model.hull, &mut loads, &tau, t, dt, &mut y);
         }
     }
     Ok(Ok(CaseSummary {

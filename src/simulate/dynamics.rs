@@ -195,9 +195,22 @@ impl Rk4 {
         }
     }
 
-    /// Advances y from t to t + h with τ held (zero-order hold of the thrust over the step).
-    /// Returns ν̇ at the start of the step (the acceleration at t).
-    pub fn step(
+    /// First stage of a step: ẏ at (t, y) under τ, kept for [`Rk4::complete`]; returns ν̇ at t
+    /// (the acceleration the IMUs and the truth channels record at this instant).
+    pub fn first_stage(
+        &mut self,
+        hull: &Hull,
+        loads: &mut WaveLoads,
+        tau: &[f64; 6],
+        t: f64,
+        y: &[f64],
+    ) -> [f64; 6] {
+        hull.derivative(t, y, loads, tau, &mut self.k[0])
+    }
+
+    /// Completes the step from t to t + h begun by [`Rk4::first_stage`] at the same (t, y, τ),
+    /// with τ held over the step (zero-order hold of the thrust).
+    pub fn complete(
         &mut self,
         hull: &Hull,
         loads: &mut WaveLoads,
@@ -205,10 +218,9 @@ impl Rk4 {
         t: f64,
         h: f64,
         y: &mut [f64],
-    ) -> [f64; 6] {
+    ) {
         let n = y.len();
         let [k1, k2, k3, k4] = &mut self.k;
-        let nu_dot = hull.derivative(t, y, loads, tau, k1);
         for i in 0..n {
             self.tmp[i] = y[i] + 0.5 * h * k1[i];
         }
@@ -224,6 +236,20 @@ impl Rk4 {
         for i in 0..n {
             y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
+    }
+
+    /// A whole step from t to t + h; returns ν̇ at t.
+    pub fn step(
+        &mut self,
+        hull: &Hull,
+        loads: &mut WaveLoads,
+        tau: &[f64; 6],
+        t: f64,
+        h: f64,
+        y: &mut [f64],
+    ) -> [f64; 6] {
+        let nu_dot = self.first_stage(hull, loads, tau, t, y);
+        self.complete(hull, loads, tau, t, h, y);
         nu_dot
     }
 }

@@ -36,6 +36,105 @@ pub struct WaveLoads {
     direction: f64,
     components: Vec<Component>,
     with_drift: bool,
+    phasors: Phasors,
+    coverage: Coverage,
+}
+
+/// Cached phasors of the components, so that a Runge–Kutta step costs complex products rather
+/// than a sine and cosine per component and stage (the step's times repeat: t, t + h/2 twice,
+/// t + h, then t + h again as the next step's start).
+#[derive(Debug, Clone, Default)]
+struct Phasors {
+    /// e^{i(ωt + ε)} at the two latest times asked for, the newest last.
+    times: Vec<(f64, Vec<Complex<f64>>)>,
+    /// e^{iωΔ} for the latest time step Δ between requests.
+    step: f64,
+    step_factors: Vec<Complex<f64>>,
+    /// Products since the last exact evaluation (round-off grows linearly; reset every 256).
+    chained: u32,
+    /// e^{−ik·x₀} at the reference position x₀ along the wave direction.
+    along_ref: Option<f64>,
+    position: Vec<Complex<f64>>,
+    k_max: f64,
+}
+
+/// Times closer than this are the same instant (RK4's t + h and the next step's t differ by
+/// round-off only).
+const SAME_TIME: f64 = 1e-9;
+/// |k·Δx| below which e^{−ikΔx} is taken from its Taylor series to 4th order (error below
+/// (kΔx)⁵/120 ≈ 3e-11).
+const SMALL_PHASE: f64 = 0.02;
+
+/// e^{−iθ} to 4th order in θ.
+fn small_rotation(theta: f64) -> Complex<f64> {
+    let t2 = theta * theta;
+    Complex::new(1.0 - t2 * (0.5 - t2 / 24.0), -theta * (1.0 - t2 / 6.0))
+}
+
+impl Phasors {
+    fn time(&mut self, components: &[Component], t: f64) -> &[Complex<f64>] {
+        if let Some(i) = self.times.iter().position(|(ti, _)| (ti - t).abs() < SAME_TIME) {
+            return &self.times[i].1;
+        }
+        // The slot to overwrite: the older of two (buffers are reused, nothing is allocated
+        // once both exist).
+        while self.times.len() < 2 {
+            self.times
+                .insert(0, (f64::NAN, vec![Complex::default(); components.len()]));
+        }
+        let (older, newer) = self.times.split_at_mut(1);
+        let (old_slot, new_slot) = (&mut older[0], &newer[0]);
+        let (tl, zl) = (new_slot.0, &new_slot.1);
+        let chain = tl.is_finite() && t > tl && t - tl < 1.0 && self.chained < 256;
+        if chain {
+            let dt = t - tl;
+            if (dt - self.step).abs() > 1e-12 || self.step_factors.len() != components.len() {
+                self.step = dt;
+                self.step_factors = components
+                    .iter()
+                    .map(|c| Complex::from_polar(1.0, c.omega * dt))
+                    .collect();
+            }
+            self.chained += 1;
+            for ((z, prev), f) in old_slot.1.iter_mut().zip(zl).zip(&self.step_factors) {
+                *z = prev * f;
+            }
+        } else {
+            self.chained = 0;
+            for (z, c) in old_slot.1.iter_mut().zip(components) {
+                // The amplitude rides in the phasor: recurrences keep its magnitude.
+                *z = Complex::from_polar(c.amplitude, c.omega * t + c.phase);
+            }
+        }
+        old_slot.0 = t;
+        // Newest last.
+        self.times.swap(0, 1);
+        &self.times[1].1
+    }
+
+    /// The offset from the reference position, re-anchoring the reference when it grows large.
+    fn position_offset(&mut self, components: &[Component], along: f64) -> f64 {
+        if self.position.len() != components.len() {
+            // Only the components that excite the hull count: the others are skipped.
+            self.k_max = components
+                .iter()
+                .filter(|c| c.grid.is_some())
+                .map(|c| c.wave_number)
+                .fold(0.0, f64::max);
+            self.along_ref = None;
+        }
+        match self.along_ref {
+            Some(x0) if (along - x0).abs() * self.k_max < SMALL_PHASE => along - x0,
+            _ => {
+                self.along_ref = Some(along);
+                self.position = components
+                    .iter()
+                    .map(|c| Complex::from_polar(1.0, -c.wave_number * along))
+                    .collect();
+                0.0
+            }
+        }
+    }
 }
 
 /// What fraction of the sea the vessel data cannot excite.
@@ -51,9 +150,26 @@ pub struct Coverage {
 impl WaveLoads {
     /// Prepares the loads of `sea` on `vessel`; `with_drift` adds the mean drift (surge, sway, yaw).
     pub fn new(vessel: Arc<Vessel>, sea: &Sea, with_drift: bool) -> Self {
+        let m0: f64 = sea.components.iter().map(|c| c.amplitude * c.amplitude).sum();
+        let outside: Vec<_> = sea
+            .components
+            .iter()
+            .filter(|c| vessel.frequency_point(c.omega).is_none())
+            .collect();
+        let coverage = Coverage {
+            outside: outside.len(),
+            total: sea.components.len(),
+            energy_share: if m0 > 0.0 {
+                outside.iter().map(|c| c.amplitude * c.amplitude).sum::<f64>() / m0
+            } else {
+                0.0
+            },
+        };
+        // Only the components the vessel data covers are kept: the others excite nothing.
         let components = sea
             .components
             .iter()
+            .filter(|c| vessel.frequency_point(c.omega).is_some())
             .map(|c| Component {
                 amplitude: c.amplitude,
                 omega: c.omega,
@@ -72,23 +188,15 @@ impl WaveLoads {
             direction: sea.direction,
             components,
             with_drift,
+            phasors: Phasors::default(),
+            coverage,
         }
     }
 
     /// Components outside the vessel data's frequencies get no excitation; this says how much
     /// of the sea that is.
     pub fn coverage(&self) -> Coverage {
-        let m0: f64 = self.components.iter().map(|c| c.amplitude * c.amplitude).sum();
-        let out: Vec<_> = self.components.iter().filter(|c| c.grid.is_none()).collect();
-        Coverage {
-            outside: out.len(),
-            total: self.components.len(),
-            energy_share: if m0 > 0.0 {
-                out.iter().map(|c| c.amplitude * c.amplitude).sum::<f64>() / m0
-            } else {
-                0.0
-            },
-        }
+        self.coverage
     }
 
     /// Caches the RAO columns bracketing heading `beta` for every component.
@@ -123,21 +231,50 @@ impl WaveLoads {
         self.refresh(hp.index());
         let w = hp.weight();
         let along = eta[0] * self.direction.cos() + eta[1] * self.direction.sin();
-        let mut tau = [0.0; 6];
-        for c in &self.components {
+        let dx = self.phasors.position_offset(&self.components, along);
+        let position = std::mem::take(&mut self.phasors.position);
+        let time = self.phasors.time(&self.components, t);
+        // Re{F e} summed separately over the two bracketing headings' RAOs, blended once at the
+        // end: τ_j = (1 − w) Σ Re{F_lo e} + w Σ Re{F_hi e}.
+        let (mut lo_sum, mut hi_sum) = ([0.0; 6], [0.0; 6]);
+        let mut drift = [0.0; 3];
+        for ((c, z), p) in self.components.iter().zip(time).zip(&position) {
             if c.grid.is_none() {
                 continue;
             }
-            let phi = c.omega * t - c.wave_number * along + c.phase;
-            let e = Complex::from_polar(c.amplitude, phi);
-            for (t, (lo, hi)) in tau.iter_mut().zip(c.lower.iter().zip(&c.upper)) {
-                *t += ((lo * (1.0 - w) + hi * w) * e).re;
+            // a·e^{i(ωt + ε)}·e^{−ik x₀}·e^{−ik(x − x₀)}, the last by its Taylor series.
+            let e = z * p * small_rotation(c.wave_number * dx);
+            for j in 0..6 {
+                lo_sum[j] += c.lower[j].re * e.re - c.lower[j].im * e.im;
+                hi_sum[j] += c.upper[j].re * e.re - c.upper[j].im * e.im;
             }
             if self.with_drift {
                 let a2 = c.amplitude * c.amplitude;
-                for (k, dof) in [0usize, 1, 5].into_iter().enumerate() {
-                    tau[dof] += a2 * (c.drift_lower[k] * (1.0 - w) + c.drift_upper[k] * w);
+                for (k, d) in drift.iter_mut().enumerate() {
+                    *d += a2 * (c.drift_lower[k] * (1.0 - w) + c.drift_upper[k] * w);
                 }
+            }
+        }
+        let mut tau: [f64; 6] = std::array::from_fn(|j| (1.0 - w) * lo_sum[j] + w * hi_sum[j]);
+        for (k, dof) in [0usize, 1, 5].into_iter().enumerate() {
+            tau[dof] += drift[k];
+        }
+        self.phasors.position = position;
+        tau
+    }
+
+    /// The same force by the direct formula, one sine and cosine per component (for tests).
+    pub fn force_direct(&mut self, t: f64, eta: &[f64; 6]) -> [f64; 6] {
+        let beta = self.direction - eta[5];
+        let hp = self.vessel.heading_point(beta);
+        self.refresh(hp.index());
+        let w = hp.weight();
+        let along = eta[0] * self.direction.cos() + eta[1] * self.direction.sin();
+        let mut tau = [0.0; 6];
+        for c in self.components.iter().filter(|c| c.grid.is_some()) {
+            let e = Complex::from_polar(c.amplitude, c.omega * t - c.wave_number * along + c.phase);
+            for (t, (lo, hi)) in tau.iter_mut().zip(c.lower.iter().zip(&c.upper)) {
+                *t += ((lo * (1.0 - w) + hi * w) * e).re;
             }
         }
         tau
@@ -209,6 +346,40 @@ mod tests {
                 b[j]
             );
         }
+    }
+
+    #[test]
+    fn cached_phasors_equal_the_direct_formula_over_a_long_run() {
+        // RK4's request pattern for 20 000 steps (200 s) with the vessel drifting 0.5 m and
+        // yawing: the recurrences stay within 1e-9 of the direct sine and cosine evaluation.
+        let v = Arc::new(Vessel::csad());
+        let spectrum = crate::simulate::waves::Spectrum::Ittc { hs: 0.05, tp: 1.1 };
+        let sea = Sea::irregular(&spectrum, crate::simulate::waves::Realisation::REALISTIC, 2.0, 3).unwrap();
+        let mut fast = WaveLoads::new(v.clone(), &sea, false);
+        let mut slow = WaveLoads::new(v, &sea, false);
+        let h = 0.01;
+        let mut worst = 0.0f64;
+        let scale = 1e4 * 0.05;
+        for k in 0..20_000 {
+            let t = k as f64 * h;
+            let eta = |s: f64| {
+                [
+                    0.5 * (s / 200.0),
+                    0.01 * (0.3 * s).sin(),
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.05 * (0.1 * s).sin(),
+                ]
+            };
+            for s in [t, t + 0.5 * h, t + 0.5 * h, t + h] {
+                let (a, b) = (fast.force(s, &eta(s)), slow.force_direct(s, &eta(s)));
+                for j in 0..6 {
+                    worst = worst.max((a[j] - b[j]).abs() / scale);
+                }
+            }
+        }
+        assert!(worst < 1e-9, "{worst}");
     }
 
     #[test]
