@@ -307,7 +307,12 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
     let bar = super::progress(indices.len() as u64, "simulate");
     let next = std::sync::atomic::AtomicUsize::new(0);
     let rows = std::sync::Mutex::new(Vec::with_capacity(indices.len()));
-    let options = WriterOptions::stage("simulate").force(a.force);
+    // Case files are renamed into place unflushed (24 000 fsyncs cost a fifth of a campaign);
+    // the manifest, written and flushed last, is the record of what completed.
+    let options = WriterOptions {
+        sync: false,
+        ..WriterOptions::stage("simulate").force(a.force)
+    };
     std::thread::scope(|scope| {
         for _ in 0..jobs {
             scope.spawn(|| loop {
@@ -341,7 +346,14 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
         text.push('\n');
     }
     let tmp = manifest.with_extension("csv.tmp");
-    std::fs::write(&tmp, text).with_context(|| format!("{}: cannot write", tmp.display()))?;
+    {
+        use std::io::Write as _;
+        let mut f =
+            std::fs::File::create(&tmp).with_context(|| format!("{}: cannot write", tmp.display()))?;
+        f.write_all(text.as_bytes())
+            .and_then(|_| f.sync_all())
+            .with_context(|| format!("{}: cannot write", tmp.display()))?;
+    }
     std::fs::rename(&tmp, &manifest).with_context(|| format!("{}: cannot write", manifest.display()))?;
     let failed = rows.iter().filter(|r| r.status != "ok").count();
     eprintln!(

@@ -28,6 +28,11 @@ pub struct WriterOptions {
     pub command_line: Vec<String>,
     /// Target uncompressed chunk size in bytes.
     pub chunk_size: u64,
+    /// Flush the file to disk before renaming it into place (on by default). A campaign of
+    /// thousands of files turns it off per file and flushes its manifest instead: the rename is
+    /// still atomic for every reader; only a power cut can leave a case file short, and the
+    /// reader then reports it as truncated.
+    pub sync: bool,
     /// zstd level (0 for zstd's default, 3; 1–22).
     pub compression_level: u32,
     /// Check every typed message against its embedded schema before writing it.
@@ -42,6 +47,7 @@ impl Default for WriterOptions {
             stage: String::new(),
             command_line: std::env::args().collect(),
             chunk_size: 1 << 20,
+            sync: true,
             compression_level: 0,
             validate: cfg!(debug_assertions),
         }
@@ -78,6 +84,7 @@ pub struct RecordingWriter {
     inner: Option<mcap::Writer<BufWriter<File>>>,
     sequences: HashMap<u16, u32>,
     validate: bool,
+    sync: bool,
     tool_metadata: BTreeMap<String, String>,
 }
 
@@ -164,6 +171,7 @@ impl RecordingWriter {
             inner: None,
             sequences: HashMap::new(),
             validate: options.validate,
+            sync: options.sync,
             tool_metadata,
         };
         writer.inner = Some(inner.map_err(mcap_err)?);
@@ -329,10 +337,12 @@ impl RecordingWriter {
             path: self.target.clone(),
             source: e.into_error(),
         })?;
-        file.sync_all().map_err(|source| RecordingError::Write {
-            path: self.target.clone(),
-            source,
-        })?;
+        if self.sync {
+            file.sync_all().map_err(|source| RecordingError::Write {
+                path: self.target.clone(),
+                source,
+            })?;
+        }
         drop(file);
         std::fs::rename(&self.tmp, &self.target).map_err(|source| RecordingError::Write {
             path: self.target.clone(),
