@@ -492,3 +492,29 @@ fn a_sea_beyond_the_data_is_warned_about() {
         "{warnings:?}"
     );
 }
+
+#[test]
+fn a_coplanar_rig_is_warned_about() {
+    // Four IMUs at the same height: the 12-unknown fusion of the thesis cannot be solved.
+    let mut rig = seastate::simulate::imu::Rig::thesis_table_10();
+    for imu in &mut rig.imus {
+        imu.position_m[2] = 0.05;
+    }
+    let c = CaseConfig {
+        rig: Some(rig),
+        ..irregular(0.03, 1.1, 30.0, 1.0)
+    };
+    let s = run_case(model(), &c, |_, _| Ok::<_, ()>(())).unwrap().unwrap();
+    assert!(
+        s.warnings.iter().any(|w| w.contains("lie in one plane")),
+        "{:?}",
+        s.warnings
+    );
+    let s = run_case(model(), &irregular(0.03, 1.1, 30.0, 1.0), |_, _| Ok::<_, ()>(()))
+        .unwrap()
+        .unwrap();
+    assert!(
+        s.warnings.iter().all(|w| !w.contains("one plane")),
+        "Table 10 is not coplanar"
+    );
+}

@@ -38,6 +38,9 @@ pub struct WaveLoads {
     with_drift: bool,
     phasors: Phasors,
     coverage: Coverage,
+    /// cos χ and sin χ of the wave direction.
+    dir_cos: f64,
+    dir_sin: f64,
 }
 
 /// Cached phasors of the components, so that a Runge–Kutta step costs complex products rather
@@ -190,6 +193,8 @@ impl WaveLoads {
             with_drift,
             phasors: Phasors::default(),
             coverage,
+            dir_cos: sea.direction.cos(),
+            dir_sin: sea.direction.sin(),
         }
     }
 
@@ -230,7 +235,7 @@ impl WaveLoads {
         let hp = self.vessel.heading_point(beta);
         self.refresh(hp.index());
         let w = hp.weight();
-        let along = eta[0] * self.direction.cos() + eta[1] * self.direction.sin();
+        let along = eta[0] * self.dir_cos + eta[1] * self.dir_sin;
         let dx = self.phasors.position_offset(&self.components, along);
         let position = std::mem::take(&mut self.phasors.position);
         let time = self.phasors.time(&self.components, t);

@@ -33,13 +33,23 @@ pub fn skew(w: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0)
 }
 
-/// η̇ = J(η) ν: position rates in {n} and Euler angle rates from body velocities (eq. 2).
+/// η̇ = J(η) ν: position rates in {n} and Euler angle rates from body velocities (eq. 2–4),
+/// with each angle's sine and cosine taken once.
 pub fn eta_dot(eta: &[f64; 6], nu: &[f64; 6]) -> [f64; 6] {
-    let r = rotation(eta[3], eta[4], eta[5]);
-    let t = euler_rate_matrix(eta[3], eta[4]);
-    let p = r * Vector3::new(nu[0], nu[1], nu[2]);
-    let a = t * Vector3::new(nu[3], nu[4], nu[5]);
-    [p.x, p.y, p.z, a.x, a.y, a.z]
+    let (sf, cf) = eta[3].sin_cos();
+    let (st, ct) = eta[4].sin_cos();
+    let (sp, cp) = eta[5].sin_cos();
+    let (u, v, w) = (nu[0], nu[1], nu[2]);
+    let (p, q, r) = (nu[3], nu[4], nu[5]);
+    let tt = st / ct;
+    [
+        cp * ct * u + (-sp * cf + cp * st * sf) * v + (sp * sf + cp * cf * st) * w,
+        sp * ct * u + (cp * cf + sf * st * sp) * v + (-cp * sf + st * sp * cf) * w,
+        -st * u + ct * sf * v + ct * cf * w,
+        p + sf * tt * q + cf * tt * r,
+        cf * q - sf * r,
+        sf / ct * q + cf / ct * r,
+    ]
 }
 
 /// Wraps an angle into (−π, π].
@@ -79,6 +89,18 @@ mod tests {
         let r0 = rotation(phi - h * rates.x, theta - h * rates.y, psi - h * rates.z);
         let dr = (r1 - r0) / (2.0 * h);
         assert!((dr - rotation(phi, theta, psi) * skew(&w)).norm() < 1e-8);
+    }
+
+    #[test]
+    fn eta_dot_is_j_times_nu() {
+        let eta = [1.0, 2.0, 0.1, 0.2, -0.15, 2.4];
+        let nu = [0.3, -0.2, 0.05, 0.01, 0.02, -0.03];
+        let p = rotation(eta[3], eta[4], eta[5]) * Vector3::new(nu[0], nu[1], nu[2]);
+        let a = euler_rate_matrix(eta[3], eta[4]) * Vector3::new(nu[3], nu[4], nu[5]);
+        let d = eta_dot(&eta, &nu);
+        for (x, y) in d.iter().zip([p.x, p.y, p.z, a.x, a.y, a.z]) {
+            assert!((x - y).abs() < 1e-15);
+        }
     }
 
     #[test]
