@@ -45,15 +45,7 @@ fn main() {
         },
         imu_rate_hz: 100.0,
         rig: None,
-        record: Record {
-            imu: false,
-            motion_hz: 0.0,
-            co_acceleration_hz: 0.0,
-            wave_elevation_hz: 0.0,
-            pose_hz: 0.0,
-            measurement_hz: 0.0,
-            dp_hz: 0.0,
-        },
+        record: Record::nothing(),
         initial_offset: [0.0; 6],
         earth_rate_latitude_deg: None,
     };

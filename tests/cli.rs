@@ -127,35 +127,14 @@ fn bad_files_get_one_clear_line_each() {
 
 #[test]
 fn a_message_that_breaks_its_schema_fails_inspect() {
-    use seastate::recording::{RecordingWriter, WriterOptions};
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("bad.mcap");
-    let mut w = RecordingWriter::create(
+    common::write_unchecked_message(
         &p,
-        &WriterOptions {
-            validate: false,
-            ..WriterOptions::stage("t")
-        },
-    )
-    .unwrap();
-    let def = seastate::schema::lookup("seastate.Imu").unwrap();
-    let ch = w
-        .raw_channel(
-            "/imu/1",
-            "json",
-            &Default::default(),
-            Some((def.name, "jsonschema", def.data)),
-        )
-        .unwrap();
-    w.write_raw(
-        ch,
-        0,
-        0,
-        0,
+        "seastate.Imu",
+        "/imu/1",
         br#"{"timestamp":{"sec":0,"nsec":0},"frame_id":"imu1"}"#,
-    )
-    .unwrap();
-    w.finish().unwrap();
+    );
     let o = seastate(&["inspect", p.to_str().unwrap()]);
     assert_one_clear_line(&o, "bad.mcap", "does not match schema seastate.Imu");
     assert!(stderr(&o).contains("angular_velocity"), "{}", stderr(&o));

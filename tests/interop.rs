@@ -139,32 +139,12 @@ fn the_python_checker_catches_a_message_that_breaks_its_schema() {
     setup();
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("bad.mcap");
-    let mut w = RecordingWriter::create(
+    common::write_unchecked_message(
         &p,
-        &WriterOptions {
-            validate: false,
-            ..WriterOptions::stage("t")
-        },
-    )
-    .unwrap();
-    let def = seastate::schema::lookup("seastate.WaveElevation").unwrap();
-    let ch = w
-        .raw_channel(
-            "/truth/wave_elevation",
-            "json",
-            &Default::default(),
-            Some((def.name, "jsonschema", def.data)),
-        )
-        .unwrap();
-    w.write_raw(
-        ch,
-        0,
-        0,
-        0,
+        "seastate.WaveElevation",
+        "/truth/wave_elevation",
         br#"{"timestamp":{"sec":0,"nsec":0},"elevation":"high"}"#,
-    )
-    .unwrap();
-    w.finish().unwrap();
+    );
     let o = Command::new(python())
         .arg(repo().join("tests/interop/check_mcap.py"))
         .arg("--json")

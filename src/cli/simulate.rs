@@ -96,15 +96,7 @@ pub struct Args {
 
 /// Parses `--record`.
 pub fn parse_record(spec: &str) -> anyhow::Result<Record> {
-    let mut r = Record {
-        imu: false,
-        motion_hz: 0.0,
-        co_acceleration_hz: 0.0,
-        wave_elevation_hz: 0.0,
-        pose_hz: 0.0,
-        measurement_hz: 0.0,
-        dp_hz: 0.0,
-    };
+    let mut r = Record::nothing();
     for item in spec.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let (name, rate) = match item.split_once('=') {
             Some((n, v)) => (

@@ -110,6 +110,21 @@ pub struct Record {
     pub dp_hz: f64,
 }
 
+impl Record {
+    /// No topic at all (only the label): the starting point for naming topics one by one.
+    pub fn nothing() -> Self {
+        Self {
+            imu: false,
+            motion_hz: 0.0,
+            co_acceleration_hz: 0.0,
+            wave_elevation_hz: 0.0,
+            pose_hz: 0.0,
+            measurement_hz: 0.0,
+            dp_hz: 0.0,
+        }
+    }
+}
+
 impl Default for Record {
     fn default() -> Self {
         Self {

@@ -245,6 +245,27 @@ pub fn header_record(library: &str) -> (u8, Vec<u8>) {
     (0x01, body)
 }
 
+/// Writes one message `data` on `topic` under the embedded schema `schema`, unchecked: a file
+/// whose message breaks its schema.
+pub fn write_unchecked_message(path: &Path, schema: &str, topic: &str, data: &[u8]) {
+    let opts = WriterOptions {
+        validate: false,
+        ..WriterOptions::stage("t")
+    };
+    let mut w = RecordingWriter::create(path, &opts).unwrap();
+    let def = seastate::schema::lookup(schema).unwrap();
+    let ch = w
+        .raw_channel(
+            topic,
+            "json",
+            &Default::default(),
+            Some((def.name, "jsonschema", def.data)),
+        )
+        .unwrap();
+    w.write_raw(ch, 0, 0, 0, data).unwrap();
+    w.finish().unwrap();
+}
+
 /// Path of the seastate binary under test.
 pub fn seastate_bin() -> &'static str {
     env!("CARGO_BIN_EXE_seastate")
