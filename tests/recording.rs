@@ -95,20 +95,7 @@ fn time_range_and_topic_selection_return_exactly_the_messages_inside() {
     let everything = all_messages(&rec);
     let (start, end) = (2_345_000_000, 7_000_000_000);
     let sel = Selection::topics(["/imu/2", "/vessel/pose"]).between(Some(start), Some(end));
-    let got: Vec<_> = rec
-        .messages(&sel)
-        .unwrap()
-        .map(|m| {
-            let m = m.unwrap();
-            (
-                m.channel.topic.clone(),
-                m.sequence,
-                m.log_time,
-                m.publish_time,
-                m.data,
-            )
-        })
-        .collect();
+    let got = common::selected_messages(&rec, &sel);
     let expected: Vec<_> = everything
         .into_iter()
         .filter(|m| (m.0 == "/imu/2" || m.0 == "/vessel/pose") && m.2 >= start && m.2 < end)

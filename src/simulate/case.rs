@@ -369,7 +369,7 @@ pub fn build_sea(case: &CaseConfig) -> Result<(Sea, f64, f64, SpectrumLabel, Sea
             realisation,
             ..
         } => {
-            let seed = stream(case.seed, STREAM_SEA).random_seed();
+            let seed: u64 = rand::Rng::random(&mut stream(case.seed, STREAM_SEA));
             let sea = Sea::irregular(spectrum, *realisation, chi, seed).map_err(sea_err)?;
             let label = SpectrumLabel {
                 name: spectrum.label_name().into(),
@@ -379,15 +379,6 @@ pub fn build_sea(case: &CaseConfig) -> Result<(Sea, f64, f64, SpectrumLabel, Sea
             };
             Ok((sea, spectrum.hs(), spectrum.tp(), label, SeaKind::Irregular))
         }
-    }
-}
-
-trait RandomSeed {
-    fn random_seed(&mut self) -> u64;
-}
-impl RandomSeed for ChaCha8Rng {
-    fn random_seed(&mut self) -> u64 {
-        rand::Rng::random(self)
     }
 }
 

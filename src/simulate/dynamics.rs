@@ -237,19 +237,4 @@ impl Rk4 {
             y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
     }
-
-    /// A whole step from t to t + h; returns ν̇ at t.
-    pub fn step(
-        &mut self,
-        hull: &Hull,
-        loads: &mut WaveLoads,
-        tau: &[f64; 6],
-        t: f64,
-        h: f64,
-        y: &mut [f64],
-    ) -> [f64; 6] {
-        let nu_dot = self.first_stage(hull, loads, tau, t, y);
-        self.complete(hull, loads, tau, t, h, y);
-        nu_dot
-    }
 }

@@ -19,8 +19,8 @@ struct Component {
     omega: f64,
     wave_number: f64,
     phase: f64,
-    /// Where ω lies on the vessel's frequency grid; None when outside the data.
-    grid: Option<GridPoint>,
+    /// Where ω lies on the vessel's frequency grid (only covered components are kept).
+    grid: GridPoint,
     /// Heading bracket [index] whose two columns are cached, and their RAO values.
     bracket: usize,
     lower: [Complex<f64>; 6],
@@ -118,12 +118,7 @@ impl Phasors {
     /// The offset from the reference position, re-anchoring the reference when it grows large.
     fn position_offset(&mut self, components: &[Component], along: f64) -> f64 {
         if self.position.len() != components.len() {
-            // Only the components that excite the hull count: the others are skipped.
-            self.k_max = components
-                .iter()
-                .filter(|c| c.grid.is_some())
-                .map(|c| c.wave_number)
-                .fold(0.0, f64::max);
+            self.k_max = components.iter().map(|c| c.wave_number).fold(0.0, f64::max);
             self.along_ref = None;
         }
         match self.along_ref {
@@ -172,13 +167,13 @@ impl WaveLoads {
         let components = sea
             .components
             .iter()
-            .filter(|c| vessel.frequency_point(c.omega).is_some())
-            .map(|c| Component {
+            .filter_map(|c| Some((c, vessel.frequency_point(c.omega)?)))
+            .map(|(c, grid)| Component {
                 amplitude: c.amplitude,
                 omega: c.omega,
                 wave_number: c.wave_number(),
                 phase: c.phase,
-                grid: vessel.frequency_point(c.omega),
+                grid,
                 bracket: usize::MAX,
                 lower: [Complex::default(); 6],
                 upper: [Complex::default(); 6],
@@ -214,7 +209,7 @@ impl WaveLoads {
                 continue;
             }
             c.bracket = bracket;
-            let Some(fp) = c.grid else { continue };
+            let fp = c.grid;
             let at = |h: usize| GridPoint::at(h);
             for j in 0..6 {
                 c.lower[j] = v.force_rao.interpolate(j, fp, at(bracket));
@@ -244,9 +239,6 @@ impl WaveLoads {
         let (mut lo_sum, mut hi_sum) = ([0.0; 6], [0.0; 6]);
         let mut drift = [0.0; 3];
         for ((c, z), p) in self.components.iter().zip(time).zip(&position) {
-            if c.grid.is_none() {
-                continue;
-            }
             // a·e^{i(ωt + ε)}·e^{−ik x₀}·e^{−ik(x − x₀)}, the last by its Taylor series.
             let e = z * p * small_rotation(c.wave_number * dx);
             for j in 0..6 {
@@ -268,15 +260,16 @@ impl WaveLoads {
         tau
     }
 
-    /// The same force by the direct formula, one sine and cosine per component (for tests).
-    pub fn force_direct(&mut self, t: f64, eta: &[f64; 6]) -> [f64; 6] {
+    /// The same force by the direct formula, one sine and cosine per component.
+    #[cfg(test)]
+    fn force_direct(&mut self, t: f64, eta: &[f64; 6]) -> [f64; 6] {
         let beta = self.direction - eta[5];
         let hp = self.vessel.heading_point(beta);
         self.refresh(hp.index());
         let w = hp.weight();
         let along = eta[0] * self.direction.cos() + eta[1] * self.direction.sin();
         let mut tau = [0.0; 6];
-        for c in self.components.iter().filter(|c| c.grid.is_some()) {
+        for c in &self.components {
             let e = Complex::from_polar(c.amplitude, c.omega * t - c.wave_number * along + c.phase);
             for (t, (lo, hi)) in tau.iter_mut().zip(c.lower.iter().zip(&c.upper)) {
                 *t += ((lo * (1.0 - w) + hi * w) * e).re;

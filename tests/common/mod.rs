@@ -194,7 +194,15 @@ pub type StoredMessage = (String, u32, u64, u64, Vec<u8>);
 
 /// Every message of a recording as stored, in file order.
 pub fn all_messages(rec: &seastate::recording::Recording) -> Vec<StoredMessage> {
-    rec.messages(&seastate::recording::Selection::all())
+    selected_messages(rec, &seastate::recording::Selection::all())
+}
+
+/// The selected messages of a recording as stored, in file order.
+pub fn selected_messages(
+    rec: &seastate::recording::Recording,
+    sel: &seastate::recording::Selection,
+) -> Vec<StoredMessage> {
+    rec.messages(sel)
         .unwrap()
         .map(|m| {
             let m = m.unwrap();
