@@ -1,0 +1,11 @@
+//! `convert`: lab logs (Qualisys TSV, NI VeriStand text logs, NI TDMS, generic CSV) into the
+//! project's MCAP form. The readers here are pure parsers of bytes or text into tables; the MCAP
+//! adapter maps their columns onto channels as the rig file says.
+
+pub mod error;
+pub mod qtm;
+pub mod table;
+pub mod tdms;
+pub mod veristand;
+
+pub use error::ConvertError;
