@@ -314,6 +314,28 @@ impl MessageType for SeaStateEstimate {
     const SCHEMA: &'static str = "seastate.SeaStateEstimate";
 }
 
+/// One IMU's residual in [`FusionDiagnostics`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ImuResidual {
+    pub imu: String,
+    /// Measured minus fitted specific force in {b} [m/s²], stored at single precision.
+    #[serde(with = "single")]
+    pub residual: Vector3,
+    pub norm: f64,
+}
+
+/// `seastate.FusionDiagnostics`: each IMU's residual at one fused sample.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FusionDiagnostics {
+    pub timestamp: Time,
+    pub method: String,
+    pub residuals: Vec<ImuResidual>,
+    pub filled: bool,
+}
+impl MessageType for FusionDiagnostics {
+    const SCHEMA: &'static str = "seastate.FusionDiagnostics";
+}
+
 /// `seastate.QualisysBody`: one raw QTM 6DOF sample as exported; `None` where untracked.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct QualisysBody {

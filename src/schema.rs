@@ -41,6 +41,7 @@ embedded! {
     "seastate.DpGuidance" => "seastate/DpGuidance.json",
     "seastate.DpObserver" => "seastate/DpObserver.json",
     "seastate.DpThrust" => "seastate/DpThrust.json",
+    "seastate.FusionDiagnostics" => "seastate/FusionDiagnostics.json",
 }
 
 /// The embedded schema registered under `name`, if the project has one.

@@ -1,5 +1,6 @@
 //! Subcommands. Each is a thin shell over a library stage: parse flags, call, report.
 
+mod fuse;
 mod inspect;
 mod simulate;
 
@@ -23,6 +24,8 @@ enum Command {
     /// Simulate CSAD in DP in a regular or irregular long-crested sea, with IMUs, to labelled MCAP.
     #[command(allow_negative_numbers = true)]
     Simulate(Box<simulate::Args>),
+    /// Fuse the IMU channels of recordings into the acceleration of CO (`/co/acceleration`).
+    Fuse(Box<fuse::Args>),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -31,6 +34,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Inspect(args) => inspect::run(&args),
         Command::Simulate(args) => simulate::run(&args),
+        Command::Fuse(args) => fuse::run(&args),
     }
 }
 

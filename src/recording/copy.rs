@@ -4,7 +4,7 @@
 use std::collections::HashMap;
 
 use super::error::Result;
-use super::reader::{Recording, Selection};
+use super::reader::{RawMessage, Recording, Selection};
 use super::writer::RecordingWriter;
 
 /// What a pass-through copied.
@@ -24,6 +24,18 @@ pub fn copy_recording(
     input: &Recording,
     output: &mut RecordingWriter,
     skip_topics: &[&str],
+) -> Result<CopyReport> {
+    copy_recording_with(input, output, skip_topics, |_, _| Ok(()))
+}
+
+/// As [`copy_recording`], calling `before` ahead of each copied message (skipped topics too)
+/// and once more at the end with `None`, so a stage can interleave its own messages in time
+/// order: `before` writes whatever it has up to the message's log time.
+pub fn copy_recording_with(
+    input: &Recording,
+    output: &mut RecordingWriter,
+    skip_topics: &[&str],
+    mut before: impl FnMut(&mut RecordingWriter, Option<&RawMessage>) -> Result<()>,
 ) -> Result<CopyReport> {
     let mut report = CopyReport::default();
     for s in input.schemas() {
@@ -45,11 +57,13 @@ pub fn copy_recording(
     }
     for m in input.messages(&Selection::all())? {
         let m = m?;
+        before(output, Some(&m))?;
         if let Some(&h) = handles.get(&m.channel.id) {
             output.write_raw(h, m.sequence, m.log_time, m.publish_time, &m.data)?;
             report.messages += 1;
         }
     }
+    before(output, None)?;
     for info in input.attachment_infos() {
         let data = input.attachment_data(info)?;
         output.attach(

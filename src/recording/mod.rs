@@ -14,7 +14,7 @@ mod error;
 mod reader;
 mod writer;
 
-pub use copy::{copy_recording, CopyReport};
+pub use copy::{copy_recording, copy_recording_with, CopyReport};
 pub use error::{RecordingError, Result};
 pub use reader::{
     AttachmentInfo, ChannelInfo, Messages, RawMessage, ReadMode, Recording, SchemaInfo, Selection, Stamped,

@@ -1,0 +1,232 @@
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use anyhow::{bail, Context};
+use seastate::fuse::filter::BiasRemoval;
+use seastate::fuse::fusion::Method;
+use seastate::fuse::output::{fuse_file, FuseFileOptions, FuseSummary};
+use seastate::fuse::{AttitudeSource, FuseConfig};
+use seastate::recording::WriterOptions;
+use seastate::simulate::imu::Rig;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Recordings with IMU channels (`/imu/<id>`) and, unless --rig is given, a rig.json attachment.
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Output: a .mcap file for one input, else a folder that receives one file per input under
+    /// the input's file name.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Fusion method: gyro-aided (weighted least squares with the gyros' ω) or thesis (the
+    /// 12-unknown z = W(l)† ξ of the reference thesis, eq. 36-51).
+    #[arg(long, default_value = "gyro-aided")]
+    method: Method,
+    /// Low-pass cut-off [Hz] (default 10 Hz, or 0.4 of the output rate when that is lower).
+    #[arg(long)]
+    cutoff: Option<f64>,
+    /// Butterworth order.
+    #[arg(long, default_value_t = 4)]
+    order: usize,
+    /// Bias removal: mean (over the record), none, or a window in seconds (e.g. 60).
+    #[arg(long, default_value = "mean")]
+    bias: String,
+    /// Longest gap in an IMU's samples bridged by interpolation [s]; longer gaps split the output.
+    #[arg(long, default_value_t = 0.1)]
+    max_gap: f64,
+    /// Output rate [Hz] (default: the IMU rate).
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Roll and pitch for gravity: auto (the pose when the file has one), pose, or gyros.
+    #[arg(long, default_value = "auto")]
+    attitude: String,
+    /// Streaming fusion: causal filter, running bias, complementary attitude; memory independent
+    /// of the record's length.
+    #[arg(long)]
+    causal: bool,
+    /// IMU rig (JSON, {"imus": [...]}) instead of the recording's rig.json attachment.
+    #[arg(long, value_name = "FILE")]
+    rig: Option<PathBuf>,
+    /// Replace existing output files.
+    #[arg(long)]
+    force: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+}
+
+fn parse_bias(s: &str) -> anyhow::Result<BiasRemoval> {
+    Ok(match s {
+        "mean" => BiasRemoval::Mean,
+        "none" => BiasRemoval::None,
+        w => match w.trim_end_matches('s').parse::<f64>() {
+            Ok(v) if v > 0.0 && v.is_finite() => BiasRemoval::Window(v),
+            _ => bail!("--bias {s:?}: use mean, none or a window length in seconds"),
+        },
+    })
+}
+
+fn parse_attitude(s: &str) -> anyhow::Result<AttitudeSource> {
+    Ok(match s {
+        "auto" => AttitudeSource::Auto,
+        "pose" => AttitudeSource::Pose,
+        "gyros" => AttitudeSource::Gyros,
+        _ => bail!("--attitude {s:?}: use auto, pose or gyros"),
+    })
+}
+
+/// Where each input goes.
+fn targets(args: &Args) -> anyhow::Result<Vec<(PathBuf, PathBuf)>> {
+    let single_file = args.inputs.len() == 1 && args.output.extension().is_some_and(|e| e == "mcap");
+    if single_file {
+        return Ok(vec![(args.inputs[0].clone(), args.output.clone())]);
+    }
+    if args.output.exists() && !args.output.is_dir() {
+        bail!(
+            "{}: several inputs need an output folder, not a file",
+            args.output.display()
+        );
+    }
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("{}: cannot create", args.output.display()))?;
+    let mut out = Vec::new();
+    for input in &args.inputs {
+        let name = input
+            .file_name()
+            .with_context(|| format!("{}: not a file name", input.display()))?;
+        let target = args.output.join(name);
+        if out.iter().any(|(_, t)| *t == target) {
+            bail!(
+                "{}: two inputs share this file name; fuse them into different folders",
+                name.to_string_lossy()
+            );
+        }
+        out.push((input.clone(), target));
+    }
+    Ok(out)
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// Fuses every input on all cores; a bad file is reported and the rest go on.
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    let rig = match &args.rig {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
+            let rig: Rig =
+                serde_json::from_str(&text).with_context(|| format!("{}: not a rig file", p.display()))?;
+            rig.validate()
+                .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+            Some(rig)
+        }
+        None => None,
+    };
+    if let Some(c) = args.cutoff.filter(|c| !(*c > 0.0 && c.is_finite())) {
+        bail!("--cutoff {c}: must be a positive frequency in Hz");
+    }
+    if !(args.max_gap >= 0.0 && args.max_gap.is_finite()) {
+        bail!(
+            "--max-gap {}: must be a non-negative time in seconds",
+            args.max_gap
+        );
+    }
+    let opts = FuseFileOptions {
+        config: FuseConfig {
+            method: args.method,
+            cutoff_hz: args.cutoff,
+            order: args.order,
+            bias: parse_bias(&args.bias)?,
+            max_gap_s: args.max_gap,
+            output_rate_hz: args.rate,
+            attitude: parse_attitude(&args.attitude)?,
+            ..FuseConfig::default()
+        },
+        causal: args.causal,
+        rig,
+        writer: WriterOptions::stage("fuse").force(args.force),
+    };
+    let work = targets(args)?;
+    for (i, o) in &work {
+        if same_file(i, o) {
+            bail!(
+                "{}: the output would replace the input; choose another output",
+                o.display()
+            );
+        }
+    }
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .clamp(1, work.len().max(1));
+    let bar = super::progress(work.len() as u64, "fuse");
+    if work.len() < 2 {
+        bar.finish_and_clear();
+    }
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<FuseSummary, String>>>> = Mutex::new(vec![None; work.len()]);
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some((input, output)) = work.get(k) else { break };
+                let r = fuse_file(input, output, &opts).map_err(|e| format!("{e}"));
+                if let Ok(s) = &r {
+                    bar.suspend(|| report(input, s));
+                }
+                results.lock().expect("no poisoned lock")[k] = Some(r);
+                bar.inc(1);
+            });
+        }
+    });
+    bar.finish_and_clear();
+    let results = results.into_inner().expect("no poisoned lock");
+    let failed: Vec<String> = results
+        .into_iter()
+        .filter_map(|r| match r {
+            Some(Err(e)) => Some(e),
+            _ => None,
+        })
+        .collect();
+    for e in &failed {
+        eprintln!("seastate: error: {e}");
+    }
+    if failed.is_empty() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!("seastate: {} of {} files failed", failed.len(), work.len());
+        Ok(ExitCode::from(1))
+    }
+}
+
+fn report(input: &Path, s: &FuseSummary) {
+    let r = &s.report;
+    let skew = if r.alignment.matched {
+        "IMUs matched sample by sample".to_string()
+    } else {
+        format!(
+            "IMUs resampled onto one clock, largest skew {:.1} ms",
+            r.alignment.max_skew_s * 1e3
+        )
+    };
+    println!(
+        "{} -> {}: {} samples at {:.1} Hz, {} (cond {:.1}), attitude from {}, {}",
+        input.display(),
+        s.output.display(),
+        s.samples,
+        r.output_rate_hz,
+        r.method,
+        r.cond,
+        r.attitude,
+        skew
+    );
+    for w in &r.warnings {
+        eprintln!("seastate: warning: {}: {w}", input.display());
+    }
+}

@@ -1,0 +1,185 @@
+//! Roll and pitch for removing gravity from the specific forces.
+//!
+//! Gravity enters every accelerometer as −ḡ^b = −R_n^b (0, 0, g); in sway and surge it is g·φ
+//! and −g·θ to first order, as large as the wave-induced accelerations themselves, so the
+//! attitude must be known. Two sources:
+//! - the recording's pose (`/vessel/pose`, NED or basin frame, both z down), interpolated onto
+//!   the IMU clock (cubic Hermite through the pose samples, Catmull-Rom tangents);
+//! - the gyros: Θ̇ = T_Θ(Θ) ω (Fossen 2011 eq. 2.41) integrated by the trapezoidal rule, then
+//!   its mean and linear trend removed (the integration constant and what is left of the gyro
+//!   bias). The mean attitude (a static heel) is then unknown; its constant share of gravity is
+//!   taken out by the accelerometer bias removal, which is exact to first order in the heel.
+//!
+//! The causal path uses a complementary filter instead (see [`Complementary`]).
+
+use nalgebra::Vector3;
+
+use super::filter::detrend;
+use crate::simulate::kinematics::euler_rate_matrix;
+
+/// Roll and pitch [rad] at the instants `clock` from poses at `t_ns` with zyx angles
+/// `(phi, theta)`, by cubic Hermite interpolation; held at the first and last pose outside.
+pub fn from_pose(t_ns: &[i64], angles: &[(f64, f64)], clock: &[i64]) -> Vec<(f64, f64)> {
+    let n = t_ns.len();
+    if n == 0 {
+        return vec![(0.0, 0.0); clock.len()];
+    }
+    if n == 1 {
+        return vec![angles[0]; clock.len()];
+    }
+    let tangent = |k: usize, pick: fn(&(f64, f64)) -> f64| {
+        let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
+        (pick(&angles[b]) - pick(&angles[a])) / (t_ns[b] - t_ns[a]) as f64
+    };
+    let mut j = 0usize;
+    clock
+        .iter()
+        .map(|&t| {
+            if t <= t_ns[0] {
+                return angles[0];
+            }
+            if t >= t_ns[n - 1] {
+                return angles[n - 1];
+            }
+            while t_ns[j + 1] < t {
+                j += 1;
+            }
+            let h = (t_ns[j + 1] - t_ns[j]) as f64;
+            let s = (t - t_ns[j]) as f64 / h;
+            let hermite = |pick: fn(&(f64, f64)) -> f64| {
+                let (p0, p1) = (pick(&angles[j]), pick(&angles[j + 1]));
+                let (m0, m1) = (tangent(j, pick) * h, tangent(j + 1, pick) * h);
+                let s2 = s * s;
+                let s3 = s2 * s;
+                (2.0 * s3 - 3.0 * s2 + 1.0) * p0
+                    + (s3 - 2.0 * s2 + s) * m0
+                    + (-2.0 * s3 + 3.0 * s2) * p1
+                    + (s3 - s2) * m1
+            };
+            (hermite(|a| a.0), hermite(|a| a.1))
+        })
+        .collect()
+}
+
+/// Roll and pitch from the body angular velocity sampled every `h` seconds (trapezoidal
+/// integration of Θ̇ = T_Θ(Θ) ω), detrended.
+pub fn from_gyros(omega: &[Vector3<f64>], h: f64) -> Vec<(f64, f64)> {
+    let n = omega.len();
+    let mut phi = vec![0.0; n];
+    let mut theta = vec![0.0; n];
+    let rate = |p: f64, t: f64, w: &Vector3<f64>| {
+        let d = euler_rate_matrix(p, t) * w;
+        (d.x, d.y)
+    };
+    for k in 1..n {
+        // Heun's method: a trapezoid whose end slope uses the predicted angles.
+        let (dp0, dt0) = rate(phi[k - 1], theta[k - 1], &omega[k - 1]);
+        let (pp, tp) = (phi[k - 1] + h * dp0, theta[k - 1] + h * dt0);
+        let (dp1, dt1) = rate(pp, tp, &omega[k]);
+        phi[k] = phi[k - 1] + 0.5 * h * (dp0 + dp1);
+        theta[k] = theta[k - 1] + 0.5 * h * (dt0 + dt1);
+    }
+    detrend(&mut phi);
+    detrend(&mut theta);
+    phi.into_iter().zip(theta).collect()
+}
+
+/// Causal roll and pitch: gyro integration corrected towards the tilt of the mean specific
+/// force with time constant `tau` (a first-order complementary filter; Mahony, Hamel & Pflimlin
+/// 2008 in its simplest, Euler-angle form). The accelerometer tilt, φ_a = atan2(−f_y, −f_z),
+/// θ_a = atan2(f_x, √(f_y² + f_z²)), is right on average when the vessel's mean acceleration is
+/// zero, as in DP; the gyro carries the wave-frequency motion.
+#[derive(Debug, Clone)]
+pub struct Complementary {
+    pub tau: f64,
+    angles: Option<(f64, f64)>,
+}
+
+impl Complementary {
+    pub fn new(tau: f64) -> Self {
+        Self { tau, angles: None }
+    }
+
+    /// Advances by `h` seconds with body rate `omega` and the specific force `f` at CO.
+    pub fn push(&mut self, omega: &Vector3<f64>, f: &Vector3<f64>, h: f64) -> (f64, f64) {
+        let tilt = ((-f.y).atan2(-f.z), f.x.atan2((f.y * f.y + f.z * f.z).sqrt()));
+        let (p, t) = match self.angles {
+            None => tilt,
+            Some((p, t)) => {
+                let d = euler_rate_matrix(p, t) * omega;
+                let k = h / self.tau;
+                (p + h * d.x + k * (tilt.0 - p), t + h * d.y + k * (tilt.1 - t))
+            }
+        };
+        self.angles = Some((p, t));
+        (p, t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    #[test]
+    fn pose_interpolation_follows_a_sine_to_third_order() {
+        // 50 Hz poses of a 1 Hz roll: cubic Hermite error ~ (ωh)⁴/384·amplitude.
+        let w = 2.0 * PI;
+        let t_pose: Vec<i64> = (0..500).map(|k| k * 20_000_000).collect();
+        let angles: Vec<(f64, f64)> = t_pose
+            .iter()
+            .map(|&t| (0.02 * (w * t as f64 * 1e-9).sin(), 0.0))
+            .collect();
+        let clock: Vec<i64> = (10..990).map(|k| k * 10_000_000 + 3_000_000).collect();
+        let got = from_pose(&t_pose, &angles, &clock);
+        let worst = clock
+            .iter()
+            .zip(&got)
+            .map(|(&t, g)| (g.0 - 0.02 * (w * t as f64 * 1e-9).sin()).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 0.02 * 1e-3, "{worst}");
+    }
+
+    #[test]
+    fn gyro_integration_recovers_a_coupled_roll_and_pitch() {
+        // Prescribed φ(t), θ(t) (ψ fixed); ω = T_Θ⁻¹ Θ̇.
+        let h = 0.01;
+        let n = 4000;
+        let ang = |t: f64| (0.03 * (4.0 * t).sin(), 0.02 * (5.0 * t + 1.0).sin());
+        let dang = |t: f64| (0.12 * (4.0 * t).cos(), 0.1 * (5.0 * t + 1.0).cos());
+        let omega: Vec<Vector3<f64>> = (0..n)
+            .map(|k| {
+                let t = k as f64 * h;
+                let (p, th) = ang(t);
+                let (dp, dt) = dang(t);
+                euler_rate_matrix(p, th).try_inverse().unwrap() * Vector3::new(dp, dt, 0.0)
+            })
+            .collect();
+        let got = from_gyros(&omega, h);
+        let mut truth: Vec<(f64, f64)> = (0..n).map(|k| ang(k as f64 * h)).collect();
+        let (mut p, mut t): (Vec<f64>, Vec<f64>) = truth.drain(..).unzip();
+        detrend(&mut p);
+        detrend(&mut t);
+        let worst = (0..n)
+            .map(|k| (got[k].0 - p[k]).abs().max((got[k].1 - t[k]).abs()))
+            .fold(0.0, f64::max);
+        // Heun's local error (ωh)³/12 per step over 4000 steps of a 0.03 rad signal.
+        assert!(worst < 1e-5, "{worst}");
+    }
+
+    #[test]
+    fn complementary_filter_settles_on_a_static_heel() {
+        let g = 9.81;
+        let (phi, theta) = (0.05_f64, -0.02_f64);
+        let f = -Vector3::new(-theta.sin(), theta.cos() * phi.sin(), theta.cos() * phi.cos()) * g;
+        let mut c = Complementary::new(5.0);
+        let mut last = (0.0, 0.0);
+        for _ in 0..1000 {
+            last = c.push(&Vector3::zeros(), &f, 0.01);
+        }
+        assert!(
+            (last.0 - phi).abs() < 1e-12 && (last.1 - theta).abs() < 1e-12,
+            "{last:?}"
+        );
+    }
+}

@@ -1,0 +1,505 @@
+//! MCAP adapter of `fuse`: reads the IMU channels, the rig and the pose of a recording, and
+//! writes a copy of it with `/co/acceleration`, `/co/fusion` (each IMU's residual) and a
+//! `fusion.json` attachment (what was done and how well it fitted).
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::Vector3;
+
+use super::align::ImuSeries;
+use super::{
+    fuse_offline, AttitudeSource, CausalFuser, CausalSample, FuseConfig, FuseError, FuseReport, FusedSeries,
+    Mounting, PoseTrack,
+};
+use crate::messages::{
+    BodyAcceleration, FusionDiagnostics, Imu, ImuResidual, MessageType, PoseInFrame, Time, Vector3 as V3,
+};
+use crate::recording::{
+    copy_recording_with, ChannelHandle, RawMessage, Recording, RecordingError, RecordingWriter, Selection,
+    WriterOptions,
+};
+use crate::simulate::imu::Rig;
+
+/// Topics this stage writes (replaced when the input already has them).
+pub const CO_ACCELERATION: &str = "/co/acceleration";
+pub const CO_FUSION: &str = "/co/fusion";
+pub const POSE: &str = "/vessel/pose";
+
+#[derive(Debug, thiserror::Error)]
+pub enum FuseFileError {
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
+    #[error("{path}: {source}")]
+    Fuse {
+        path: PathBuf,
+        #[source]
+        source: FuseError,
+    },
+    #[error("{path}: {problem}")]
+    Rig { path: PathBuf, problem: String },
+}
+
+/// What fusing one file did.
+#[derive(Debug, Clone)]
+pub struct FuseSummary {
+    pub output: PathBuf,
+    pub samples: usize,
+    pub report: FuseReport,
+}
+
+/// The rig of the recording (its `rig.json` attachment) unless `rig` overrides it.
+pub fn recording_rig(rec: &Recording, rig: Option<&Rig>) -> Result<Rig, FuseFileError> {
+    let path = rec.path().to_path_buf();
+    let rig = match rig {
+        Some(r) => r.clone(),
+        None => {
+            let value = rec
+                .attachment_json("rig.json")?
+                .ok_or_else(|| FuseFileError::Rig {
+                    path: path.clone(),
+                    problem: "no rig.json attachment saying where the IMUs are; give the rig with --rig FILE"
+                        .into(),
+                })?;
+            serde_json::from_value(value).map_err(|e| FuseFileError::Rig {
+                path: path.clone(),
+                problem: format!("attachment rig.json: {e}"),
+            })?
+        }
+    };
+    rig.validate()
+        .map_err(|problem| FuseFileError::Rig { path, problem })?;
+    Ok(rig)
+}
+
+/// Local gravity from the `vessel.json` attachment when it has one.
+fn recording_gravity(rec: &Recording) -> Result<Option<f64>, FuseFileError> {
+    Ok(rec
+        .attachment_json("vessel.json")?
+        .and_then(|v| v.get("g").and_then(|g| g.as_f64()))
+        .filter(|g| g.is_finite() && *g > 0.0))
+}
+
+fn imu_topic(id: &str) -> String {
+    format!("/imu/{id}")
+}
+
+/// Every sample of the rig's IMUs, decoded into compact arrays in one pass.
+pub fn read_imu_series(rec: &Recording, rig: &Rig) -> Result<Vec<ImuSeries>, FuseFileError> {
+    let topics: Vec<String> = rig.imus.iter().map(|i| imu_topic(&i.id)).collect();
+    for t in &topics {
+        rec.expect_schema::<Imu>(t)?;
+    }
+    let index: HashMap<&str, usize> = topics.iter().enumerate().map(|(i, t)| (t.as_str(), i)).collect();
+    let mut series: Vec<ImuSeries> = rig
+        .imus
+        .iter()
+        .map(|i| ImuSeries {
+            id: i.id.clone(),
+            ..Default::default()
+        })
+        .collect();
+    let mut counts = vec![0u64; topics.len()];
+    for m in rec.messages(&Selection::topics(topics.clone()))? {
+        let m = m?;
+        let i = index[m.channel.topic.as_str()];
+        let (t, g, a) = decode_imu(rec, &m, counts[i])?;
+        counts[i] += 1;
+        let s = &mut series[i];
+        s.t_ns.push(t);
+        s.gyro.push(g);
+        s.accel.push(a);
+    }
+    Ok(series)
+}
+
+/// One IMU sample: time [ns], angular velocity, specific force. A component written as `null`
+/// (how JSON writers encode a NaN) reads as NaN, so fusion can flag the sample rather than
+/// refuse the file; anything else that does not fit `seastate.Imu` is an error.
+fn decode_imu(
+    rec: &Recording,
+    m: &RawMessage,
+    index: u64,
+) -> Result<(i64, [f64; 3], [f64; 3]), RecordingError> {
+    match rec.decode::<Imu>(m, index) {
+        Ok(imu) => Ok((
+            imu.timestamp.nanos() as i64,
+            imu.angular_velocity.to_array(),
+            imu.linear_acceleration.to_array(),
+        )),
+        Err(e) => lenient_imu(&m.data).ok_or(e),
+    }
+}
+
+fn lenient_imu(data: &[u8]) -> Option<(i64, [f64; 3], [f64; 3])> {
+    let v: serde_json::Value = serde_json::from_slice(data).ok()?;
+    let t: Time = serde_json::from_value(v.get("timestamp")?.clone()).ok()?;
+    let vector = |name: &str| -> Option<[f64; 3]> {
+        let o = v.get(name)?;
+        let c = |k: &str| match o.get(k)? {
+            serde_json::Value::Null => Some(f64::NAN),
+            x => x.as_f64(),
+        };
+        Some([c("x")?, c("y")?, c("z")?])
+    };
+    Some((
+        t.nanos() as i64,
+        vector("angular_velocity")?,
+        vector("linear_acceleration")?,
+    ))
+}
+
+/// Roll and pitch of `/vessel/pose`, when the recording has it.
+pub fn read_pose(rec: &Recording) -> Result<Option<PoseTrack>, FuseFileError> {
+    if !rec.has_topic(POSE) {
+        return Ok(None);
+    }
+    let mut track = PoseTrack::default();
+    for p in rec.read_typed::<PoseInFrame>(POSE, (None, None))? {
+        let [phi, theta, _] = p.message.pose.orientation.to_euler_zyx();
+        track.t_ns.push(p.message.timestamp.nanos() as i64);
+        track.angles.push((phi, theta));
+    }
+    Ok(Some(track))
+}
+
+/// Options of [`fuse_file`].
+#[derive(Debug, Clone, Default)]
+pub struct FuseFileOptions {
+    pub config: FuseConfig,
+    /// Streaming (causal) fusion instead of zero phase.
+    pub causal: bool,
+    /// Overrides the recording's rig.
+    pub rig: Option<Rig>,
+    pub writer: WriterOptions,
+}
+
+/// Fuses one recording into `output`.
+pub fn fuse_file(input: &Path, output: &Path, opts: &FuseFileOptions) -> Result<FuseSummary, FuseFileError> {
+    let rec = Recording::open(input)?;
+    let rig = recording_rig(&rec, opts.rig.as_ref())?;
+    let mut cfg = opts.config.clone();
+    if let Some(g) = recording_gravity(&rec)? {
+        cfg.g = g;
+    }
+    let mounting: Vec<Mounting> = rig.imus.iter().map(Mounting::from).collect();
+    let fail = |source| FuseFileError::Fuse {
+        path: input.to_path_buf(),
+        source,
+    };
+    if opts.causal {
+        return fuse_file_causal(&rec, &rig, &mounting, &cfg, output, &opts.writer).map_err(|e| match e {
+            Either::File(e) => e,
+            Either::Fuse(e) => fail(e),
+        });
+    }
+    let series = read_imu_series(&rec, &rig)?;
+    let pose = read_pose(&rec)?;
+    let fused = fuse_offline(&series, &mounting, pose.as_ref(), &cfg).map_err(fail)?;
+    drop(series);
+    let mut w = RecordingWriter::create(output, &opts.writer)?;
+    let ch = OutputChannels::declare(&mut w)?;
+    let mut next = 0usize;
+    let method = fused.report.method;
+    copy_recording_with(&rec, &mut w, &[CO_ACCELERATION, CO_FUSION], |w, m| {
+        let until = m.map_or(i64::MAX, |m| m.log_time as i64);
+        while next < fused.t_ns.len() && fused.t_ns[next] <= until {
+            ch.write_offline(w, &fused, next, &rig, method)?;
+            next += 1;
+        }
+        Ok(())
+    })?;
+    w.attach_json("fusion.json", 0, &fused.report)?;
+    let path = w.finish()?;
+    Ok(FuseSummary {
+        output: path,
+        samples: fused.t_ns.len(),
+        report: fused.report,
+    })
+}
+
+struct OutputChannels {
+    acc: ChannelHandle,
+    diag: ChannelHandle,
+}
+
+impl OutputChannels {
+    fn declare(w: &mut RecordingWriter) -> Result<Self, RecordingError> {
+        Ok(Self {
+            acc: w.channel::<BodyAcceleration>(CO_ACCELERATION)?,
+            diag: w.channel::<FusionDiagnostics>(CO_FUSION)?,
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn write_sample(
+        &self,
+        w: &mut RecordingWriter,
+        t_ns: i64,
+        a: &Vector3<f64>,
+        alpha: &Vector3<f64>,
+        omega: &Vector3<f64>,
+        residual: &[Vector3<f64>],
+        filled: bool,
+        rig: &Rig,
+        method: &str,
+    ) -> Result<(), RecordingError> {
+        let t = t_ns.max(0) as u64;
+        let v = |x: &Vector3<f64>| V3::new(x.x, x.y, x.z);
+        w.write(
+            self.acc,
+            t,
+            &BodyAcceleration {
+                timestamp: Time::from_nanos(t),
+                frame_id: "body".into(),
+                linear: v(a),
+                angular: v(alpha),
+                angular_velocity: Some(v(omega)),
+                method: method.into(),
+            },
+        )?;
+        w.write(
+            self.diag,
+            t,
+            &FusionDiagnostics {
+                timestamp: Time::from_nanos(t),
+                method: method.into(),
+                residuals: rig
+                    .imus
+                    .iter()
+                    .zip(residual)
+                    .map(|(i, r)| ImuResidual {
+                        imu: i.id.clone(),
+                        residual: v(r),
+                        norm: r.norm(),
+                    })
+                    .collect(),
+                filled,
+            },
+        )
+    }
+
+    fn write_offline(
+        &self,
+        w: &mut RecordingWriter,
+        f: &FusedSeries,
+        k: usize,
+        rig: &Rig,
+        method: &str,
+    ) -> Result<(), RecordingError> {
+        self.write_sample(
+            w,
+            f.t_ns[k],
+            &f.a[k],
+            &f.alpha[k],
+            &f.omega[k],
+            &f.residual[k],
+            f.filled[k],
+            rig,
+            method,
+        )
+    }
+}
+
+enum Either {
+    File(FuseFileError),
+    Fuse(FuseError),
+}
+
+impl From<RecordingError> for Either {
+    fn from(e: RecordingError) -> Self {
+        Either::File(e.into())
+    }
+}
+
+/// The sample interval of the first IMU from its first samples [Hz].
+fn first_imu_rate(rec: &Recording, rig: &Rig) -> Result<f64, FuseFileError> {
+    let topic = imu_topic(&rig.imus[0].id);
+    rec.expect_schema::<Imu>(&topic)?;
+    let mut t = Vec::new();
+    for (k, m) in rec.messages(&Selection::topics([topic]))?.take(65).enumerate() {
+        let imu: Imu = rec.decode(&m?, k as u64)?;
+        t.push(imu.timestamp.nanos() as i64);
+    }
+    let mut d: Vec<i64> = t.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0).collect();
+    d.sort_unstable();
+    match d.get(d.len() / 2) {
+        Some(&dt) => Ok(1e9 / dt as f64),
+        None => Err(FuseFileError::Fuse {
+            path: rec.path().to_path_buf(),
+            source: FuseError::Config(format!("/imu/{}: fewer than two samples", rig.imus[0].id)),
+        }),
+    }
+}
+
+/// An IMU's latest sample: time [ns], angular velocity, specific force.
+type Held = (i64, Vector3<f64>, Vector3<f64>);
+
+/// Streaming state of the causal path: the first IMU's samples are the clock; each is fused
+/// once a later message shows every IMU's sample at that time has been read, with the other
+/// IMUs' latest samples (sample-and-hold; the largest hold is the reported skew).
+struct Stream {
+    latest: Vec<Option<Held>>,
+    pending: Option<i64>,
+    last_clock: Option<i64>,
+    pose: [Option<(i64, (f64, f64))>; 2],
+    max_skew_ns: i64,
+    dropped_out_of_order: usize,
+    non_finite: usize,
+}
+
+fn fuse_file_causal(
+    rec: &Recording,
+    rig: &Rig,
+    mounting: &[Mounting],
+    cfg: &FuseConfig,
+    output: &Path,
+    writer: &WriterOptions,
+) -> Result<FuseSummary, Either> {
+    let rate = first_imu_rate(rec, rig).map_err(Either::File)?;
+    let mut fuser = CausalFuser::new(mounting, rate, cfg).map_err(Either::Fuse)?;
+    let use_pose = match cfg.attitude {
+        AttitudeSource::Gyros => false,
+        AttitudeSource::Auto => rec.has_topic(POSE),
+        AttitudeSource::Pose if rec.has_topic(POSE) => true,
+        AttitudeSource::Pose => {
+            return Err(Either::Fuse(FuseError::Config(
+                "--attitude pose: the recording has no /vessel/pose; use --attitude gyros".into(),
+            )))
+        }
+    };
+    fuser.report.attitude = if use_pose { "pose" } else { "gyros" };
+    let topics: HashMap<String, usize> = rig
+        .imus
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (imu_topic(&s.id), i))
+        .collect();
+    for t in topics.keys() {
+        rec.expect_schema::<Imu>(t)?;
+    }
+    let mut w = RecordingWriter::create(output, writer)?;
+    let ch = OutputChannels::declare(&mut w)?;
+    let mut st = Stream {
+        latest: vec![None; rig.imus.len()],
+        pending: None,
+        last_clock: None,
+        pose: [None, None],
+        max_skew_ns: 0,
+        dropped_out_of_order: 0,
+        non_finite: 0,
+    };
+    let mut samples = 0usize;
+    let mut counts = vec![0u64; rig.imus.len()];
+    let method = cfg.method.name();
+    copy_recording_with(rec, &mut w, &[CO_ACCELERATION, CO_FUSION], |w, m| {
+        // A message later than the pending clock instant: all samples at that instant are in.
+        let now = m.map_or(i64::MAX, |m| m.log_time as i64);
+        if let Some(t) = st.pending.filter(|t| *t < now) {
+            if let Some(s) = fuse_instant(&mut fuser, &mut st, t, use_pose) {
+                ch.write_sample(
+                    w,
+                    s.t_ns,
+                    &s.a,
+                    &s.alpha,
+                    &s.omega,
+                    &s.residual,
+                    false,
+                    rig,
+                    method,
+                )?;
+                samples += 1;
+            }
+            st.pending = None;
+        }
+        let Some(m) = m else { return Ok(()) };
+        if let Some(&i) = topics.get(&m.channel.topic) {
+            let sample = decode_imu(rec, m, counts[i])?;
+            counts[i] += 1;
+            take_imu(&mut st, i, sample);
+        } else if use_pose && m.channel.topic == POSE {
+            let p: PoseInFrame = decode_any(rec, m)?;
+            let [phi, theta, _] = p.pose.orientation.to_euler_zyx();
+            st.pose = [Some((p.timestamp.nanos() as i64, (phi, theta))), st.pose[0]];
+        }
+        Ok(())
+    })?;
+    let mut report = fuser.report.clone();
+    report.alignment.matched = st.max_skew_ns == 0;
+    report.alignment.rate_hz = rate;
+    report.alignment.max_skew_s = st.max_skew_ns as f64 * 1e-9;
+    if st.dropped_out_of_order > 0 {
+        report.warnings.push(format!(
+            "{} IMU samples older than the streaming clock were left out (out of order)",
+            st.dropped_out_of_order
+        ));
+    }
+    if st.non_finite > 0 {
+        report.warnings.push(format!(
+            "{} IMU samples with NaN or infinite values: the previous sample was held",
+            st.non_finite
+        ));
+    }
+    w.attach_json("fusion.json", 0, &report)?;
+    let path = w.finish()?;
+    Ok(FuseSummary {
+        output: path,
+        samples,
+        report,
+    })
+}
+
+fn decode_any<T: MessageType>(rec: &Recording, m: &RawMessage) -> Result<T, RecordingError> {
+    rec.decode(m, m.sequence as u64)
+}
+
+/// Takes one IMU sample into the streaming state.
+fn take_imu(st: &mut Stream, i: usize, (t, g, a): (i64, [f64; 3], [f64; 3])) {
+    let (g, a) = (Vector3::from(g), Vector3::from(a));
+    if st.last_clock.is_some_and(|c| t <= c) && i == 0 || st.latest[i].is_some_and(|(lt, ..)| t < lt) {
+        st.dropped_out_of_order += 1;
+        return;
+    }
+    if !(g.iter().chain(a.iter()).all(|v| v.is_finite())) {
+        st.non_finite += 1;
+        if let Some(prev) = st.latest[i] {
+            st.latest[i] = Some((t, prev.1, prev.2));
+        }
+    } else {
+        st.latest[i] = Some((t, g, a));
+    }
+    if i == 0 {
+        st.pending = Some(t);
+    }
+}
+
+/// Fuses the clock instant `t` when every IMU has a sample.
+fn fuse_instant(fuser: &mut CausalFuser, st: &mut Stream, t: i64, use_pose: bool) -> Option<CausalSample> {
+    let mut gyro = Vec::with_capacity(st.latest.len());
+    let mut accel = Vec::with_capacity(st.latest.len());
+    for l in &st.latest {
+        let (ti, g, a) = (*l)?;
+        st.max_skew_ns = st.max_skew_ns.max((t - ti).abs());
+        gyro.push(g);
+        accel.push(a);
+    }
+    st.last_clock = Some(t);
+    let pose = if use_pose {
+        extrapolate_pose(&st.pose, t)
+    } else {
+        None
+    };
+    Some(fuser.push(t, &gyro, &accel, pose))
+}
+
+/// Roll and pitch at `t` from the two latest poses (linear extrapolation).
+fn extrapolate_pose(p: &[Option<(i64, (f64, f64))>; 2], t: i64) -> Option<(f64, f64)> {
+    match p {
+        [Some((t1, a1)), Some((t0, a0))] if t1 > t0 => {
+            let s = (t - t1) as f64 / (t1 - t0) as f64;
+            Some((a1.0 + s * (a1.0 - a0.0), a1.1 + s * (a1.1 - a0.1)))
+        }
+        [Some((_, a)), _] => Some(*a),
+        _ => None,
+    }
+}
