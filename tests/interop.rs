@@ -76,12 +76,16 @@ fn project_files(dir: &Path) -> Vec<PathBuf> {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let fused = dir.join("fused.mcap");
+    let o = common::seastate(&["fuse", simulated.to_str().unwrap(), "-o", fused.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
     vec![
         example,
         small_chunks,
         copy,
         repo().join("fixtures/example.mcap"),
         simulated,
+        fused,
     ]
 }
 

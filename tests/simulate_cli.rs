@@ -2,20 +2,8 @@
 
 mod common;
 
-use std::process::{Command, Output};
-
+use common::{seastate, stderr};
 use seastate::recording::Recording;
-
-fn seastate(args: &[&str]) -> Output {
-    Command::new(common::seastate_bin())
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 #[test]
 fn one_case_writes_a_labelled_recording() {

@@ -113,8 +113,12 @@ pub struct Aligned {
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum AlignError {
-    #[error("/imu/{0}: fewer than two usable samples")]
-    TooShort(String),
+    #[error("/imu/{id}: {samples} samples, {usable} of them usable; fusion needs at least two")]
+    TooShort {
+        id: String,
+        samples: usize,
+        usable: usize,
+    },
     #[error("the IMUs share no time span (imu {a} ends before imu {b} starts)")]
     NoOverlap { a: String, b: String },
     #[error("no IMU channels to fuse")]
@@ -146,7 +150,11 @@ fn clean(s: &ImuSeries) -> Result<Clean, AlignError> {
     idx.dedup_by_key(|k| s.t_ns[*k]);
     timing.duplicate_times = before - idx.len();
     if idx.len() < 2 {
-        return Err(AlignError::TooShort(s.id.clone()));
+        return Err(AlignError::TooShort {
+            id: s.id.clone(),
+            samples: s.t_ns.len(),
+            usable: idx.len(),
+        });
     }
     let t: Vec<i64> = idx.iter().map(|&k| s.t_ns[k]).collect();
     let mut diffs: Vec<i64> = t.windows(2).map(|w| w[1] - w[0]).collect();

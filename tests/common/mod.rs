@@ -278,3 +278,16 @@ pub fn write_unchecked_message(path: &Path, schema: &str, topic: &str, data: &[u
 pub fn seastate_bin() -> &'static str {
     env!("CARGO_BIN_EXE_seastate")
 }
+
+/// Runs the seastate binary with `args` and waits for it.
+pub fn seastate(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(seastate_bin())
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+/// A finished command's standard error as text.
+pub fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}

@@ -1,0 +1,236 @@
+//! `seastate fuse` as a person uses it: one file, a batch with a bad file in it, decimation,
+//! the pass-through of everything in the input, and bad input.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{seastate, stderr};
+use seastate::messages::{BodyAcceleration, FusionDiagnostics};
+use seastate::recording::Recording;
+
+fn simulate(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
+    let out = dir.join(name);
+    let mut args = vec![
+        "simulate",
+        "--hs",
+        "0.05",
+        "--tp",
+        "1.1",
+        "--direction",
+        "150",
+        "--duration",
+        "20",
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let o = seastate(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    out
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn one_file_gains_the_co_acceleration_and_keeps_everything_else() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = simulate(dir.path(), "in.mcap", &[]);
+    let before = std::fs::read(&input).unwrap();
+    let out = dir.path().join("out.mcap");
+    let o = seastate(&["fuse", s(&input), "-o", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let line = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        line.contains("gyro-aided") && line.contains("cond") && line.contains("matched"),
+        "{line}"
+    );
+    // The input is untouched; the output holds every input message plus the new channels.
+    assert_eq!(std::fs::read(&input).unwrap(), before);
+    let rin = Recording::open(&input).unwrap();
+    let rout = Recording::open(&out).unwrap();
+    let ins = common::all_messages(&rin);
+    let outs = common::all_messages(&rout);
+    let kept: Vec<_> = outs
+        .iter()
+        .filter(|m| !m.0.starts_with("/co/"))
+        .cloned()
+        .collect();
+    assert_eq!(kept, ins);
+    let acc = rout
+        .read_typed::<BodyAcceleration>("/co/acceleration", (None, None))
+        .unwrap();
+    assert_eq!(acc.len(), 2001);
+    assert!(acc
+        .iter()
+        .all(|a| a.message.method == "gyro-aided" && a.message.angular_velocity.is_some()));
+    assert!(rout.has_topic("/co/fusion"));
+    let report = rout.attachment_json("fusion.json").unwrap().unwrap();
+    assert_eq!(report["method"], "gyro-aided");
+    assert!(report["cond"].as_f64().unwrap() > 1.0);
+    for name in ["vessel.json", "rig.json", "case.json"] {
+        assert!(rout.attachment_json(name).unwrap().is_some(), "{name}");
+    }
+    // Messages stay in log-time order with the new ones interleaved.
+    assert!(outs.windows(2).all(|w| w[0].2 <= w[1].2));
+    // Not overwritten without --force.
+    let o = seastate(&["fuse", s(&input), "-o", s(&out)]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
+    // Fusing the output again replaces the channels rather than doubling them.
+    let again = dir.path().join("again.mcap");
+    let o = seastate(&["fuse", s(&out), "-o", s(&again), "--method", "thesis"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r = Recording::open(&again).unwrap();
+    let acc = r
+        .read_typed::<BodyAcceleration>("/co/acceleration", (None, None))
+        .unwrap();
+    assert_eq!(acc.len(), 2001);
+    assert!(acc.iter().all(|a| a.message.method == "thesis"));
+}
+
+#[test]
+fn decimation_gives_the_asked_rate() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = simulate(dir.path(), "in.mcap", &[]);
+    let out = dir.path().join("out.mcap");
+    let o = seastate(&["fuse", s(&input), "-o", s(&out), "--rate", "20"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r = Recording::open(&out).unwrap();
+    let acc = r
+        .read_typed::<BodyAcceleration>("/co/acceleration", (None, None))
+        .unwrap();
+    assert_eq!(acc.len(), 401);
+    assert!(acc
+        .windows(2)
+        .all(|w| w[1].log_time - w[0].log_time == 50_000_000));
+    let diag = r
+        .read_typed::<FusionDiagnostics>("/co/fusion", (None, None))
+        .unwrap();
+    assert_eq!(diag.len(), 401);
+    // A cut-off above the new Nyquist frequency is refused: the output would alias.
+    let o = seastate(&[
+        "fuse",
+        s(&input),
+        "-o",
+        s(&out),
+        "--rate",
+        "20",
+        "--cutoff",
+        "15",
+        "--force",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("alias"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_batch_goes_on_past_a_bad_file_and_says_which() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = simulate(dir.path(), "good.mcap", &[]);
+    let no_imu = simulate(dir.path(), "no-imu.mcap", &["--record", "motion=100"]);
+    let not_mcap = dir.path().join("notes.mcap");
+    std::fs::write(&not_mcap, "not a recording").unwrap();
+    let out = dir.path().join("fused");
+    let o = seastate(&[
+        "fuse",
+        s(&good),
+        s(&no_imu),
+        s(&not_mcap),
+        "-o",
+        s(&out),
+        "--jobs",
+        "2",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(err.contains("no-imu.mcap") && err.contains("/imu/imu1"), "{err}");
+    assert!(err.contains("notes.mcap"), "{err}");
+    assert!(err.contains("2 of 3 files failed"), "{err}");
+    assert!(out.join("good.mcap").exists());
+    assert!(!out.join("no-imu.mcap").exists() && !out.join("notes.mcap").exists());
+    // No temporary files are left behind.
+    let names: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names.len(), 1, "{names:?}");
+}
+
+#[test]
+fn bad_rigs_and_options_get_one_clear_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = simulate(dir.path(), "in.mcap", &[]);
+    let out = dir.path().join("out.mcap");
+    // A coplanar rig for the thesis method: says why and what would fix it.
+    let rig = dir.path().join("flat.json");
+    std::fs::write(
+        &rig,
+        r#"{"imus": [
+            {"id": "imu1", "position_m": [-0.244, 0.184, 0.082], "orientation_deg": [180, 0, 0]},
+            {"id": "imu2", "position_m": [-0.95, -0.13, 0.082], "orientation_deg": [180, -17.5, 6.5]},
+            {"id": "imu3", "position_m": [0.74, 0.13, 0.082], "orientation_deg": [180, 0, 180]},
+            {"id": "imu4", "position_m": [0.45, -0.16, 0.082], "orientation_deg": [180, 0, 180]}]}"#,
+    )
+    .unwrap();
+    let o = seastate(&[
+        "fuse",
+        s(&input),
+        "-o",
+        s(&out),
+        "--method",
+        "thesis",
+        "--rig",
+        s(&rig),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(err.contains("coplanar") && err.contains("gyro-aided"), "{err}");
+    assert_eq!(err.lines().count(), 2, "{err}"); // the error and the batch count
+    assert!(!out.exists());
+    // A rig naming an IMU the recording lacks: the missing topic and the ones there are.
+    let rig5 = dir.path().join("five.json");
+    std::fs::write(
+        &rig5,
+        r#"{"imus": [{"id": "imu9", "position_m": [0, 0, 0], "orientation_deg": [0, 0, 0]},
+                     {"id": "imu1", "position_m": [-0.244, 0.184, 0.082], "orientation_deg": [180, 0, 0]}]}"#,
+    )
+    .unwrap();
+    let o = seastate(&["fuse", s(&input), "-o", s(&out), "--rig", s(&rig5)]);
+    let err = stderr(&o);
+    assert!(err.contains("/imu/imu9") && err.contains("/imu/imu1"), "{err}");
+    // Unknown values of options.
+    for (flag, value) in [
+        ("--method", "kalman"),
+        ("--bias", "sometimes"),
+        ("--attitude", "stars"),
+    ] {
+        let o = seastate(&["fuse", s(&input), "-o", s(&out), flag, value]);
+        assert!(!o.status.success(), "{flag}");
+        assert!(stderr(&o).contains(value), "{flag}: {}", stderr(&o));
+    }
+    // A recording without a rig attachment and no --rig.
+    let bare = dir.path().join("bare.mcap");
+    {
+        use seastate::messages::{Imu, Time, Vector3};
+        let mut w = seastate::recording::RecordingWriter::create(&bare, &Default::default()).unwrap();
+        let ch = w.channel::<Imu>("/imu/imu1").unwrap();
+        for k in 0..100u64 {
+            let imu = Imu {
+                timestamp: Time::from_nanos(k * 10_000_000),
+                frame_id: "imu1".into(),
+                angular_velocity: Vector3::new(0.0, 0.0, 0.0),
+                linear_acceleration: Vector3::new(0.0, 0.0, -9.81),
+            };
+            w.write(ch, k * 10_000_000, &imu).unwrap();
+        }
+        w.finish().unwrap();
+    }
+    let o = seastate(&["fuse", s(&bare), "-o", s(&out)]);
+    assert!(stderr(&o).contains("--rig"), "{}", stderr(&o));
+    // The output may not replace the input.
+    let o = seastate(&["fuse", s(&input), "-o", s(&input), "--force"]);
+    assert!(stderr(&o).contains("replace the input"), "{}", stderr(&o));
+}
