@@ -4,6 +4,7 @@
 //! written by npTDMS itself. `tests/interop/dump_tdms.py` prints what npTDMS reads; every value
 //! and property must be the same, floats bit for bit.
 
+mod common;
 mod tdms_writer;
 
 use std::path::{Path, PathBuf};
@@ -459,4 +460,36 @@ fn the_comparison_catches_a_changed_value() {
     let path = lab("raw_timestamps.tdms");
     let caught = std::panic::catch_unwind(|| compare(&path, &ours, false));
     assert!(caught.is_err(), "a 1-ulp change went unnoticed");
+}
+
+#[test]
+fn files_of_our_own_tdms_export_read_as_nptdms_reads_them() {
+    // `seastate export --format tdms` of a short recording: the production writer, checked by
+    // the reference reader (values bit for bit, waveform times within 2 ns).
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec.mcap");
+    common::Example::default().write(&rec).unwrap();
+    let rig = dir.path().join("rig.json");
+    let mut lab = seastate::convert::rig::csad_lab_rig();
+    lab.imus.truncate(2);
+    for (i, imu) in lab.imus.iter_mut().enumerate() {
+        imu.id = format!("{}", i + 1);
+    }
+    std::fs::write(&rig, serde_json::to_string(&lab).unwrap()).unwrap();
+    let out = dir.path().join("out.tdms");
+    let o = common::seastate(&[
+        "export",
+        rec.to_str().unwrap(),
+        "--rig",
+        rig.to_str().unwrap(),
+        "--format",
+        "tdms",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let ours = read_tdms_file(&out).unwrap();
+    assert!(ours.warnings.is_empty());
+    assert_eq!(ours.groups[0].channels.len(), 12);
+    compare(&out, &ours, false);
 }

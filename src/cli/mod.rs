@@ -1,5 +1,7 @@
 //! Subcommands. Each is a thin shell over a library stage: parse flags, call, report.
 
+mod convert;
+mod export;
 mod fuse;
 mod inspect;
 mod simulate;
@@ -24,6 +26,10 @@ enum Command {
     /// Simulate CSAD in DP in a regular or irregular long-crested sea, with IMUs, to labelled MCAP.
     #[command(allow_negative_numbers = true)]
     Simulate(Box<simulate::Args>),
+    /// Convert lab logs (Qualisys TSV, VeriStand, TDMS, CSV) into recordings, run by run.
+    Convert(Box<convert::Args>),
+    /// Write a recording's IMUs or pose in a lab format (VeriStand, TDMS, CSV, QTM TSV).
+    Export(Box<export::Args>),
     /// Fuse the IMU channels of recordings into the acceleration of CO (`/co/acceleration`).
     Fuse(Box<fuse::Args>),
 }
@@ -35,6 +41,8 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Inspect(args) => inspect::run(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::Fuse(args) => fuse::run(&args),
+        Command::Convert(args) => convert::run(&args),
+        Command::Export(args) => export::run(&args),
     }
 }
 

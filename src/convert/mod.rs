@@ -3,7 +3,12 @@
 //! adapter maps their columns onto channels as the rig file says.
 
 pub mod error;
+pub mod export;
+pub mod lab;
+pub mod output;
 pub mod qtm;
+pub mod rig;
+pub mod runsheet;
 pub mod table;
 pub mod tdms;
 pub mod veristand;

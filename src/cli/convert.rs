@@ -1,0 +1,287 @@
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use anyhow::{bail, Context};
+use seastate::convert::lab::WaveSettings;
+use seastate::convert::output::{convert_run, RunReport};
+use seastate::convert::rig::{csad_lab_rig, LabRig};
+use seastate::convert::runsheet::{parse_run_sheet, QualisysClock, Run};
+use seastate::recording::WriterOptions;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Output: a folder (with --run-sheet: one recording per run and summary.csv) or, for one
+    /// run given by --imu/--qualisys, a .mcap file.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// The rig file (JSON; docs/convert.md), or `csad` for the lab's CSAD rig (Table 10,
+    /// cRIO column names).
+    #[arg(long, value_name = "FILE|csad")]
+    rig: String,
+    /// A run sheet (CSV: run, imu_file, qualisys_file, the wave maker's settings, clock offset).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["imu", "qualisys"])]
+    run_sheet: Option<PathBuf>,
+    /// One run: the IMU log (VeriStand text, TDMS or CSV).
+    #[arg(long, value_name = "FILE")]
+    imu: Option<PathBuf>,
+    /// One run: the Qualisys 6DOF TSV export.
+    #[arg(long, value_name = "FILE")]
+    qualisys: Option<PathBuf>,
+    /// One run: regular waves of this height [m] (with --period, --direction).
+    #[arg(long)]
+    height: Option<f64>,
+    #[arg(long)]
+    period: Option<f64>,
+    /// One run: irregular waves of this significant height [m] (with --tp, --direction).
+    #[arg(long)]
+    hs: Option<f64>,
+    #[arg(long)]
+    tp: Option<f64>,
+    /// Relative wave direction [deg], waves going to (0 following, 90 towards starboard, 180 head).
+    #[arg(long, allow_negative_numbers = true)]
+    direction: Option<f64>,
+    /// One run: how the Qualisys clock is placed: timestamp (QTM's TIME_STAMP) or imu-start.
+    #[arg(long, default_value = "timestamp")]
+    qualisys_clock: String,
+    /// One run: seconds added to the Qualisys times.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    clock_offset: f64,
+    /// Replace existing output files.
+    #[arg(long)]
+    force: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+}
+
+pub fn load_rig(arg: &str) -> anyhow::Result<(LabRig, serde_json::Value)> {
+    let rig = if arg == "csad" && !Path::new(arg).exists() {
+        csad_lab_rig()
+    } else {
+        let text =
+            std::fs::read_to_string(arg).with_context(|| format!("{arg}: cannot read the rig file"))?;
+        serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{arg}: not a rig file: {e}"))?
+    };
+    rig.validate().map_err(|e| anyhow::anyhow!("{arg}: {e}"))?;
+    let value = serde_json::to_value(&rig).expect("a rig serialises");
+    Ok((rig, value))
+}
+
+/// The one run of --imu/--qualisys and the wave flags.
+fn single_run(a: &Args) -> anyhow::Result<Run> {
+    let waves = match (a.height, a.period, a.hs, a.tp) {
+        (None, None, None, None) => WaveSettings::Calm,
+        (Some(h), Some(t), None, None) => WaveSettings::Regular {
+            height_m: h,
+            period_s: t,
+            direction_deg: a.direction.context("--direction is needed with --height")?,
+        },
+        (None, None, Some(h), Some(t)) => WaveSettings::Irregular {
+            hs_m: h,
+            tp_s: t,
+            direction_deg: a.direction.context("--direction is needed with --hs")?,
+            spectrum: "jonswap".into(),
+            gamma: None,
+        },
+        _ => {
+            bail!("give --height with --period (regular waves) or --hs with --tp (irregular), or none (calm)")
+        }
+    };
+    let qualisys_clock = match a.qualisys_clock.as_str() {
+        "timestamp" => QualisysClock::TimeStamp,
+        "imu-start" => QualisysClock::ImuStart,
+        other => bail!("--qualisys-clock {other:?}: use timestamp or imu-start"),
+    };
+    let stem = a
+        .imu
+        .as_ref()
+        .or(a.qualisys.as_ref())
+        .and_then(|p| p.file_stem())
+        .map(|s| s.to_string_lossy().into_owned())
+        .context("give --run-sheet, or --imu and/or --qualisys")?;
+    for f in a.imu.iter().chain(&a.qualisys) {
+        if !f.is_file() {
+            bail!("{}: no such file", f.display());
+        }
+    }
+    Ok(Run {
+        line: 0,
+        id: stem,
+        imu_file: a.imu.clone(),
+        qualisys_file: a.qualisys.clone(),
+        waves,
+        qualisys_clock,
+        clock_offset_s: a.clock_offset,
+        fields: Default::default(),
+    })
+}
+
+/// Converts a run sheet's runs, or one run, on all cores; writes the summary; exit 1 if any
+/// run failed.
+pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
+    let (rig, rig_value) = load_rig(&a.rig)?;
+    let writer = WriterOptions::stage("convert").force(a.force);
+    let (runs, folder): (Vec<Result<Run, String>>, Option<PathBuf>) = match &a.run_sheet {
+        Some(sheet) => {
+            let bytes = std::fs::read(sheet).with_context(|| format!("{}: cannot read", sheet.display()))?;
+            let runs = parse_run_sheet(&bytes, sheet)?;
+            std::fs::create_dir_all(&a.output)
+                .with_context(|| format!("{}: cannot create", a.output.display()))?;
+            (
+                runs.into_iter().map(|r| r.map_err(|e| e.to_string())).collect(),
+                Some(a.output.clone()),
+            )
+        }
+        None => {
+            let run = single_run(a)?;
+            if a.output.extension().is_some_and(|e| e == "mcap") {
+                (vec![Ok(run)], None)
+            } else {
+                std::fs::create_dir_all(&a.output)
+                    .with_context(|| format!("{}: cannot create", a.output.display()))?;
+                (vec![Ok(run)], Some(a.output.clone()))
+            }
+        }
+    };
+    let target = |r: &Run| match &folder {
+        Some(f) => f.join(format!("{}.mcap", r.id)),
+        None => a.output.clone(),
+    };
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .clamp(1, runs.len().max(1));
+    let bar = super::progress(runs.len() as u64, "convert");
+    if runs.len() < 2 {
+        bar.finish_and_clear();
+    }
+    let next = AtomicUsize::new(0);
+    type Outcome = Result<(PathBuf, RunReport), String>;
+    let results: Mutex<Vec<Option<Outcome>>> = Mutex::new(vec![None; runs.len()]);
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(r) = runs.get(k) else { break };
+                let outcome = match r {
+                    Ok(run) => {
+                        convert_run(run, &rig, &rig_value, &target(run), &writer).map_err(|e| e.to_string())
+                    }
+                    Err(e) => Err(e.clone()),
+                };
+                results.lock().expect("no poisoned lock")[k] = Some(outcome);
+                bar.inc(1);
+            });
+        }
+    });
+    bar.finish_and_clear();
+    let results: Vec<Outcome> = results
+        .into_inner()
+        .expect("no poisoned lock")
+        .into_iter()
+        .map(|r| r.expect("every run done"))
+        .collect();
+    let rows = summary_rows(&runs, &results);
+    print_summary(&rows);
+    if let Some(f) = &folder {
+        write_summary(&f.join("summary.csv"), &rows)?;
+    }
+    let failed = rows.iter().filter(|r| r.status == "failed").count();
+    for r in rows.iter().filter(|r| r.status == "failed") {
+        eprintln!("seastate: error: {}", r.reason);
+    }
+    for r in &rows {
+        for w in &r.warnings {
+            eprintln!("seastate: warning: {}: {w}", r.run);
+        }
+    }
+    if failed > 0 {
+        eprintln!("seastate: {failed} of {} runs failed", rows.len());
+        Ok(ExitCode::from(1))
+    } else {
+        Ok(ExitCode::SUCCESS)
+    }
+}
+
+struct Row {
+    run: String,
+    status: &'static str,
+    output: String,
+    warnings: Vec<String>,
+    reason: String,
+}
+
+fn summary_rows(runs: &[Result<Run, String>], results: &[Result<(PathBuf, RunReport), String>]) -> Vec<Row> {
+    runs.iter()
+        .zip(results)
+        .enumerate()
+        .map(|(k, (run, res))| {
+            let name = run
+                .as_ref()
+                .map_or_else(|_| format!("row {}", k + 1), |r| r.id.clone());
+            match res {
+                Ok((path, report)) => Row {
+                    run: name,
+                    status: if report.warnings.is_empty() {
+                        "converted"
+                    } else {
+                        "converted with warnings"
+                    },
+                    output: path.display().to_string(),
+                    warnings: report.warnings.clone(),
+                    reason: String::new(),
+                },
+                Err(e) => Row {
+                    run: name,
+                    status: "failed",
+                    output: String::new(),
+                    warnings: Vec::new(),
+                    reason: e.clone(),
+                },
+            }
+        })
+        .collect()
+}
+
+fn print_summary(rows: &[Row]) {
+    for r in rows {
+        let detail = if r.status == "failed" {
+            "(the reason follows)".to_string()
+        } else {
+            r.output.clone()
+        };
+        println!("{:<24} {:<24} {}", r.run, r.status, detail);
+    }
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// `summary.csv`: run, status, output, warnings, reason — written atomically.
+fn write_summary(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
+    let tmp = path.with_extension("csv.tmp");
+    let mut f = std::fs::File::create(&tmp).with_context(|| format!("{}: cannot write", tmp.display()))?;
+    writeln!(f, "run,status,output,warnings,reason")?;
+    for r in rows {
+        writeln!(
+            f,
+            "{},{},{},{},{}",
+            csv_field(&r.run),
+            csv_field(r.status),
+            csv_field(&r.output),
+            csv_field(&r.warnings.join("; ")),
+            csv_field(&r.reason)
+        )?;
+    }
+    f.sync_all()?;
+    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(())
+}

@@ -1,0 +1,499 @@
+//! The pure core of `convert`: from parsed lab logs (tables, QTM exports) and the rig to the
+//! project's messages — IMU samples in SI and right-handed sensor frames, Qualisys samples as
+//! exported, the pose of CO, and the wave maker's label.
+
+use std::path::Path;
+
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+
+use super::error::{ConvertError, Result};
+use super::qtm::Qtm6d;
+use super::rig::{accel_scale, gyro_scale, pose_scale, LabRig, PoseColumns, QualisysSetup};
+use super::table::Table;
+use super::tdms::TdmsFile;
+use crate::messages::{
+    self, LabelSource, Pose, PoseInFrame, QualisysBody, Quaternion, SeaKind, SeaState, SpectrumLabel, Time,
+    Vector3 as V3,
+};
+use crate::simulate::kinematics::rotation;
+
+/// One IMU's samples, converted: time [ns since the Unix epoch], angular velocity [rad/s] and
+/// specific force [m/s²] in its right-handed sensor frame.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ImuStream {
+    pub id: String,
+    pub t_ns: Vec<i64>,
+    pub gyro: Vec<[f64; 3]>,
+    pub accel: Vec<[f64; 3]>,
+}
+
+fn field(path: &Path, column: &str, problem: String) -> ConvertError {
+    ConvertError::Format {
+        path: path.to_path_buf(),
+        problem: format!("column \"{column}\": {problem}"),
+    }
+}
+
+/// The rows' times, or an error saying the log has no time column.
+fn table_times<'a>(table: &'a Table, path: &Path) -> Result<&'a [i64]> {
+    table.time_ns.as_deref().ok_or_else(|| ConvertError::Format {
+        path: path.to_path_buf(),
+        problem:
+            "no time column (VeriStand's \"Absolute Time\", a TDMS waveform timing, or the time column named \
+                  for CSV)"
+                .into(),
+    })
+}
+
+/// The IMUs of `rig` from the columns of a log. Rows where any of an IMU's six values is not a
+/// finite number are left out of that IMU and counted in a warning.
+pub fn imu_streams(table: &Table, rig: &LabRig, path: &Path) -> Result<(Vec<ImuStream>, Vec<String>)> {
+    let t = table_times(table, path)?;
+    let mut out = Vec::new();
+    let mut warnings = Vec::new();
+    for imu in &rig.imus {
+        let a_scale = accel_scale(&imu.accelerometer.unit).ok_or_else(|| {
+            field(
+                path,
+                &imu.accelerometer.columns[0],
+                format!("unknown unit {:?}", imu.accelerometer.unit),
+            )
+        })?;
+        let g_scale = gyro_scale(&imu.gyro.unit).ok_or_else(|| {
+            field(
+                path,
+                &imu.gyro.columns[0],
+                format!("unknown unit {:?}", imu.gyro.unit),
+            )
+        })?;
+        let a_cols: Vec<&[f64]> = imu
+            .accelerometer
+            .columns
+            .iter()
+            .map(|c| table.require(c, path))
+            .collect::<Result<_>>()?;
+        let g_cols: Vec<&[f64]> = imu
+            .gyro
+            .columns
+            .iter()
+            .map(|c| table.require(c, path))
+            .collect::<Result<_>>()?;
+        let fa = imu.accelerometer.factors(a_scale);
+        let fg = imu.gyro.factors(g_scale);
+        let mut s = ImuStream {
+            id: imu.id.clone(),
+            ..Default::default()
+        };
+        let mut bad = 0usize;
+        for k in 0..t.len() {
+            let a = [0, 1, 2].map(|i| a_cols[i][k] * fa[i]);
+            let g = [0, 1, 2].map(|i| g_cols[i][k] * fg[i]);
+            if a.iter().chain(&g).all(|v| v.is_finite()) {
+                s.t_ns.push(t[k]);
+                s.accel.push(a);
+                s.gyro.push(g);
+            } else {
+                bad += 1;
+            }
+        }
+        if bad > 0 {
+            warnings.push(format!(
+                "/imu/{}: {bad} rows with an empty or non-numeric value left out",
+                imu.id
+            ));
+        }
+        if let (Some(nominal), Some(rate)) = (imu.rate_hz, median_rate(&s.t_ns)) {
+            if (rate - nominal).abs() > 0.02 * nominal {
+                warnings.push(format!(
+                    "/imu/{}: the log's rate is {rate:.2} Hz, the rig says {nominal} Hz",
+                    imu.id
+                ));
+            }
+        }
+        out.push(s);
+    }
+    Ok((out, warnings))
+}
+
+/// Median sample rate of increasing times [Hz].
+pub fn median_rate(t_ns: &[i64]) -> Option<f64> {
+    let mut d: Vec<i64> = t_ns.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0).collect();
+    d.sort_unstable();
+    d.get(d.len() / 2).map(|&dt| 1e9 / dt as f64)
+}
+
+/// Unit quaternion of a rotation matrix (nalgebra's, Shepperd-style and robust near 180°).
+fn quaternion_of(r: &Matrix3<f64>) -> Quaternion {
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
+    Quaternion {
+        x: q.i,
+        y: q.j,
+        z: q.k,
+        w: q.w,
+    }
+}
+
+fn pose_message(t: u64, frame: &str, p: Vector3<f64>, r: &Matrix3<f64>) -> PoseInFrame {
+    PoseInFrame {
+        timestamp: Time::from_nanos(t),
+        frame_id: frame.into(),
+        pose: Pose {
+            position: V3::new(p.x, p.y, p.z),
+            orientation: quaternion_of(r),
+        },
+    }
+}
+
+/// The pose of CO in the z-down basin frame from the pose columns of a DP log. Rows with an
+/// empty value are left out and counted.
+pub fn poses_from_columns(
+    table: &Table,
+    cols: &PoseColumns,
+    path: &Path,
+) -> Result<(Vec<PoseInFrame>, usize)> {
+    let t = table_times(table, path)?;
+    let read = |c: &super::rig::ScaledColumn| -> Result<Vec<f64>> {
+        let s = pose_scale(&c.unit)
+            .ok_or_else(|| field(path, &c.column, format!("unknown unit {:?}", c.unit)))?;
+        Ok(table.require(&c.column, path)?.iter().map(|v| v * s).collect())
+    };
+    let opt = |c: &Option<super::rig::ScaledColumn>| -> Result<Option<Vec<f64>>> {
+        c.as_ref().map(read).transpose()
+    };
+    let (x, y, yaw) = (read(&cols.x)?, read(&cols.y)?, read(&cols.yaw)?);
+    let (z, roll, pitch) = (opt(&cols.z)?, opt(&cols.roll)?, opt(&cols.pitch)?);
+    let at = |v: &Option<Vec<f64>>, k: usize| v.as_ref().map_or(0.0, |v| v[k]);
+    let mut out = Vec::new();
+    let mut bad = 0;
+    for k in 0..t.len() {
+        let p = Vector3::new(x[k], y[k], at(&z, k));
+        let (phi, theta, psi) = (at(&roll, k), at(&pitch, k), yaw[k]);
+        if !(p.iter().all(|v| v.is_finite()) && phi.is_finite() && theta.is_finite() && psi.is_finite()) {
+            bad += 1;
+            continue;
+        }
+        out.push(pose_message(
+            t[k].max(0) as u64,
+            "basin",
+            p,
+            &rotation(phi, theta, psi),
+        ));
+    }
+    Ok((out, bad))
+}
+
+/// What the Qualisys part of a run gave.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct QualisysOut {
+    /// Raw samples as exported, one per frame (untracked frames included, flagged).
+    pub raw: Vec<(u64, QualisysBody)>,
+    /// Pose of CO in the z-down basin frame, for tracked frames.
+    pub poses: Vec<PoseInFrame>,
+    pub untracked: usize,
+}
+
+/// The body's samples from a QTM export whose first frame is at `start_ns`. Orientation is taken
+/// from the rotation matrix (P_global = R·P_local + P_origin, lab README); positions mm → m; the
+/// QTM frame to the z-down basin frame by `frame_to_ned_deg`; CO from `co_in_body_m`.
+pub fn qualisys_messages(
+    qtm: &Qtm6d,
+    setup: &QualisysSetup,
+    start_ns: i64,
+    path: &Path,
+) -> Result<QualisysOut> {
+    let body = qtm.body_index(&setup.body).ok_or_else(|| ConvertError::Format {
+        path: path.to_path_buf(),
+        problem: format!(
+            "no body \"{}\" (the rig's qualisys.body); the export has: {}",
+            setup.body,
+            qtm.bodies
+                .iter()
+                .map(|b| format!("\"{b}\""))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    })?;
+    let r_fn = setup.frame_to_ned();
+    let r_b_body = setup.b_to_body();
+    let lever = setup.co_in_body();
+    let mut out = QualisysOut::default();
+    for (k, s) in qtm.samples[body].iter().enumerate() {
+        let t = (start_ns + (qtm.time_s[k] * 1e9).round() as i64).max(0) as u64;
+        let opt = |v: f64| v.is_finite().then_some(v);
+        out.raw.push((
+            t,
+            QualisysBody {
+                timestamp: Time::from_nanos(t),
+                body: setup.body.clone(),
+                frame: qtm.frames[k],
+                tracked: s.tracked,
+                position_mm: s.position_mm.map(opt),
+                euler_deg: s.euler_deg.map(opt),
+                residual: opt(s.residual_mm),
+                rotation: s.rotation.map(opt),
+            },
+        ));
+        if !s.tracked {
+            out.untracked += 1;
+            continue;
+        }
+        let r_body = s.rotation_matrix();
+        let origin = Vector3::from(s.position_mm) * 1e-3;
+        let p = r_fn * (origin + r_body * lever);
+        let r = r_fn * r_body * r_b_body;
+        out.poses.push(pose_message(t, "basin", p, &orthonormalised(&r)));
+    }
+    Ok(out)
+}
+
+/// The nearest rotation to `r` (QTM prints its matrix with 5 decimals, so it is orthonormal only
+/// to about 10⁻⁵): the polar factor U Vᵀ of its SVD.
+fn orthonormalised(r: &Matrix3<f64>) -> Matrix3<f64> {
+    let svd = r.svd(true, true);
+    let (u, v_t) = (svd.u.expect("u"), svd.v_t.expect("v_t"));
+    let mut m = u * v_t;
+    if m.determinant() < 0.0 {
+        m = -m;
+    }
+    m
+}
+
+/// The wave maker's settings for one run (from the run sheet).
+#[derive(Debug, Clone, PartialEq)]
+pub enum WaveSettings {
+    Calm,
+    Regular {
+        height_m: f64,
+        period_s: f64,
+        direction_deg: f64,
+    },
+    Irregular {
+        hs_m: f64,
+        tp_s: f64,
+        direction_deg: f64,
+        spectrum: String,
+        gamma: Option<f64>,
+    },
+}
+
+/// The `/sea_state/truth` label of a run, valid over [from, to].
+pub fn wave_maker_label(w: &WaveSettings, from_ns: u64, to_ns: u64) -> Option<SeaState> {
+    let (hs, tp, dir, kind, spectrum) = match w {
+        WaveSettings::Calm => return None,
+        WaveSettings::Regular {
+            height_m,
+            period_s,
+            direction_deg,
+        } => (
+            *height_m,
+            *period_s,
+            *direction_deg,
+            SeaKind::Regular,
+            SpectrumLabel {
+                name: "regular".into(),
+                gamma: None,
+                components: Some(1),
+                realisation: None,
+            },
+        ),
+        WaveSettings::Irregular {
+            hs_m,
+            tp_s,
+            direction_deg,
+            spectrum,
+            gamma,
+        } => (
+            *hs_m,
+            *tp_s,
+            *direction_deg,
+            SeaKind::Irregular,
+            SpectrumLabel {
+                name: spectrum.clone(),
+                gamma: *gamma,
+                components: None,
+                realisation: Some("wave maker".into()),
+            },
+        ),
+    };
+    let dir = dir.rem_euclid(360.0);
+    Some(SeaState {
+        timestamp: Time::from_nanos(from_ns),
+        hs,
+        tp,
+        direction_deg: dir,
+        sector: messages::sector_of(dir),
+        kind,
+        spectrum,
+        sea_state: crate::simulate::waves::thesis_sea_state(hs),
+        seed: None,
+        source: LabelSource::WaveMaker,
+        valid_from: Time::from_nanos(from_ns),
+        valid_to: Time::from_nanos(to_ns),
+    })
+}
+
+/// A TDMS file as a table: the numeric channels of `group` (or of every group, named
+/// `group/channel` when the file has more than one), all of one length, timed by the first channel's waveform properties or by
+/// the channel `time_channel` (a timestamp channel, or seconds since the Unix epoch).
+pub fn tdms_table(
+    file: &TdmsFile,
+    group: Option<&str>,
+    time_channel: Option<&str>,
+    path: &Path,
+) -> Result<Table> {
+    let format = |problem: String| ConvertError::Format {
+        path: path.to_path_buf(),
+        problem,
+    };
+    let groups: Vec<_> = match group {
+        Some(g) => vec![file.group(g).ok_or_else(|| {
+            format(format!(
+                "no TDMS group \"{g}\"; the file has: {}",
+                file.groups
+                    .iter()
+                    .map(|g| format!("\"{}\"", g.name))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        })?],
+        None => file.groups.iter().collect(),
+    };
+    let mut table = Table {
+        warnings: file.warnings.clone(),
+        ..Default::default()
+    };
+    let mut times: Option<Vec<i64>> = None;
+    for g in groups {
+        for ch in &g.channels {
+            let name = if group.is_some() || file.groups.len() == 1 {
+                ch.name.clone()
+            } else {
+                format!("{}/{}", g.name, ch.name)
+            };
+            if Some(name.as_str()) == time_channel {
+                times = Some(channel_times(ch).ok_or_else(|| {
+                    format(format!(
+                        "TDMS channel \"{name}\": not a timestamp or numeric channel"
+                    ))
+                })?);
+                continue;
+            }
+            let Some(values) = ch.values_f64() else { continue };
+            if times.is_none() && time_channel.is_none() {
+                if let Some(t) = ch.waveform_time_ns() {
+                    times = Some(t.into_iter().map(|v| v as i64).collect());
+                }
+            }
+            if let Some(first) = table.values.first() {
+                if first.len() != values.len() {
+                    return Err(format(format!(
+                        "TDMS channel \"{name}\" has {} values, \"{}\" has {}: channels of one log must be \
+                         equally long",
+                        values.len(),
+                        table.columns[0],
+                        first.len()
+                    )));
+                }
+            }
+            table.columns.push(name);
+            table.values.push(values);
+        }
+    }
+    if let (Some(t), Some(v)) = (&times, table.values.first()) {
+        if t.len() != v.len() {
+            return Err(format(format!(
+                "the time track has {} values, the channels {}",
+                t.len(),
+                v.len()
+            )));
+        }
+    }
+    table.time_ns = times;
+    Ok(table)
+}
+
+fn channel_times(ch: &super::tdms::Channel) -> Option<Vec<i64>> {
+    match &ch.data {
+        super::tdms::ChannelData::Timestamp(ts) => {
+            Some(ts.iter().map(|t| t.to_unix_nanos() as i64).collect())
+        }
+        _ => ch
+            .values_f64()
+            .map(|v| v.iter().map(|s| (s * 1e9).round() as i64).collect()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::convert::rig::csad_lab_rig;
+
+    fn table(columns: &[&str], rows: &[&[f64]], t0: i64, dt: i64) -> Table {
+        Table {
+            columns: columns.iter().map(|c| c.to_string()).collect(),
+            values: (0..columns.len())
+                .map(|c| rows.iter().map(|r| r[c]).collect())
+                .collect(),
+            time_ns: Some((0..rows.len() as i64).map(|k| t0 + k * dt).collect()),
+            warnings: vec![],
+        }
+    }
+
+    #[test]
+    fn imu_columns_become_si_and_right_handed() {
+        let mut rig = csad_lab_rig();
+        rig.imus.truncate(1);
+        let t = table(
+            &["Acc_x", "Acc_y", "Acc_z", "Gyro_x", "Gyro_y", "Gyro_z"],
+            &[
+                &[0.0, 0.0, 1.0, 10.0, 0.0, -5.0],
+                &[0.1, f64::NAN, 1.0, 0.0, 0.0, 0.0],
+                &[0.0, 0.2, -1.0, 0.0, 180.0, 0.0],
+            ],
+            1_000,
+            50_000_000,
+        );
+        let p = Path::new("log.txt");
+        let (s, w) = imu_streams(&t, &rig, p).unwrap();
+        // Left-handed accelerometer in g: −g·value; gyro deg/s → rad/s.
+        assert_eq!(s[0].t_ns, vec![1_000, 100_001_000]);
+        assert!((s[0].accel[0][2] + 9.80665).abs() < 1e-12);
+        assert!((s[0].gyro[0][0] - 10f64.to_radians()).abs() < 1e-15);
+        assert!((s[0].gyro[1][1] - std::f64::consts::PI).abs() < 1e-12);
+        assert!(w[0].contains("1 rows"), "{w:?}");
+        // A missing column lists what the file has.
+        let mut rig2 = rig.clone();
+        rig2.imus[0].gyro.columns[2] = "Gyro_zz".into();
+        let e = imu_streams(&t, &rig2, p).unwrap_err().to_string();
+        assert!(
+            e.contains("log.txt") && e.contains("Gyro_zz") && e.contains("\"Gyro_z\""),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn labels_carry_the_wave_makers_settings() {
+        let l = wave_maker_label(
+            &WaveSettings::Regular {
+                height_m: 0.04,
+                period_s: 1.1,
+                direction_deg: -30.0,
+            },
+            5,
+            10,
+        )
+        .unwrap();
+        assert_eq!((l.hs, l.tp, l.direction_deg, l.sector), (0.04, 1.1, 330.0, 12));
+        assert_eq!(l.source, LabelSource::WaveMaker);
+        assert!(wave_maker_label(&WaveSettings::Calm, 0, 1).is_none());
+    }
+
+    #[test]
+    fn a_printed_rotation_is_made_orthonormal() {
+        let r = rotation(0.01, -0.02, 0.3);
+        let printed = r.map(|v| (v * 1e5).round() / 1e5);
+        let o = orthonormalised(&printed);
+        assert!((o.transpose() * o - Matrix3::identity()).norm() < 1e-12);
+        assert!((o - r).norm() < 2e-5);
+    }
+}
