@@ -524,3 +524,49 @@ fn bad_input_gets_one_clear_line() {
         stderr(&o)
     );
 }
+
+#[test]
+fn every_body_of_a_qtm_export_is_kept_raw_and_the_vessels_gives_the_pose() {
+    let dir = tempfile::tempdir().unwrap();
+    // The real excerpt with a second body, "Buoy", whose columns repeat the vessel's moved 1 m.
+    let text = std::fs::read_to_string(fixture("qtm/psv-basin-run_6D-excerpt.tsv")).unwrap();
+    let mut out = Vec::new();
+    for (k, line) in text.split("\r\n").enumerate() {
+        let fields: Vec<&str> = line.trim_end_matches('\t').split('\t').collect();
+        out.push(match k {
+            2 => "NO_OF_BODIES\t2".to_string(),
+            9 => "BODY_NAMES\tPSVH\tBuoy".to_string(),
+            10 => format!("{}\tBuoy X\t{}\t", fields.join("\t"), fields[3..].join("\t")),
+            _ if k > 10 && fields.len() == 18 => {
+                let x: f64 = fields[2].parse().unwrap();
+                let mut second: Vec<String> = fields[2..].iter().map(|f| f.to_string()).collect();
+                second[0] = format!("{:.5}", x + 1000.0);
+                format!("{}\t{}\t", fields.join("\t"), second.join("\t"))
+            }
+            _ => line.to_string(),
+        });
+    }
+    let tsv = dir.path().join("two_6D.tsv");
+    std::fs::write(&tsv, out.join("\r\n")).unwrap();
+    let rig = dir.path().join("rig.json");
+    std::fs::write(
+        &rig,
+        r#"{"qualisys": {"body": "PSVH", "frame_to_ned_deg": [180, 0, 0], "utc_offset_h": 1}}"#,
+    )
+    .unwrap();
+    let mcap = dir.path().join("out.mcap");
+    let o = convert(s(&rig), &["--qualisys", s(&tsv)], &mcap);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rec = Recording::open(&mcap).unwrap();
+    let vessel = rec
+        .read_typed::<QualisysBody>("/qualisys/PSVH", (None, None))
+        .unwrap();
+    let buoy = rec
+        .read_typed::<QualisysBody>("/qualisys/Buoy", (None, None))
+        .unwrap();
+    assert_eq!((vessel.len(), buoy.len()), (200, 200));
+    let dx = buoy[0].message.position_mm[0].unwrap() - vessel[0].message.position_mm[0].unwrap();
+    assert!((dx - 1000.0).abs() < 1e-9);
+    // The pose is the vessel's, not the buoy's.
+    assert!((poses(&mcap)[0].1[0] - -0.19491974).abs() < 1e-12);
+}

@@ -185,10 +185,12 @@ pub fn poses_from_columns(
 /// What the Qualisys part of a run gave.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct QualisysOut {
-    /// Raw samples as exported, one per frame (untracked frames included, flagged).
+    /// Raw samples as exported, one per frame and body (every body of the export; untracked
+    /// frames included, flagged).
     pub raw: Vec<(u64, QualisysBody)>,
-    /// Pose of CO in the z-down basin frame, for tracked frames.
+    /// Pose of CO in the z-down basin frame, for tracked frames of the vessel's body.
     pub poses: Vec<PoseInFrame>,
+    /// Untracked frames of the vessel's body.
     pub untracked: usize,
 }
 
@@ -217,22 +219,30 @@ pub fn qualisys_messages(
     let r_b_body = setup.b_to_body();
     let lever = setup.co_in_body();
     let mut out = QualisysOut::default();
-    for (k, s) in qtm.samples[body].iter().enumerate() {
-        let t = (start_ns + (qtm.time_s[k] * 1e9).round() as i64).max(0) as u64;
-        let opt = |v: f64| v.is_finite().then_some(v);
-        out.raw.push((
-            t,
-            QualisysBody {
-                timestamp: Time::from_nanos(t),
-                body: setup.body.clone(),
-                frame: qtm.frames[k],
-                tracked: s.tracked,
-                position_mm: s.position_mm.map(opt),
-                euler_deg: s.euler_deg.map(opt),
-                residual: opt(s.residual_mm),
-                rotation: s.rotation.map(opt),
-            },
-        ));
+    let times: Vec<u64> = qtm
+        .time_s
+        .iter()
+        .map(|t| (start_ns + (t * 1e9).round() as i64).max(0) as u64)
+        .collect();
+    for (k, &t) in times.iter().enumerate() {
+        for (b, name) in qtm.bodies.iter().enumerate() {
+            let s = &qtm.samples[b][k];
+            let opt = |v: f64| v.is_finite().then_some(v);
+            out.raw.push((
+                t,
+                QualisysBody {
+                    timestamp: Time::from_nanos(t),
+                    body: name.clone(),
+                    frame: qtm.frames[k],
+                    tracked: s.tracked,
+                    position_mm: s.position_mm.map(opt),
+                    euler_deg: s.euler_deg.map(opt),
+                    residual: opt(s.residual_mm),
+                    rotation: s.rotation.map(opt),
+                },
+            ));
+        }
+        let s = &qtm.samples[body][k];
         if !s.tracked {
             out.untracked += 1;
             continue;

@@ -199,7 +199,7 @@ pub fn convert_run(
             .extend(qtm.warnings.iter().map(|w| format!("{}: {w}", path.display())));
         let start = qualisys_start(&qtm, run, setup.utc_offset_h, imu_start, path)?;
         qualisys = qualisys_messages(&qtm, setup, start, path)?;
-        report.qualisys_frames = qualisys.raw.len();
+        report.qualisys_frames = qtm.len();
         report.untracked_frames = qualisys.untracked;
         if qualisys.untracked > 0 {
             report.warnings.push(format!(
@@ -263,7 +263,6 @@ pub fn convert_run(
         .into());
     }
     report.label = wave_maker_label(&run.waves, from.max(0) as u64, to.max(0) as u64);
-    let body = rig.qualisys.as_ref().map(|q| q.body.clone());
     let path = write_run(
         output,
         writer,
@@ -273,7 +272,6 @@ pub fn convert_run(
         &imus,
         &qualisys.raw,
         &poses,
-        body,
     )?;
     Ok((path, report))
 }
@@ -350,7 +348,6 @@ fn write_run(
     imus: &[ImuStream],
     raw: &[(u64, QualisysBody)],
     poses: &[PoseInFrame],
-    body: Option<String>,
 ) -> std::result::Result<PathBuf, RecordingError> {
     let mut w = RecordingWriter::create(output, writer)?;
     let label_ch = w.channel::<SeaState>("/sea_state/truth")?;
@@ -358,10 +355,15 @@ fn write_run(
         .iter()
         .map(|s| w.channel::<Imu>(&format!("/imu/{}", s.id)))
         .collect::<std::result::Result<Vec<_>, _>>()?;
-    let raw_ch = match (&body, raw.is_empty()) {
-        (Some(b), false) => Some(w.channel::<QualisysBody>(&format!("/qualisys/{b}"))?),
-        _ => None,
-    };
+    let mut raw_ch = std::collections::BTreeMap::new();
+    for (_, m) in raw {
+        if !raw_ch.contains_key(&m.body) {
+            raw_ch.insert(
+                m.body.clone(),
+                w.channel::<QualisysBody>(&format!("/qualisys/{}", m.body))?,
+            );
+        }
+    }
     let pose_ch = (!poses.is_empty())
         .then(|| w.channel::<PoseInFrame>("/vessel/pose"))
         .transpose()?;
@@ -393,7 +395,7 @@ fn write_run(
                 };
                 w.write(imu_ch[i], t, &m)?
             }
-            Item::Raw(m) => w.write(raw_ch.expect("declared"), t, m)?,
+            Item::Raw(m) => w.write(raw_ch[&m.body], t, m)?,
             Item::Pose(p) => w.write(pose_ch.expect("declared"), t, p)?,
         }
     }
