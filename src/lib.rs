@@ -4,6 +4,7 @@
 //! The pipeline's stages each have a pure core and a thin MCAP adapter; [`recording`] is the one
 //! MCAP layer they share, [`schema`] and [`messages`] the channel contract.
 
+pub mod annotate;
 pub mod convert;
 pub mod fuse;
 pub mod inspect;

@@ -1,5 +1,6 @@
 //! Subcommands. Each is a thin shell over a library stage: parse flags, call, report.
 
+mod annotate;
 mod convert;
 mod export;
 mod fuse;
@@ -30,6 +31,8 @@ enum Command {
     Convert(Box<convert::Args>),
     /// Write a recording's IMUs or pose in a lab format (VeriStand, TDMS, CSV, QTM TSV).
     Export(Box<export::Args>),
+    /// Estimate Hs, Tp and wave direction over sliding windows with an ONNX model.
+    Annotate(Box<annotate::Args>),
     /// Fuse the IMU channels of recordings into the acceleration of CO (`/co/acceleration`).
     Fuse(Box<fuse::Args>),
 }
@@ -41,6 +44,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Inspect(args) => inspect::run(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::Fuse(args) => fuse::run(&args),
+        Command::Annotate(args) => annotate::run(&args),
         Command::Convert(args) => convert::run(&args),
         Command::Export(args) => export::run(&args),
     }
