@@ -134,8 +134,7 @@ pub fn annotate_file(
             },
             ..Default::default()
         };
-        let r =
-            fuse_file(input, &tmp, &fopts).and_then(|_| Ok(annotate_fused(&tmp, input, output, model, opts)));
+        let r = fuse_file(input, &tmp, &fopts).map(|_| annotate_fused(&tmp, input, output, model, opts));
         let _ = std::fs::remove_file(&tmp);
         return r?;
     }
