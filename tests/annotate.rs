@@ -13,7 +13,7 @@ use seastate::annotate::output::{annotate_file, AnnotateOptions};
 use seastate::annotate::{resample, window_starts};
 use seastate::fuse::output::{fuse_file, FuseFileOptions};
 use seastate::messages::{BodyAcceleration, SeaStateEstimate};
-use seastate::recording::{Recording, WriterOptions};
+use seastate::recording::Recording;
 
 fn model_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -30,24 +30,7 @@ fn s(p: &Path) -> &str {
 }
 
 fn simulate(dir: &Path, name: &str, duration: &str) -> PathBuf {
-    let out = dir.join(name);
-    let o = seastate(&[
-        "simulate",
-        "--hs",
-        "0.05",
-        "--tp",
-        "1.1",
-        "--direction",
-        "150",
-        "--duration",
-        duration,
-        "--record",
-        "imu,pose=50",
-        "-o",
-        s(&out),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    out
+    common::simulate_cli(dir, name, &["--duration", duration, "--record", "imu,pose=50"])
 }
 
 fn fused(dir: &Path, duration: &str) -> PathBuf {
@@ -135,9 +118,9 @@ fn estimates_are_the_models_outputs_on_the_stated_windows() {
             })
             .collect();
         let z: f64 = logits.iter().map(|l| l.exp()).sum();
-        for j in 0..12 {
+        for (j, l) in logits.iter().enumerate() {
             assert!(
-                (e.sector_probabilities[j] - logits[j].exp() / z).abs() < 1e-5,
+                (e.sector_probabilities[j] - l.exp() / z).abs() < 1e-5,
                 "window {w}, sector {j}"
             );
         }
@@ -300,46 +283,17 @@ fn a_null_in_the_input_is_reported_not_guessed() {
     let dir = tempfile::tempdir().unwrap();
     let input = fused(dir.path(), "45");
     // Rewrite one /co/acceleration sample's heave as JSON null (how a writer stores NaN).
-    let rec = Recording::open(&input).unwrap();
     let broken = dir.path().join("broken.mcap");
-    let mut opts = WriterOptions::stage("test");
-    opts.validate = false;
-    let mut w = seastate::recording::RecordingWriter::create(&broken, &opts).unwrap();
-    let mut handles = std::collections::HashMap::new();
-    for ch in rec.channels() {
-        let sc = ch.schema.as_ref().unwrap();
-        let h = w
-            .raw_channel(
-                &ch.topic,
-                &ch.message_encoding,
-                &ch.metadata,
-                Some((sc.name.as_str(), sc.encoding.as_str(), sc.data.as_slice())),
-            )
-            .unwrap();
-        handles.insert(ch.id, h);
-    }
     let mut k = 0;
-    for m in rec.messages(&seastate::recording::Selection::all()).unwrap() {
-        let m = m.unwrap();
-        let mut data = m.data.clone();
-        if m.channel.topic == "/co/acceleration" {
+    common::rewrite(&input, &broken, |topic, t, mut v| {
+        if topic == "/co/acceleration" {
             k += 1;
             if k == 500 {
-                let mut v: serde_json::Value = serde_json::from_slice(&data).unwrap();
                 v["linear"]["z"] = serde_json::Value::Null;
-                data = serde_json::to_vec(&v).unwrap();
             }
         }
-        w.write_raw(
-            handles[&m.channel.id],
-            m.sequence,
-            m.log_time,
-            m.publish_time,
-            &data,
-        )
-        .unwrap();
-    }
-    w.finish().unwrap();
+        vec![(t, v)]
+    });
     let out = dir.path().join("out.mcap");
     let o = seastate(&[
         "annotate",

@@ -6,6 +6,8 @@
 //!
 //! Figures: `cargo test --test fuse -- --nocapture`.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -14,7 +16,7 @@ use seastate::fuse::fusion::Method;
 use seastate::fuse::output::{fuse_file, FuseFileOptions, FuseSummary};
 use seastate::fuse::{AttitudeSource, FuseConfig};
 use seastate::messages::BodyAcceleration;
-use seastate::recording::{Recording, RecordingWriter, Selection, WriterOptions};
+use seastate::recording::{Recording, WriterOptions};
 use seastate::simulate::case::{CaseConfig, DpCase, Record, SeaConfig, VesselModel};
 use seastate::simulate::imu::{ImuNoise, Rig};
 use seastate::simulate::output::simulate_to_file;
@@ -279,65 +281,13 @@ fn the_causal_path_follows_the_truth_after_its_start_up() {
     assert!(e < 0.05, "{e}");
 }
 
-/// Copies `input` to `output`, letting `edit` change or drop (None) each message's JSON.
-fn rewrite(
-    input: &Path,
-    output: &Path,
-    mut edit: impl FnMut(&str, u64, serde_json::Value) -> Vec<(u64, serde_json::Value)>,
-) {
-    let rec = Recording::open(input).unwrap();
-    let mut opts = WriterOptions::stage("test");
-    opts.validate = false;
-    opts.force = true;
-    let mut w = RecordingWriter::create(output, &opts).unwrap();
-    let mut handles = std::collections::HashMap::new();
-    for ch in rec.channels() {
-        let s = ch.schema.as_ref().unwrap();
-        let h = w
-            .raw_channel(
-                &ch.topic,
-                &ch.message_encoding,
-                &ch.metadata,
-                Some((s.name.as_str(), s.encoding.as_str(), s.data.as_slice())),
-            )
-            .unwrap();
-        handles.insert(ch.id, h);
-    }
-    for m in rec.messages(&Selection::all()).unwrap() {
-        let m = m.unwrap();
-        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-        for (t, v) in edit(&m.channel.topic, m.log_time, v) {
-            w.write_raw(
-                handles[&m.channel.id],
-                m.sequence,
-                t,
-                t,
-                &serde_json::to_vec(&v).unwrap(),
-            )
-            .unwrap();
-        }
-    }
-    for info in rec.attachment_infos() {
-        let data = rec.attachment_data(info).unwrap();
-        w.attach(
-            &info.name,
-            &info.media_type,
-            info.log_time,
-            info.create_time,
-            &data,
-        )
-        .unwrap();
-    }
-    w.finish().unwrap();
-}
-
 #[test]
 fn a_mis_mounted_imu_is_flagged_by_its_residual() {
     let dir = tempfile::tempdir().unwrap();
     let clean = simulate(dir.path(), "clean.mcap", &case(150.0, 60.0, None, 7));
     let bad = dir.path().join("bad.mcap");
     // imu3's accelerometer y axis has the wrong sign (a left-handed axis left unconverted).
-    rewrite(&clean, &bad, |topic, t, mut v| {
+    common::rewrite(&clean, &bad, |topic, t, mut v| {
         if topic == "/imu/imu3" {
             let y = v["linear_acceleration"]["y"].as_f64().unwrap();
             v["linear_acceleration"]["y"] = (-y).into();
@@ -389,7 +339,7 @@ fn gaps_repeats_disorder_and_nan_are_reported_and_handled() {
     let broken = dir.path().join("broken.mcap");
     let ms = 1_000_000u64;
     let mut held: Option<(u64, serde_json::Value)> = None;
-    rewrite(&clean, &broken, |topic, t, mut v| {
+    common::rewrite(&clean, &broken, |topic, t, mut v| {
         if topic != "/imu/imu2" {
             return vec![(t, v)];
         }

@@ -10,24 +10,9 @@ use seastate::messages::{BodyAcceleration, FusionDiagnostics};
 use seastate::recording::Recording;
 
 fn simulate(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
-    let out = dir.join(name);
-    let mut args = vec![
-        "simulate",
-        "--hs",
-        "0.05",
-        "--tp",
-        "1.1",
-        "--direction",
-        "150",
-        "--duration",
-        "20",
-        "-o",
-        out.to_str().unwrap(),
-    ];
+    let mut args = vec!["--duration", "20"];
     args.extend_from_slice(extra);
-    let o = seastate(&args);
-    assert!(o.status.success(), "{}", stderr(&o));
-    out
+    common::simulate_cli(dir, name, &args)
 }
 
 fn s(p: &Path) -> &str {

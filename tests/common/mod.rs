@@ -291,3 +291,76 @@ pub fn seastate(args: &[&str]) -> std::process::Output {
 pub fn stderr(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
+
+/// Copies `input` to `output`, letting `edit` change or drop (None) each message's JSON.
+pub fn rewrite(
+    input: &std::path::Path,
+    output: &std::path::Path,
+    mut edit: impl FnMut(&str, u64, serde_json::Value) -> Vec<(u64, serde_json::Value)>,
+) {
+    let rec = seastate::recording::Recording::open(input).unwrap();
+    let mut opts = seastate::recording::WriterOptions::stage("test");
+    opts.validate = false;
+    opts.force = true;
+    let mut w = seastate::recording::RecordingWriter::create(output, &opts).unwrap();
+    let mut handles = std::collections::HashMap::new();
+    for ch in rec.channels() {
+        let s = ch.schema.as_ref().unwrap();
+        let h = w
+            .raw_channel(
+                &ch.topic,
+                &ch.message_encoding,
+                &ch.metadata,
+                Some((s.name.as_str(), s.encoding.as_str(), s.data.as_slice())),
+            )
+            .unwrap();
+        handles.insert(ch.id, h);
+    }
+    for m in rec.messages(&seastate::recording::Selection::all()).unwrap() {
+        let m = m.unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        for (t, v) in edit(&m.channel.topic, m.log_time, v) {
+            w.write_raw(
+                handles[&m.channel.id],
+                m.sequence,
+                t,
+                t,
+                &serde_json::to_vec(&v).unwrap(),
+            )
+            .unwrap();
+        }
+    }
+    for info in rec.attachment_infos() {
+        let data = rec.attachment_data(info).unwrap();
+        w.attach(
+            &info.name,
+            &info.media_type,
+            info.log_time,
+            info.create_time,
+            &data,
+        )
+        .unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// `seastate simulate` of an irregular sea (Hs 0.05 m, Tp 1.1 s, 150°) into `dir/name`, with
+/// `extra` arguments (the duration among them) after the defaults.
+pub fn simulate_cli(dir: &std::path::Path, name: &str, extra: &[&str]) -> std::path::PathBuf {
+    let out = dir.join(name);
+    let mut args = vec![
+        "simulate",
+        "--hs",
+        "0.05",
+        "--tp",
+        "1.1",
+        "--direction",
+        "150",
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let o = seastate(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    out
+}
