@@ -6,6 +6,7 @@
 
 pub mod annotate;
 pub mod convert;
+pub mod evaluate;
 pub mod fuse;
 pub mod inspect;
 pub mod messages;

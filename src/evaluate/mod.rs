@@ -1,0 +1,251 @@
+//! `evaluate`: how far estimates are from their labels, in the reference thesis' terms
+//! (section 9: mean absolute percentage error of Hs and Tp with its standard deviation; sector
+//! accuracy and the confusion matrix) and more: bias, 90th percentile, ±1-sector accuracy, per
+//! sea state. The pure core takes (estimate, label) pairs; [`output`] gathers them from annotated
+//! recordings.
+
+pub mod output;
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+/// One estimate with the label it should match.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pair {
+    pub hs_true: f64,
+    pub tp_true: f64,
+    pub sector_true: u8,
+    pub direction_true: f64,
+    pub sea_state: Option<u8>,
+    pub hs: f64,
+    pub tp: f64,
+    pub sector: u8,
+}
+
+/// Statistics of percentage errors 100·(estimate − truth)/truth.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ErrorStats {
+    pub n: usize,
+    /// Mean of |error| [%] (the thesis' figure).
+    pub mean_abs_pct: f64,
+    /// Standard deviation of |error| [%] (as the thesis reports it).
+    pub std_abs_pct: f64,
+    /// Mean signed error [%].
+    pub bias_pct: f64,
+    /// 90th percentile of |error| [%].
+    pub p90_abs_pct: f64,
+    pub max_abs_pct: f64,
+}
+
+/// Percentage-error statistics; `None` for no pairs.
+pub fn error_stats(pct: &[f64]) -> Option<ErrorStats> {
+    if pct.is_empty() {
+        return None;
+    }
+    let n = pct.len() as f64;
+    let abs: Vec<f64> = pct.iter().map(|e| e.abs()).collect();
+    let mean = abs.iter().sum::<f64>() / n;
+    let var = abs.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    Some(ErrorStats {
+        n: pct.len(),
+        mean_abs_pct: mean,
+        std_abs_pct: var.sqrt(),
+        bias_pct: pct.iter().sum::<f64>() / n,
+        p90_abs_pct: percentile(&abs, 0.9),
+        max_abs_pct: abs.iter().copied().fold(0.0, f64::max),
+    })
+}
+
+/// The q-quantile by linear interpolation between order statistics (Hyndman & Fan type 7).
+pub fn percentile(x: &[f64], q: f64) -> f64 {
+    let mut s = x.to_vec();
+    s.sort_by(f64::total_cmp);
+    let h = (s.len() - 1) as f64 * q;
+    let (lo, hi) = (h.floor() as usize, h.ceil() as usize);
+    s[lo] + (h - lo as f64) * (s[hi] - s[lo])
+}
+
+/// Cyclic distance between two sectors (1–12): 0 to 6.
+pub fn sector_distance(a: u8, b: u8) -> u8 {
+    let d = (i16::from(a) - i16::from(b)).rem_euclid(12) as u8;
+    d.min(12 - d)
+}
+
+/// Sector scores.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SectorStats {
+    pub n: usize,
+    pub accuracy: f64,
+    /// Right or one sector off (30° sectors: within ±45° of the true direction's sector centre).
+    pub within_one: f64,
+    /// confusion[true − 1][estimated − 1]
+    pub confusion: [[usize; 12]; 12],
+}
+
+pub fn sector_stats(pairs: &[Pair]) -> Option<SectorStats> {
+    if pairs.is_empty() {
+        return None;
+    }
+    let mut confusion = [[0usize; 12]; 12];
+    let (mut right, mut near) = (0usize, 0usize);
+    for p in pairs {
+        let (t, e) = (p.sector_true.clamp(1, 12), p.sector.clamp(1, 12));
+        confusion[usize::from(t) - 1][usize::from(e) - 1] += 1;
+        let d = sector_distance(t, e);
+        right += usize::from(d == 0);
+        near += usize::from(d <= 1);
+    }
+    let n = pairs.len() as f64;
+    Some(SectorStats {
+        n: pairs.len(),
+        accuracy: right as f64 / n,
+        within_one: near as f64 / n,
+        confusion,
+    })
+}
+
+fn pct(est: f64, truth: f64) -> f64 {
+    100.0 * (est - truth) / truth
+}
+
+/// Hs, Tp and sector scores of a set of pairs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Scores {
+    pub hs: Option<ErrorStats>,
+    pub tp: Option<ErrorStats>,
+    pub sector: Option<SectorStats>,
+}
+
+pub fn scores(pairs: &[Pair]) -> Scores {
+    Scores {
+        hs: error_stats(&pairs.iter().map(|p| pct(p.hs, p.hs_true)).collect::<Vec<_>>()),
+        tp: error_stats(&pairs.iter().map(|p| pct(p.tp, p.tp_true)).collect::<Vec<_>>()),
+        sector: sector_stats(pairs),
+    }
+}
+
+/// The whole report: overall and per sea state (Table 3 numbers; `unknown` for others).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    pub what: String,
+    pub overall: Scores,
+    pub by_sea_state: BTreeMap<String, Scores>,
+}
+
+pub fn report(what: &str, pairs: &[Pair]) -> Report {
+    let mut groups: BTreeMap<String, Vec<Pair>> = BTreeMap::new();
+    for p in pairs {
+        let key = p
+            .sea_state
+            .map_or_else(|| "unknown".to_string(), |s| s.to_string());
+        groups.entry(key).or_default().push(p.clone());
+    }
+    Report {
+        what: what.to_string(),
+        overall: scores(pairs),
+        by_sea_state: groups.into_iter().map(|(k, v)| (k, scores(&v))).collect(),
+    }
+}
+
+/// A line a person reads: the thesis' three figures and the rest.
+pub fn summary_line(s: &Scores) -> String {
+    let e = |x: &Option<ErrorStats>| {
+        x.as_ref().map_or_else(
+            || "-".to_string(),
+            |x| {
+                format!(
+                    "{:.3} % (std {:.3}, bias {:+.3}, p90 {:.3})",
+                    x.mean_abs_pct, x.std_abs_pct, x.bias_pct, x.p90_abs_pct
+                )
+            },
+        )
+    };
+    let sec = s.sector.as_ref().map_or_else(
+        || "-".to_string(),
+        |x| {
+            format!(
+                "{:.2} % (±1 sector {:.2} %)",
+                100.0 * x.accuracy,
+                100.0 * x.within_one
+            )
+        },
+    );
+    format!("Hs {}; Tp {}; sector {}", e(&s.hs), e(&s.tp), sec)
+}
+
+/// Least-squares line y = a + b x (for the estimate-against-truth plots).
+pub fn regression(x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
+    let n = x.len() as f64;
+    if x.len() < 2 {
+        return None;
+    }
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let sxx: f64 = x.iter().map(|v| (v - mx).powi(2)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let b = sxy / sxx;
+    Some((my - b * mx, b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pair(hs_true: f64, hs: f64, sector_true: u8, sector: u8) -> Pair {
+        Pair {
+            hs_true,
+            tp_true: 1.0,
+            sector_true,
+            direction_true: 0.0,
+            sea_state: Some(3),
+            hs,
+            tp: 1.0,
+            sector,
+        }
+    }
+
+    #[test]
+    fn percentage_errors_as_the_thesis_reports_them() {
+        let s = error_stats(&[10.0, -10.0, 20.0, 0.0]).unwrap();
+        assert_eq!(s.mean_abs_pct, 10.0);
+        assert_eq!(s.bias_pct, 5.0);
+        // Sample std of |e| = {10, 10, 20, 0}: sqrt(200/3).
+        assert!((s.std_abs_pct - (200.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        // Type-7 p90 of {0, 10, 10, 20}: 10 + 0.7·10.
+        assert!((s.p90_abs_pct - 17.0).abs() < 1e-12);
+        assert!(error_stats(&[]).is_none());
+    }
+
+    #[test]
+    fn sectors_wrap_around() {
+        assert_eq!(sector_distance(1, 12), 1);
+        assert_eq!(sector_distance(12, 1), 1);
+        assert_eq!(sector_distance(3, 9), 6);
+        let s = sector_stats(&[pair(1.0, 1.0, 1, 1), pair(1.0, 1.0, 1, 12), pair(1.0, 1.0, 4, 7)]).unwrap();
+        assert!((s.accuracy - 1.0 / 3.0).abs() < 1e-12);
+        assert!((s.within_one - 2.0 / 3.0).abs() < 1e-12);
+        assert_eq!(s.confusion[0][11], 1);
+        assert_eq!(s.confusion[3][6], 1);
+    }
+
+    #[test]
+    fn the_report_groups_by_sea_state() {
+        let mut p = vec![pair(0.1, 0.11, 2, 2), pair(0.1, 0.09, 2, 2)];
+        p[1].sea_state = None;
+        let r = report("test", &p);
+        assert_eq!(r.by_sea_state.len(), 2);
+        assert!((r.overall.hs.as_ref().unwrap().mean_abs_pct - 10.0).abs() < 1e-9);
+        assert!(summary_line(&r.overall).contains("Hs 10.000 %"));
+    }
+
+    #[test]
+    fn regression_recovers_a_line() {
+        let x = [1.0, 2.0, 3.0, 4.0];
+        let y: Vec<f64> = x.iter().map(|v| 0.5 + 2.0 * v).collect();
+        let (a, b) = regression(&x, &y).unwrap();
+        assert!((a - 0.5).abs() < 1e-12 && (b - 2.0).abs() < 1e-12);
+    }
+}
