@@ -2,6 +2,7 @@
 
 mod annotate;
 mod convert;
+mod evaluate;
 mod export;
 mod fuse;
 mod inspect;
@@ -33,6 +34,8 @@ enum Command {
     Export(Box<export::Args>),
     /// Estimate Hs, Tp and wave direction over sliding windows with an ONNX model.
     Annotate(Box<annotate::Args>),
+    /// Score estimates against labels: MAPE of Hs and Tp, sector accuracy, confusion; report and plots.
+    Evaluate(Box<evaluate::Args>),
     /// Fuse the IMU channels of recordings into the acceleration of CO (`/co/acceleration`).
     Fuse(Box<fuse::Args>),
 }
@@ -44,6 +47,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Inspect(args) => inspect::run(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::Fuse(args) => fuse::run(&args),
+        Command::Evaluate(args) => evaluate::run(&args),
         Command::Annotate(args) => annotate::run(&args),
         Command::Convert(args) => convert::run(&args),
         Command::Export(args) => export::run(&args),

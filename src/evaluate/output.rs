@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use super::Pair;
-use crate::messages::{SeaState, SeaStateEstimate};
+use crate::messages::{SeaState, SeaStateEstimate, WaveElevation};
 use crate::recording::{Recording, RecordingError};
 
 /// What was left out of an evaluation, and why.
@@ -14,12 +14,13 @@ pub struct Skipped {
 }
 
 /// The pairs of one annotated recording: each estimate (per window, or smoothed) with the label
-/// whose validity covers its window.
+/// whose validity covers its window; and, where the recording has `/truth/wave_elevation`, the
+/// floor: Hs and Tp from the elevation over the same window with the same label.
 pub fn recording_pairs(
     path: &Path,
     smoothed: bool,
     skipped: &mut Skipped,
-) -> Result<Vec<Pair>, RecordingError> {
+) -> Result<(Vec<Pair>, Vec<Pair>), RecordingError> {
     let rec = Recording::open(path)?;
     let topic = if smoothed {
         crate::annotate::output::SMOOTHED
@@ -35,7 +36,16 @@ pub fn recording_pairs(
     } else {
         Vec::new()
     };
+    let elevation: Vec<(u64, f64)> = if rec.has_topic(ELEVATION) {
+        rec.read_typed::<WaveElevation>(ELEVATION, (None, None))?
+            .into_iter()
+            .map(|m| (m.message.timestamp.nanos(), m.message.elevation))
+            .collect()
+    } else {
+        Vec::new()
+    };
     let mut out = Vec::new();
+    let mut floor = Vec::new();
     for e in estimates {
         let e = e.message;
         let (from, to) = (e.window_start.nanos(), e.window_end.nanos());
@@ -43,16 +53,27 @@ pub fn recording_pairs(
             .iter()
             .find(|l| l.valid_from.nanos() <= from && to <= l.valid_to.nanos());
         match covering {
-            Some(l) => out.push(Pair {
-                hs_true: l.hs,
-                tp_true: l.tp,
-                sector_true: l.sector,
-                direction_true: l.direction_deg,
-                sea_state: l.sea_state,
-                hs: e.hs,
-                tp: e.tp,
-                sector: e.sector,
-            }),
+            Some(l) => {
+                let pair = Pair {
+                    hs_true: l.hs,
+                    tp_true: l.tp,
+                    sector_true: l.sector,
+                    direction_true: l.direction_deg,
+                    sea_state: l.sea_state,
+                    hs: e.hs,
+                    tp: e.tp,
+                    sector: e.sector,
+                };
+                if let Some((hs, tp)) = elevation_estimate(&elevation, from, to) {
+                    floor.push(Pair {
+                        hs,
+                        tp,
+                        sector: l.sector,
+                        ..pair.clone()
+                    });
+                }
+                out.push(pair);
+            }
             None if labels
                 .iter()
                 .any(|l| l.valid_from.nanos() <= to && from <= l.valid_to.nanos()) =>
@@ -62,5 +83,20 @@ pub fn recording_pairs(
             None => skipped.no_label += 1,
         }
     }
-    Ok(out)
+    Ok((out, floor))
+}
+
+const ELEVATION: &str = "/truth/wave_elevation";
+
+/// Hs and Tp of the elevation samples within [from, to].
+fn elevation_estimate(z: &[(u64, f64)], from: u64, to: u64) -> Option<(f64, f64)> {
+    let lo = z.partition_point(|s| s.0 < from);
+    let hi = z.partition_point(|s| s.0 <= to);
+    let w: Vec<f64> = z.get(lo..hi)?.iter().map(|s| s.1).collect();
+    if w.len() < 16 {
+        return None;
+    }
+    let rate = (w.len() - 1) as f64 / ((z[hi - 1].0 - z[lo].0) as f64 * 1e-9);
+    // Model-scale waves: periods 0.33–3 s.
+    super::floor::hs_tp_from_elevation(&w, rate, 0.33, 3.0)
 }
