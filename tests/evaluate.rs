@@ -1,0 +1,102 @@
+//! `evaluate` on annotated recordings: the report's figures are those of the estimate and label
+//! messages recomputed by hand, and the floor from the true wave elevation behaves as the
+//! theory of a finite record says.
+
+mod common;
+
+use std::path::Path;
+
+use common::{seastate, stderr};
+use seastate::messages::{SeaState, SeaStateEstimate};
+use seastate::recording::Recording;
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn the_report_recomputes_from_the_messages() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models/closed-form.onnx");
+    let mut annotated = Vec::new();
+    for (k, (hs, tp, dir_deg)) in [("0.04", "1.0", "150"), ("0.07", "1.3", "30")].iter().enumerate() {
+        let raw = dir.path().join(format!("raw{k}.mcap"));
+        let o = seastate(&[
+            "simulate",
+            "--hs",
+            hs,
+            "--tp",
+            tp,
+            "--direction",
+            dir_deg,
+            "--duration",
+            "90",
+            "--record",
+            "imu,wave_elevation=20",
+            "-o",
+            s(&raw),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let out = dir.path().join(format!("ann{k}.mcap"));
+        let o = seastate(&["annotate", s(&raw), "-o", s(&out), "--model", s(&model), "--fuse"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        annotated.push(out);
+    }
+    let report_dir = dir.path().join("report");
+    let mut args = vec!["evaluate", "-o", s(&report_dir)];
+    args.extend(annotated.iter().map(|p| s(p)));
+    let o = seastate(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(report_dir.join("report.json")).unwrap()).unwrap();
+    // By hand: |100 (Hs − Hs_true)/Hs_true| over every window of both files.
+    let mut abs = Vec::new();
+    let mut right = 0;
+    for p in &annotated {
+        let rec = Recording::open(p).unwrap();
+        let label = rec
+            .read_typed::<SeaState>("/sea_state/truth", (None, None))
+            .unwrap()[0]
+            .message
+            .clone();
+        for e in rec
+            .read_typed::<SeaStateEstimate>("/sea_state/estimate", (None, None))
+            .unwrap()
+        {
+            abs.push((100.0 * (e.message.hs - label.hs) / label.hs).abs());
+            right += usize::from(e.message.sector == label.sector);
+        }
+    }
+    let mean = abs.iter().sum::<f64>() / abs.len() as f64;
+    let hs = &report["report"]["overall"]["hs"];
+    assert_eq!(hs["n"].as_u64().unwrap() as usize, abs.len());
+    assert!((hs["mean_abs_pct"].as_f64().unwrap() - mean).abs() < 1e-9 * mean);
+    let acc = report["report"]["overall"]["sector"]["accuracy"]
+        .as_f64()
+        .unwrap();
+    assert!((acc - right as f64 / abs.len() as f64).abs() < 1e-12);
+    // Two sea states of Table 3 (by Hs: 0.04 m and 0.07 m fall in different ones).
+    let groups: Vec<&String> = report["report"]["by_sea_state"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .collect();
+    assert_eq!(groups.len(), 2, "{groups:?}");
+    // The floor exists (the recordings carry the elevation) and is far better than this
+    // deliberately meaningless model: 4·std of 40 s of a 200-component sea scatters by a few
+    // percent (design notes: about 5–6 % mean error).
+    let floor = report["floor"]["overall"]["hs"]["mean_abs_pct"].as_f64().unwrap();
+    assert!(floor < 15.0 && floor < mean, "{floor} vs {mean}");
+    // Not overwritten without --force.
+    let o = seastate(&args);
+    assert!(!o.status.success() && stderr(&o).contains("--force"));
+}
+
+#[test]
+fn files_without_estimates_are_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = common::simulate_cli(dir.path(), "raw.mcap", &["--duration", "5"]);
+    let o = seastate(&["evaluate", s(&raw), "-o", s(&dir.path().join("r"))]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("/sea_state/estimate"), "{}", stderr(&o));
+}
