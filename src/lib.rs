@@ -5,6 +5,7 @@
 //! MCAP layer they share, [`schema`] and [`messages`] the channel contract.
 
 pub mod convert;
+pub mod dataset;
 pub mod fuse;
 pub mod inspect;
 pub mod messages;

@@ -1,5 +1,6 @@
 //! Subcommands. Each is a thin shell over a library stage: parse flags, call, report.
 
+mod dataset;
 mod fuse;
 mod inspect;
 mod simulate;
@@ -26,6 +27,8 @@ enum Command {
     Simulate(Box<simulate::Args>),
     /// Fuse the IMU channels of recordings into the acceleration of CO (`/co/acceleration`).
     Fuse(Box<fuse::Args>),
+    /// Datasets for training: build a Parquet table of labelled windows, check it, curate more.
+    Dataset(Box<dataset::Args>),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -35,6 +38,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Inspect(args) => inspect::run(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::Fuse(args) => fuse::run(&args),
+        Command::Dataset(args) => dataset::run(&args),
     }
 }
 

@@ -2,8 +2,8 @@
 # Prepare the tools for the MCAP interop checks; safe to run repeatedly.
 #
 #  - Python: a virtualenv at ${SEASTATE_INTEROP_VENV:-<repo>/target/interop-venv}
-#    with tests/interop/requirements.txt installed (for check_mcap.py, and npTDMS for
-#    dump_tdms.py / write_tdms.py).
+#    with tests/interop/requirements.txt installed (for check_mcap.py, npTDMS for
+#    dump_tdms.py / write_tdms.py, and pyarrow for read_dataset.py).
 #    Skipped when its stamp file records the current requirements.txt hash.
 #  - Node: tests/interop/node_modules from package-lock.json (for check_mcap.mjs).
 #    Skipped when node_modules already matches the lock file.
@@ -53,7 +53,7 @@ if [[ ! -x "$VENV/bin/python" || ! -f "$py_stamp" || "$(cat "$py_stamp")" != "$p
   fi
   "$VENV/bin/python" -m pip install --disable-pip-version-check --no-input -q -r "$REQS" >>"$LOG" 2>&1 \
     || fail "pip install -r $REQS"
-  "$VENV/bin/python" -c 'import mcap.reader, jsonschema, zstandard, lz4.frame, nptdms' >>"$LOG" 2>&1 \
+  "$VENV/bin/python" -c 'import mcap.reader, jsonschema, zstandard, lz4.frame, nptdms, pyarrow.parquet' >>"$LOG" 2>&1 \
     || fail "installed Python packages do not import"
   printf '%s' "$py_want" > "$py_stamp"
   py_did="python: installed requirements into $VENV"

@@ -1,0 +1,521 @@
+//! Batches: recordings read one at a time per core, only their windows kept, then the selection,
+//! the split and the statistics over all windows, and the table written. The same for curation
+//! from annotated recordings.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use serde::Serialize;
+
+use super::curate::{judge, worst, Criteria};
+use super::select::{apply_filters, balance_sectors, dedup, Filters};
+use super::source::{self, SourceOptions};
+use super::split::assign_splits;
+use super::stats::{normalisation, ChannelStats};
+use super::table::{content_sha256, write_table};
+use super::window::{
+    match_label, resampled_segments, window_at, LabelMatch, WindowOptions, WindowSpec, ANTI_ALIAS_FRACTION,
+    ANTI_ALIAS_ORDER, DROP_NON_FINITE, DROP_STRADDLES,
+};
+use super::{
+    count, order_and_number, Counts, DatasetError, Skip, Split, SplitFractions, Window, FORMAT_VERSION,
+};
+
+/// Runs `work` on every input on `jobs` threads, one file at a time each; `done` is called as
+/// each finishes (from its worker). Results come back in input order.
+pub fn for_each_file<R: Send>(
+    inputs: &[PathBuf],
+    jobs: usize,
+    work: impl Fn(&Path) -> R + Sync,
+    done: impl Fn(&Path, &R) + Sync,
+) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<R>>> = Mutex::new((0..inputs.len()).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, inputs.len().max(1)) {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(path) = inputs.get(k) else { break };
+                let r = work(path);
+                done(path, &r);
+                results.lock().expect("no panics while holding the lock")[k] = Some(r);
+            });
+        }
+    });
+    results
+        .into_inner()
+        .expect("workers finished")
+        .into_iter()
+        .map(|r| r.expect("every input was worked on"))
+        .collect()
+}
+
+/// What became of one input.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FileOutcome {
+    pub path: PathBuf,
+    /// Windows it gave (before the dataset-wide selection).
+    pub windows: usize,
+    pub dropped: Counts,
+    pub skip: Option<Skip>,
+    pub fused: bool,
+    pub warnings: Vec<String>,
+}
+
+impl FileOutcome {
+    fn new(path: &Path) -> Self {
+        Self {
+            path: path.to_path_buf(),
+            windows: 0,
+            dropped: Counts::new(),
+            skip: None,
+            fused: false,
+            warnings: Vec::new(),
+        }
+    }
+}
+
+/// Options of [`build_dataset`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BuildOptions {
+    pub source: SourceOptions,
+    pub window: WindowOptions,
+    pub filters: Filters,
+    /// Drop windows whose samples repeat an earlier window's.
+    pub dedup: bool,
+    pub balance_sectors: bool,
+    pub split: SplitFractions,
+    pub seed: u64,
+    pub jobs: usize,
+    pub force: bool,
+}
+
+impl Default for BuildOptions {
+    fn default() -> Self {
+        Self {
+            source: SourceOptions::default(),
+            window: WindowOptions {
+                spec: WindowSpec::default(),
+                keep_unlabelled: false,
+            },
+            filters: Filters::default(),
+            dedup: true,
+            balance_sectors: false,
+            split: SplitFractions::default(),
+            seed: 0,
+            jobs: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            force: false,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SplitInfo {
+    pub seed: u64,
+    pub fractions: SplitFractions,
+    pub by: &'static str,
+    pub stratify: [&'static str; 2],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ResamplingInfo {
+    pub anti_alias: &'static str,
+    pub order: usize,
+    pub cutoff_fraction_of_rate: f64,
+    pub whole_multiple: &'static str,
+    pub other_rates: &'static str,
+    pub slower_sources: &'static str,
+}
+
+impl Default for ResamplingInfo {
+    fn default() -> Self {
+        Self {
+            anti_alias: "butterworth, zero phase (forwards and backwards)",
+            order: ANTI_ALIAS_ORDER,
+            cutoff_fraction_of_rate: ANTI_ALIAS_FRACTION,
+            whole_multiple: "decimate",
+            other_rates: "catmull-rom interpolation after the anti-alias filter",
+            slower_sources: "refused",
+        }
+    }
+}
+
+/// The metadata JSON stored with the table (docs/dataset.md).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Metadata {
+    pub format_version: u32,
+    pub channels: Vec<String>,
+    pub units: BTreeMap<String, String>,
+    pub window_s: f64,
+    pub stride_s: f64,
+    pub sample_rate_hz: f64,
+    pub window_samples: usize,
+    pub split: SplitInfo,
+    pub normalisation: BTreeMap<String, ChannelStats>,
+    /// Input files given.
+    pub sources: usize,
+    /// Input files that gave no windows, by reason.
+    pub skipped: Counts,
+    pub filters: Filters,
+    pub dataset_sha256: String,
+    pub seastate_version: String,
+    pub rows: usize,
+    pub rows_by_split: BTreeMap<String, usize>,
+    pub cases: usize,
+    pub acceleration_topic: String,
+    /// Recordings fused in memory (`--fuse`).
+    pub fused_on_the_fly: usize,
+    pub resampling: ResamplingInfo,
+    /// Windows cut but not kept, by reason.
+    pub dropped_windows: Counts,
+    pub dedup: bool,
+    pub balance_sectors: bool,
+    pub keep_unlabelled: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub curation: Option<CurationInfo>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CurationInfo {
+    pub criteria: Criteria,
+    pub limit: Option<usize>,
+    pub estimates: usize,
+    pub picked: usize,
+    pub models: Vec<String>,
+}
+
+/// What a build did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BuildSummary {
+    pub output: PathBuf,
+    pub bytes: u64,
+    pub metadata: Metadata,
+    /// Per input, in input order.
+    pub outcomes: Vec<FileOutcome>,
+}
+
+impl BuildSummary {
+    /// Inputs skipped for a fault of their own (not by policy).
+    pub fn failed(&self) -> usize {
+        self.outcomes
+            .iter()
+            .filter(|o| o.skip.as_ref().is_some_and(Skip::is_error))
+            .count()
+    }
+}
+
+fn metadata(opts: &BuildOptions, windows: &[Window], outcomes: &[FileOutcome], dropped: Counts) -> Metadata {
+    let names: Vec<&str> = opts.source.channels.iter().map(|c| c.name()).collect();
+    let mut units: BTreeMap<String, String> = [
+        ("hs_m", "m"),
+        ("tp_s", "s"),
+        ("direction_deg", "deg"),
+        ("window_start_s", "s"),
+        ("window_start_ns", "ns"),
+        ("sample_rate_hz", "Hz"),
+        ("source_rate_hz", "Hz"),
+    ]
+    .iter()
+    .map(|(k, v)| (k.to_string(), v.to_string()))
+    .collect();
+    for c in &opts.source.channels {
+        units.insert(c.name().into(), c.unit().into());
+    }
+    let mut skipped = Counts::new();
+    for o in outcomes {
+        if let Some(s) = &o.skip {
+            count(&mut skipped, &s.reason(), 1);
+        }
+    }
+    let mut rows_by_split = BTreeMap::new();
+    for w in windows {
+        *rows_by_split
+            .entry(w.split.map_or("none", Split::name).to_string())
+            .or_insert(0) += 1;
+    }
+    let mut cases: Vec<&str> = windows.iter().map(|w| w.case_id.as_str()).collect();
+    cases.dedup();
+    let spec = &opts.window.spec;
+    Metadata {
+        format_version: FORMAT_VERSION,
+        channels: names.iter().map(|s| s.to_string()).collect(),
+        units,
+        window_s: spec.window_s,
+        stride_s: spec.stride_s,
+        sample_rate_hz: spec.rate_hz,
+        window_samples: spec.samples(),
+        split: SplitInfo {
+            seed: opts.seed,
+            fractions: opts.split,
+            by: "case",
+            stratify: ["sector", "sea_state"],
+        },
+        normalisation: normalisation(windows, &names),
+        sources: outcomes.len(),
+        skipped,
+        filters: opts.filters.clone(),
+        dataset_sha256: content_sha256(windows),
+        seastate_version: env!("CARGO_PKG_VERSION").to_string(),
+        rows: windows.len(),
+        rows_by_split,
+        cases: cases.len(),
+        acceleration_topic: opts.source.topic.clone(),
+        fused_on_the_fly: outcomes.iter().filter(|o| o.fused).count(),
+        resampling: ResamplingInfo::default(),
+        dropped_windows: dropped,
+        dedup: opts.dedup,
+        balance_sectors: opts.balance_sectors,
+        keep_unlabelled: opts.window.keep_unlabelled,
+        curation: None,
+    }
+}
+
+/// Reads one recording and cuts its windows.
+fn windows_of_file(path: &Path, opts: &BuildOptions) -> (Vec<Window>, FileOutcome) {
+    let mut outcome = FileOutcome::new(path);
+    let result = source::open(path)
+        .and_then(|rec| source::read(&rec, &opts.source))
+        .and_then(|src| {
+            outcome.fused = src.fused;
+            outcome.warnings = src.warnings;
+            super::window::windows_of(&src.data, &opts.window)
+        });
+    match result {
+        Ok(w) => {
+            outcome.windows = w.windows.len();
+            outcome.dropped = w.dropped;
+            outcome.warnings.extend(w.warnings);
+            (w.windows, outcome)
+        }
+        Err(skip) => {
+            outcome.skip = Some(skip);
+            (Vec::new(), outcome)
+        }
+    }
+}
+
+fn merge(into: &mut Counts, from: &Counts) {
+    for (k, v) in from {
+        count(into, k, *v);
+    }
+}
+
+/// The selection, split and statistics over every window, then the table.
+fn finish(
+    mut windows: Vec<Window>,
+    outcomes: Vec<FileOutcome>,
+    output: &Path,
+    opts: &BuildOptions,
+    curation: Option<CurationInfo>,
+) -> Result<BuildSummary, DatasetError> {
+    let mut dropped = Counts::new();
+    for o in &outcomes {
+        merge(&mut dropped, &o.dropped);
+    }
+    order_and_number(&mut windows);
+    windows = apply_filters(windows, &opts.filters, &mut dropped);
+    if opts.dedup {
+        windows = dedup(windows, &mut dropped);
+    }
+    if opts.balance_sectors {
+        windows = balance_sectors(windows, opts.seed, &mut dropped);
+    }
+    if windows.is_empty() {
+        let skipped: Vec<String> = outcomes
+            .iter()
+            .filter_map(|o| o.skip.as_ref().map(|s| s.reason()))
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        return Err(DatasetError::Empty(format!(
+            "{} inputs; skipped: {}; windows dropped: {}",
+            outcomes.len(),
+            if skipped.is_empty() {
+                "none".to_string()
+            } else {
+                skipped.join("; ")
+            },
+            if dropped.is_empty() {
+                "none".to_string()
+            } else {
+                dropped
+                    .iter()
+                    .map(|(k, v)| format!("{v} {k}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }
+        )));
+    }
+    assign_splits(&mut windows, &opts.split, opts.seed);
+    let mut meta = metadata(opts, &windows, &outcomes, dropped);
+    meta.curation = curation;
+    let json = serde_json::to_string(&meta).expect("metadata serialises");
+    let names: Vec<&str> = opts.source.channels.iter().map(|c| c.name()).collect();
+    let bytes = write_table(output, &windows, &names, &json, opts.force)?;
+    Ok(BuildSummary {
+        output: output.to_path_buf(),
+        bytes,
+        metadata: meta,
+        outcomes,
+    })
+}
+
+/// Builds a dataset from `inputs` into the Parquet file `output`. Each input that gives no
+/// window is reported in its outcome (and counted in the metadata's `skipped`); the rest go on.
+/// `on_file` hears of each input as it finishes. Memory: the windows, not the recordings.
+pub fn build_dataset(
+    inputs: &[PathBuf],
+    output: &Path,
+    opts: &BuildOptions,
+    on_file: &(dyn Fn(&FileOutcome) + Sync),
+) -> Result<BuildSummary, DatasetError> {
+    super::table::prepare_output(output, opts.force)?;
+    let results = for_each_file(
+        inputs,
+        opts.jobs,
+        |p| windows_of_file(p, opts),
+        |_, r| on_file(&r.1),
+    );
+    let mut windows = Vec::new();
+    let mut outcomes = Vec::with_capacity(results.len());
+    for (w, o) in results {
+        windows.extend(w);
+        outcomes.push(o);
+    }
+    finish(windows, outcomes, output, opts, None)
+}
+
+/// Options of [`curate`] beyond those of a build (whose filters, split and seed apply too).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurateOptions {
+    pub build: BuildOptions,
+    pub criteria: Criteria,
+    /// Keep only the N worst picks.
+    pub limit: Option<usize>,
+}
+
+/// Windows dropped in curation because the estimate's window is not a dataset window.
+pub const DROP_WINDOW_LENGTH: &str = "estimate window length differs from the dataset's";
+pub const DROP_NOT_IN_SIGNAL: &str = "estimate window not covered by the acceleration";
+
+/// The picked windows of one annotated recording, with the number of estimates it had.
+fn picks_of_file(path: &Path, opts: &CurateOptions) -> (Vec<Window>, usize, FileOutcome) {
+    let mut outcome = FileOutcome::new(path);
+    let mut n_estimates = 0;
+    let result = (|| -> Result<Vec<Window>, Skip> {
+        let rec = source::open(path)?;
+        let estimates = source::estimates(&rec)?;
+        n_estimates = estimates.len();
+        let src = source::read(&rec, &opts.build.source)?;
+        outcome.fused = src.fused;
+        outcome.warnings = src.warnings;
+        let spec = opts.build.window.spec;
+        let (segs, source_hz, _) = resampled_segments(&src.data.series, spec.rate_hz)?;
+        let half = (0.5e9 / spec.rate_hz) as i64;
+        let n = spec.samples();
+        let mut out = Vec::new();
+        for e in &estimates {
+            let (start, end) = (e.window_start.nanos() as i64, e.window_end.nanos() as i64);
+            if (end - start - spec.duration_ns()).abs() > half {
+                count(&mut outcome.dropped, DROP_WINDOW_LENGTH, 1);
+                continue;
+            }
+            let label = match match_label(&src.data.labels, start, end) {
+                LabelMatch::Within(l) => Some(l.clone()),
+                LabelMatch::Straddles => {
+                    count(&mut outcome.dropped, DROP_STRADDLES, 1);
+                    continue;
+                }
+                LabelMatch::Outside => None,
+            };
+            let Some(trace) = judge(e, label.as_ref(), &opts.criteria) else {
+                continue;
+            };
+            // The resampled samples from the window's start, in one gap-free segment.
+            let found = segs.iter().find_map(|s| {
+                let i = s.t_ns.partition_point(|&t| t < start - half);
+                (i + n <= s.len() && (s.t_ns[i] - start).abs() <= half).then_some((s, i))
+            });
+            let Some((seg, i)) = found else {
+                count(&mut outcome.dropped, DROP_NOT_IN_SIGNAL, 1);
+                continue;
+            };
+            match window_at(&src.data, seg, i, &spec, source_hz, label) {
+                Some(mut w) => {
+                    w.estimate = Some(trace);
+                    out.push(w);
+                }
+                None => count(&mut outcome.dropped, DROP_NON_FINITE, 1),
+            }
+        }
+        Ok(out)
+    })();
+    match result {
+        Ok(w) => {
+            outcome.windows = w.len();
+            (w, n_estimates, outcome)
+        }
+        Err(skip) => {
+            outcome.skip = Some(skip);
+            (Vec::new(), n_estimates, outcome)
+        }
+    }
+}
+
+/// From annotated recordings, the windows where the estimate disagrees with the label (or,
+/// unlabelled, where the model is least sure), in the table layout of a dataset, with the
+/// estimate's columns added.
+pub fn curate(
+    inputs: &[PathBuf],
+    output: &Path,
+    opts: &CurateOptions,
+    on_file: &(dyn Fn(&FileOutcome) + Sync),
+) -> Result<BuildSummary, DatasetError> {
+    super::table::prepare_output(output, opts.build.force)?;
+    let results = for_each_file(
+        inputs,
+        opts.build.jobs,
+        |p| picks_of_file(p, opts),
+        |_, r| on_file(&r.2),
+    );
+    let mut windows = Vec::new();
+    let mut outcomes = Vec::new();
+    let mut estimates = 0;
+    for (w, n, o) in results {
+        windows.extend(w);
+        estimates += n;
+        outcomes.push(o);
+    }
+    let windows = worst(
+        windows,
+        |w| w.estimate.as_ref().map_or(0.0, |e| e.score),
+        opts.limit,
+    );
+    let mut models: Vec<String> = windows
+        .iter()
+        .filter_map(|w| {
+            w.estimate
+                .as_ref()
+                .map(|e| format!("{} {}", e.model, e.model_sha256))
+        })
+        .collect();
+    models.sort();
+    models.dedup();
+    let info = CurationInfo {
+        criteria: opts.criteria,
+        limit: opts.limit,
+        estimates,
+        picked: windows.len(),
+        models,
+    };
+    let build = BuildOptions {
+        window: WindowOptions {
+            keep_unlabelled: true,
+            ..opts.build.window
+        },
+        ..opts.build.clone()
+    };
+    finish(windows, outcomes, output, &build, Some(info))
+}

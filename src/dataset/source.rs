@@ -1,0 +1,229 @@
+//! MCAP adapter of the dataset stage: the selected acceleration channels, the labels, the
+//! case's identity and, for curation, the estimates of one recording, read through
+//! [`Recording`]; with `fuse`, a recording without the acceleration topic is fused in memory.
+
+use std::path::Path;
+
+use nalgebra::Vector3;
+
+use super::window::{RecordingData, Series};
+use super::{Channel, Label, Origin, Skip};
+use crate::fuse::output::{read_imu_series, read_pose, recording_rig};
+use crate::fuse::{fuse_offline, FuseConfig, Mounting};
+use crate::messages::{BodyAcceleration, SeaState, SeaStateEstimate};
+use crate::recording::{Recording, RecordingError, Selection};
+
+/// The fused acceleration of CO that windows are cut from (by default).
+pub const CO_ACCELERATION: &str = "/co/acceleration";
+/// The label topic.
+pub const TRUTH: &str = "/sea_state/truth";
+/// The model's estimates, one per window (curation).
+pub const ESTIMATE: &str = "/sea_state/estimate";
+
+/// What to read from a recording.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SourceOptions {
+    /// The `seastate.BodyAcceleration` topic windows are cut from.
+    pub topic: String,
+    pub channels: Vec<Channel>,
+    /// Fuse the IMUs in memory (default configuration) when the topic is missing.
+    pub fuse: bool,
+}
+
+impl Default for SourceOptions {
+    fn default() -> Self {
+        Self {
+            topic: CO_ACCELERATION.into(),
+            channels: Channel::DEFAULT.to_vec(),
+            fuse: false,
+        }
+    }
+}
+
+/// One recording's data and what a person should hear about it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SourceData {
+    pub data: RecordingData,
+    /// The acceleration was fused in memory (`--fuse`).
+    pub fused: bool,
+    pub warnings: Vec<String>,
+}
+
+fn unreadable(e: RecordingError) -> Skip {
+    match e {
+        RecordingError::NotMcap { .. } | RecordingError::Empty { .. } => Skip::NotMcap,
+        e => Skip::Unreadable(e.to_string()),
+    }
+}
+
+/// Opens a recording; a file that is not MCAP, or cannot be read, is a skip with its reason.
+pub fn open(path: &Path) -> Result<Recording, Skip> {
+    Recording::open(path).map_err(unreadable)
+}
+
+/// The case's id and seed from `case.json` (`id`/`seed` at the top or under `config`, as the
+/// simulator writes it), else the file stem; the origin when no label says: simulation for a
+/// file with `case.json` or `/truth/` topics, else lab.
+fn identity(rec: &Recording) -> Result<(String, Option<u64>, Origin), Skip> {
+    let case = rec.attachment_json("case.json").map_err(unreadable)?;
+    let field = |name: &str| {
+        case.as_ref()
+            .and_then(|c| c.get(name).or_else(|| c.get("config").and_then(|x| x.get(name))))
+            .cloned()
+    };
+    let stem = rec
+        .path()
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let id = field("id")
+        .and_then(|v| v.as_str().map(str::to_string))
+        .filter(|s| !s.is_empty())
+        .unwrap_or(stem);
+    let seed = field("seed").and_then(|v| v.as_u64());
+    let simulated = case.is_some() || rec.topics().iter().any(|t| t.starts_with("/truth/"));
+    let origin = if simulated {
+        Origin::Simulation
+    } else {
+        Origin::Lab
+    };
+    Ok((id, seed, origin))
+}
+
+/// The labels of `/sea_state/truth`, sorted by the start of their validity.
+pub fn labels(rec: &Recording) -> Result<Vec<Label>, Skip> {
+    if !rec.has_topic(TRUTH) {
+        return Ok(Vec::new());
+    }
+    let mut l: Vec<Label> = rec
+        .read_typed::<SeaState>(TRUTH, (None, None))
+        .map_err(unreadable)?
+        .iter()
+        .map(|s| Label::from(&s.message))
+        .collect();
+    l.sort_by_key(|l| (l.valid_from_ns, l.valid_to_ns));
+    Ok(l)
+}
+
+/// The model's estimates, in log-time order.
+pub fn estimates(rec: &Recording) -> Result<Vec<SeaStateEstimate>, Skip> {
+    if !rec.has_topic(ESTIMATE) {
+        return Err(Skip::NoEstimates);
+    }
+    Ok(rec
+        .read_typed::<SeaStateEstimate>(ESTIMATE, (None, None))
+        .map_err(unreadable)?
+        .into_iter()
+        .map(|s| s.message)
+        .collect())
+}
+
+/// The selected channels of the acceleration topic.
+fn read_topic(rec: &Recording, opts: &SourceOptions) -> Result<Series, Skip> {
+    rec.expect_schema::<BodyAcceleration>(&opts.topic)
+        .map_err(unreadable)?;
+    let n = rec
+        .channels()
+        .filter(|c| c.topic == opts.topic)
+        .map(|c| rec.channel_message_count(c.id))
+        .sum::<u64>() as usize;
+    let mut s = Series {
+        t_ns: Vec::with_capacity(n),
+        values: vec![Vec::with_capacity(n); opts.channels.len()],
+    };
+    let messages = rec
+        .messages(&Selection::topics([opts.topic.clone()]))
+        .map_err(unreadable)?;
+    for (index, m) in messages.enumerate() {
+        let m = m.map_err(unreadable)?;
+        let a: BodyAcceleration = rec.decode(&m, index as u64).map_err(unreadable)?;
+        for (v, c) in s.values.iter_mut().zip(&opts.channels) {
+            v.push(c.of(&a).ok_or(Skip::MissingChannel {
+                channel: c.name(),
+                topic: opts.topic.clone(),
+            })?);
+        }
+        s.t_ns.push(m.log_time as i64);
+    }
+    Ok(s)
+}
+
+fn fused_value(c: Channel, a: &Vector3<f64>, alpha: &Vector3<f64>, omega: &Vector3<f64>) -> f64 {
+    match c {
+        Channel::LinearX => a.x,
+        Channel::LinearY => a.y,
+        Channel::LinearZ => a.z,
+        Channel::AngularX => alpha.x,
+        Channel::AngularY => alpha.y,
+        Channel::AngularZ => alpha.z,
+        Channel::AngularVelocityX => omega.x,
+        Channel::AngularVelocityY => omega.y,
+        Channel::AngularVelocityZ => omega.z,
+    }
+}
+
+/// Fuses the recording's IMUs in memory with the default configuration, as `seastate fuse`
+/// would (gravity from `vessel.json` when it has one).
+fn fuse_in_memory(rec: &Recording, channels: &[Channel]) -> Result<(Series, Vec<String>), Skip> {
+    let failed = |e: &dyn std::fmt::Display| Skip::FusionFailed(e.to_string());
+    let rig = recording_rig(rec, None).map_err(|e| failed(&e))?;
+    let mut cfg = FuseConfig::default();
+    if let Some(g) = rec
+        .attachment_json("vessel.json")
+        .map_err(unreadable)?
+        .and_then(|v| v.get("g").and_then(|g| g.as_f64()))
+        .filter(|g| g.is_finite() && *g > 0.0)
+    {
+        cfg.g = g;
+    }
+    let mounting: Vec<Mounting> = rig.imus.iter().map(Mounting::from).collect();
+    let imus = read_imu_series(rec, &rig).map_err(|e| failed(&e))?;
+    let pose = read_pose(rec).map_err(|e| failed(&e))?;
+    let f = fuse_offline(&imus, &mounting, pose.as_ref(), &cfg).map_err(|e| failed(&e))?;
+    let values = channels
+        .iter()
+        .map(|&c| {
+            (0..f.t_ns.len())
+                .map(|k| fused_value(c, &f.a[k], &f.alpha[k], &f.omega[k]))
+                .collect()
+        })
+        .collect();
+    Ok((Series { t_ns: f.t_ns, values }, f.report.warnings))
+}
+
+/// Reads what the windows of one recording need.
+pub fn read(rec: &Recording, opts: &SourceOptions) -> Result<SourceData, Skip> {
+    let (case_id, case_seed, origin) = identity(rec)?;
+    let labels = labels(rec)?;
+    let mut warnings = Vec::new();
+    let (mut series, fused) = if rec.has_topic(&opts.topic) {
+        (read_topic(rec, opts)?, false)
+    } else if opts.fuse {
+        let (s, w) = fuse_in_memory(rec, &opts.channels)?;
+        warnings.extend(w.into_iter().map(|w| format!("fusion: {w}")));
+        (s, true)
+    } else {
+        return Err(Skip::NoAcceleration {
+            topic: opts.topic.clone(),
+        });
+    };
+    let (disorder, repeated) = series.sort_and_dedup();
+    if disorder + repeated > 0 {
+        warnings.push(format!(
+            "{}: {disorder} samples out of time order (sorted), {repeated} repeated timestamps (first kept)",
+            opts.topic
+        ));
+    }
+    Ok(SourceData {
+        data: RecordingData {
+            source_file: rec.path().display().to_string(),
+            case_id,
+            origin,
+            case_seed,
+            series,
+            labels,
+        },
+        fused,
+        warnings,
+    })
+}

@@ -1,0 +1,86 @@
+//! A dataset read by pyarrow exactly as the training recipe reads it
+//! (`tests/interop/read_dataset.py`): contract types, metadata JSON, a [rows, 3, N] float32
+//! array, normalisation and content hash recomputed in Python.
+
+mod common;
+mod dataset_support;
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use dataset_support::{case, simulated_and_fused};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The interop virtualenv (tests/interop/setup.sh, pinned versions) and its Python.
+fn python() -> PathBuf {
+    let o = Command::new("bash")
+        .arg(repo().join("tests/interop/setup.sh"))
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "interop setup failed:\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    std::env::var_os("SEASTATE_INTEROP_VENV")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo().join("target/interop-venv"))
+        .join("bin/python")
+}
+
+#[test]
+fn pyarrow_reads_the_table_as_the_training_recipe_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut inputs = Vec::new();
+    for (k, (hs, tp, direction)) in [
+        (0.03, 1.0, 180.0),
+        (0.05, 1.2, 90.0),
+        (0.07, 1.3, 0.0),
+        (0.02, 0.9, 270.0),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let c = case(&format!("py-{k}"), hs, tp, direction, 60.0, k as u64);
+        inputs.push(simulated_and_fused(dir.path(), &c).display().to_string());
+    }
+    let table = dir.path().join("data.parquet");
+    // 60-s cases, 40-s windows every 10 s: three windows per case, twelve rows; split 50/25/25
+    // so that four cases reach every side.
+    let mut a: Vec<&str> = vec!["dataset", "build"];
+    a.extend(inputs.iter().map(String::as_str));
+    a.extend([
+        "-o",
+        table.to_str().unwrap(),
+        "--stride",
+        "10",
+        "--split",
+        "0.5,0.25,0.25",
+    ]);
+    let o = common::seastate(&a);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let o = Command::new(python())
+        .arg(repo().join("tests/interop/read_dataset.py"))
+        .arg(&table)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{out}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["ok"], true, "{v}");
+    assert_eq!(v["rows"], 12);
+    assert_eq!(v["x_dtype"], "float32");
+    let train = v["train_rows"].as_u64().unwrap();
+    assert_eq!(v["x_shape"], serde_json::json!([train, 3, 800]));
+    assert_eq!(train, 6, "two of four cases, three windows each");
+    assert_eq!(v["splits"], serde_json::json!(["test", "train", "validation"]));
+    let (_, meta) = seastate::dataset::table::read_table(&table).unwrap();
+    assert_eq!(v["sha256"], meta.unwrap()["dataset_sha256"]);
+}
