@@ -71,17 +71,13 @@ fn glyph(c: char) -> [u8; 7] {
         'd' => [0b00001, 0b00001, 0b01101, 0b10011, 0b10001, 0b10001, 0b01111],
         'e' => [0b00000, 0b00000, 0b01110, 0b10001, 0b11111, 0b10000, 0b01110],
         'f' => [0b00110, 0b01001, 0b01000, 0b11100, 0b01000, 0b01000, 0b01000],
-        'g' => [0b00000, 0b01111, 0b10001, 0b10001, 0b01111, 0b00001, 0b01110],
         'h' => [0b10000, 0b10000, 0b10110, 0b11001, 0b10001, 0b10001, 0b10001],
         'i' => [0b00100, 0b00000, 0b01100, 0b00100, 0b00100, 0b00100, 0b01110],
-        'j' => [0b00010, 0b00000, 0b00110, 0b00010, 0b00010, 0b10010, 0b01100],
         'k' => [0b10000, 0b10000, 0b10010, 0b10100, 0b11000, 0b10100, 0b10010],
         'l' => [0b01100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110],
         'm' => [0b00000, 0b00000, 0b11010, 0b10101, 0b10101, 0b10001, 0b10001],
         'n' => [0b00000, 0b00000, 0b10110, 0b11001, 0b10001, 0b10001, 0b10001],
         'o' => [0b00000, 0b00000, 0b01110, 0b10001, 0b10001, 0b10001, 0b01110],
-        'p' => [0b00000, 0b00000, 0b11110, 0b10001, 0b11110, 0b10000, 0b10000],
-        'q' => [0b00000, 0b00000, 0b01101, 0b10011, 0b01111, 0b00001, 0b00001],
         'r' => [0b00000, 0b00000, 0b10110, 0b11001, 0b10000, 0b10000, 0b10000],
         's' => [0b00000, 0b00000, 0b01110, 0b10000, 0b01110, 0b00001, 0b11110],
         't' => [0b01000, 0b01000, 0b11100, 0b01000, 0b01000, 0b01001, 0b00110],
@@ -89,12 +85,12 @@ fn glyph(c: char) -> [u8; 7] {
         'v' => [0b00000, 0b00000, 0b10001, 0b10001, 0b10001, 0b01010, 0b00100],
         'w' => [0b00000, 0b00000, 0b10001, 0b10001, 0b10101, 0b10101, 0b01010],
         'x' => [0b00000, 0b00000, 0b10001, 0b01010, 0b00100, 0b01010, 0b10001],
-        'y' => [0b00000, 0b00000, 0b10001, 0b10001, 0b01111, 0b00001, 0b01110],
         'z' => [0b00000, 0b00000, 0b11111, 0b00010, 0b00100, 0b01000, 0b11111],
         '.' => [0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b01100, 0b01100],
         ',' => [0b00000, 0b00000, 0b00000, 0b00000, 0b01100, 0b00100, 0b01000],
         '-' => [0b00000, 0b00000, 0b00000, 0b11111, 0b00000, 0b00000, 0b00000],
         ':' => [0b00000, 0b01100, 0b01100, 0b00000, 0b01100, 0b01100, 0b00000],
+        ';' => [0b00000, 0b01100, 0b01100, 0b00000, 0b01100, 0b00100, 0b01000],
         '/' => [0b00000, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0b00000],
         '%' => [0b11000, 0b11001, 0b00010, 0b00100, 0b01000, 0b10011, 0b00011],
         '(' => [0b00010, 0b00100, 0b01000, 0b01000, 0b01000, 0b00100, 0b00010],
@@ -115,10 +111,37 @@ fn glyph(c: char) -> [u8; 7] {
     }
 }
 
+/// Glyph rows with the two descender rows below the baseline: letters that reach below it
+/// have their own, the rest are [`glyph`] over two empty rows.
+fn glyph9(c: char) -> [u8; 9] {
+    match c {
+        'g' => [
+            0b00000, 0b00000, 0b01111, 0b10001, 0b10001, 0b10001, 0b01111, 0b00001, 0b01110,
+        ],
+        'j' => [
+            0b00010, 0b00000, 0b00110, 0b00010, 0b00010, 0b00010, 0b00010, 0b10010, 0b01100,
+        ],
+        'p' => [
+            0b00000, 0b00000, 0b11110, 0b10001, 0b10001, 0b10001, 0b11110, 0b10000, 0b10000,
+        ],
+        'q' => [
+            0b00000, 0b00000, 0b01111, 0b10001, 0b10001, 0b10001, 0b01111, 0b00001, 0b00001,
+        ],
+        'y' => [
+            0b00000, 0b00000, 0b10001, 0b10001, 0b10001, 0b10001, 0b01111, 0b00001, 0b01110,
+        ],
+        _ => {
+            let g = glyph(c);
+            [g[0], g[1], g[2], g[3], g[4], g[5], g[6], 0, 0]
+        }
+    }
+}
+
 /// Pixels of one font dot.
 const SCALE: usize = 2;
 /// Width of one character cell (5 dots and a space).
 pub const CHAR_W: usize = 6 * SCALE;
+/// Height of a capital letter (descenders reach two dots below).
 pub const CHAR_H: usize = 7 * SCALE;
 
 impl Canvas {
@@ -162,7 +185,7 @@ impl Canvas {
     /// Text with its top-left corner at (x, y).
     pub fn text(&mut self, x: i64, y: i64, s: &str, c: Rgb) {
         for (n, ch) in s.chars().enumerate() {
-            let g = glyph(ch);
+            let g = glyph9(ch);
             let x0 = x + (n * CHAR_W) as i64;
             for (row, bits) in g.iter().enumerate() {
                 for col in 0..5 {
@@ -184,7 +207,7 @@ impl Canvas {
     pub fn text_up(&mut self, x: i64, y: i64, s: &str, c: Rgb) {
         let bottom = y + text_width(s) as i64 / 2;
         for (n, ch) in s.chars().enumerate() {
-            let g = glyph(ch);
+            let g = glyph9(ch);
             let y0 = bottom - (n * CHAR_W) as i64;
             for (row, bits) in g.iter().enumerate() {
                 for col in 0..5 {
@@ -296,9 +319,11 @@ impl Chart {
             })
             .collect();
         let top = totals.iter().copied().fold(0.0, f64::max).max(1.0);
-        let yt = ticks(0.0, top * 1.05, 6);
-        let y_max = yt.last().copied().unwrap_or(top).max(top);
-        let step = if yt.len() > 1 { yt[1] - yt[0] } else { 1.0 };
+        // Headroom above the tallest bar for the legend, up to a whole tick.
+        let yt0 = ticks(0.0, top * 1.15, 6);
+        let step = if yt0.len() > 1 { yt0[1] - yt0[0] } else { 1.0 };
+        let y_max = (top * 1.15 / step).ceil() * step;
+        let yt = ticks(0.0, y_max, 6);
         let y_of = |v: f64| y1 - ((v / y_max) * (y1 - y0) as f64).round() as i64;
         for &v in &yt {
             let y = y_of(v);
@@ -352,6 +377,14 @@ impl Chart {
         if self.series.len() > 1 {
             let widest = self.series.iter().map(|s| text_width(&s.name)).max().unwrap_or(0) as i64;
             let lx = x1 - widest - 40;
+            let rows = self.series.len() as i64;
+            let (bx0, by0) = (lx - 8, y0 + 2);
+            let (bx1, by1) = (x1 - 4, y0 + 14 + rows * (CHAR_H as i64 + 8));
+            c.fill(bx0, by0, bx1, by1, WHITE);
+            c.hline(bx0, bx1, by0, GREY);
+            c.hline(bx0, bx1, by1, GREY);
+            c.vline(bx0, by0, by1, GREY);
+            c.vline(bx1, by0, by1, GREY);
             for (k, s) in self.series.iter().enumerate() {
                 let ly = y0 + 8 + k as i64 * (CHAR_H as i64 + 8);
                 c.fill(
@@ -409,12 +442,13 @@ mod tests {
 
     #[test]
     fn text_marks_pixels_and_every_character_used_has_a_glyph() {
-        let unknown = glyph('\u{1}');
-        for ch in "Hs [m] Tp [s] direction (deg) sector windows count train validation test 0123456789.-:/%"
-            .chars()
-            .filter(|c| *c != ' ')
+        let unknown = glyph9('\u{1}');
+        for ch in
+            "Hs [m] Tp [s] direction (deg); sector windows count train validation test 0123456789.-:/%gjpqy"
+                .chars()
+                .filter(|c| *c != ' ')
         {
-            assert_ne!(glyph(ch), unknown, "{ch:?} has no glyph");
+            assert_ne!(glyph9(ch), unknown, "{ch:?} has no glyph");
         }
         let mut c = Canvas::new(100, 30);
         c.text(2, 2, "Hs", BLACK);
