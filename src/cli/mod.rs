@@ -2,6 +2,7 @@
 
 mod annotate;
 mod convert;
+mod dataset;
 mod evaluate;
 mod export;
 mod fuse;
@@ -38,6 +39,8 @@ enum Command {
     Evaluate(Box<evaluate::Args>),
     /// Fuse the IMU channels of recordings into the acceleration of CO (`/co/acceleration`).
     Fuse(Box<fuse::Args>),
+    /// Datasets for training: build a Parquet table of labelled windows, check it, curate more.
+    Dataset(Box<dataset::Args>),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -51,6 +54,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Annotate(args) => annotate::run(&args),
         Command::Convert(args) => convert::run(&args),
         Command::Export(args) => export::run(&args),
+        Command::Dataset(args) => dataset::run(&args),
     }
 }
 
