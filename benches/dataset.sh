@@ -23,12 +23,12 @@ timed() {
   # timed LABEL COMMAND...: prints LABEL, wall seconds and peak RSS.
   local label="$1"
   shift
-  /usr/bin/time -f "$label: %e s, peak RSS %M KB" "$@" >"$WORK/$label.out" 2>"$WORK/$label.err" || {
+  /usr/bin/time -f "$label: %e s wall, %U s user + %S s system, peak RSS %M KB" "$@" >"$WORK/$label.out" 2>"$WORK/$label.err" || {
     tail -5 "$WORK/$label.err"
     return 1
   }
   tail -1 "$WORK/$label.err"
-  cat "$WORK/$label.out"
+  tail -n 4 "$WORK/$label.out"
 }
 
 echo "machine: $(nproc) cores, $(free -g | awk '/Mem:/ {print $2}') GB; $COUNT cases"
@@ -45,5 +45,14 @@ echo "simulated: $(du -sh "$WORK/raw" | cut -f1); fused: $(du -sh "$WORK/fused" 
 timed build-fused "$BIN" dataset build "$WORK/fused" -o "$WORK/fused.parquet" --force
 timed build-on-the-fly "$BIN" dataset build "$WORK/raw" --fuse -o "$WORK/on-the-fly.parquet" --force
 timed build-truth "$BIN" dataset build "$WORK/raw" --topic /truth/co_acceleration -o "$WORK/truth.parquet" --force
-timed stats "$BIN" dataset stats "$WORK/fused.parquet" --png "$WORK/png" | head -12
+timed stats "$BIN" dataset stats "$WORK/fused.parquet" --png "$WORK/png"
 ls -l "$WORK"/*.parquet
+
+# The dataset stage over 12 × COUNT recordings (each fused file given 12 times under other
+# names): reading and memory as for 12 × COUNT cases (every window is held until the
+# de-duplication drops the repeats), from files already in the page cache.
+rm -rf "$WORK/x12" && mkdir "$WORK/x12"
+for k in $(seq -w 1 12); do
+  for f in "$WORK"/fused/*.mcap; do ln -s "$f" "$WORK/x12/c$k-$(basename "$f")"; done
+done
+timed build-x12 "$BIN" dataset build "$WORK/x12" -o "$WORK/x12.parquet" --force
