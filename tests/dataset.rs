@@ -339,6 +339,33 @@ fn bad_inputs_are_reported_the_rest_goes_on_and_skips_are_counted_by_reason() {
     assert_eq!(s.metadata.dropped_windows["duplicate of an earlier window"], 1);
     assert!(!s.metadata.skipped.contains_key("no label (/sea_state/truth)"));
 
+    // A recording whose acceleration message breaks its schema: unreadable, said once with
+    // the path in front and the reader's detail after it.
+    let broken = dir.join("broken.mcap");
+    common::write_unchecked_message(
+        &broken,
+        "seastate.BodyAcceleration",
+        "/co/acceleration",
+        br#"{"timestamp":{"sec":0,"nsec":0},"frame_id":"body","linear":"fast"}"#,
+    );
+    let o = common::seastate(&[
+        "dataset",
+        "build",
+        inputs[0].to_str().unwrap(),
+        broken.to_str().unwrap(),
+        "-o",
+        dir.join("broken.parquet").to_str().unwrap(),
+        "--force",
+    ]);
+    let err = common::stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let line = err.lines().find(|l| l.contains("broken.mcap")).unwrap();
+    assert!(
+        line.contains("broken.mcap: unreadable recording: topic /co/acceleration, message 0"),
+        "{line}"
+    );
+    assert_eq!(line.matches("broken.mcap").count(), 1, "{line}");
+
     // Nothing usable at all: an error, and no file.
     let none = dir.join("none.parquet");
     let e = build_dataset(&inputs[5..], &none, &options(40.0), &quiet).unwrap_err();

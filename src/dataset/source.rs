@@ -49,23 +49,29 @@ pub struct SourceData {
     pub warnings: Vec<String>,
 }
 
-fn unreadable(e: RecordingError) -> Skip {
-    match e {
+/// Maps a reader error of the recording at `path` to a skip; the message leaves out the path,
+/// which the report puts in front.
+fn unreadable(path: &Path) -> impl Fn(RecordingError) -> Skip + '_ {
+    move |e| match e {
         RecordingError::NotMcap { .. } | RecordingError::Empty { .. } => Skip::NotMcap,
-        e => Skip::Unreadable(e.to_string()),
+        e => {
+            let text = e.to_string();
+            let prefix = format!("{}: ", path.display());
+            Skip::Unreadable(text.strip_prefix(&prefix).map_or(text.clone(), str::to_string))
+        }
     }
 }
 
 /// Opens a recording; a file that is not MCAP, or cannot be read, is a skip with its reason.
 pub fn open(path: &Path) -> Result<Recording, Skip> {
-    Recording::open(path).map_err(unreadable)
+    Recording::open(path).map_err(unreadable(path))
 }
 
 /// The case's id and seed from `case.json` (`id`/`seed` at the top or under `config`, as the
 /// simulator writes it), else the file stem; the origin when no label says: simulation for a
 /// file with `case.json` or `/truth/` topics, else lab.
 fn identity(rec: &Recording) -> Result<(String, Option<u64>, Origin), Skip> {
-    let case = rec.attachment_json("case.json").map_err(unreadable)?;
+    let case = rec.attachment_json("case.json").map_err(unreadable(rec.path()))?;
     let field = |name: &str| {
         case.as_ref()
             .and_then(|c| c.get(name).or_else(|| c.get("config").and_then(|x| x.get(name))))
@@ -97,7 +103,7 @@ pub fn labels(rec: &Recording) -> Result<Vec<Label>, Skip> {
     }
     let mut l: Vec<Label> = rec
         .read_typed::<SeaState>(TRUTH, (None, None))
-        .map_err(unreadable)?
+        .map_err(unreadable(rec.path()))?
         .iter()
         .map(|s| Label::from(&s.message))
         .collect();
@@ -112,7 +118,7 @@ pub fn estimates(rec: &Recording) -> Result<Vec<SeaStateEstimate>, Skip> {
     }
     Ok(rec
         .read_typed::<SeaStateEstimate>(ESTIMATE, (None, None))
-        .map_err(unreadable)?
+        .map_err(unreadable(rec.path()))?
         .into_iter()
         .map(|s| s.message)
         .collect())
@@ -121,7 +127,7 @@ pub fn estimates(rec: &Recording) -> Result<Vec<SeaStateEstimate>, Skip> {
 /// The selected channels of the acceleration topic.
 fn read_topic(rec: &Recording, opts: &SourceOptions) -> Result<Series, Skip> {
     rec.expect_schema::<BodyAcceleration>(&opts.topic)
-        .map_err(unreadable)?;
+        .map_err(unreadable(rec.path()))?;
     let n = rec
         .channels()
         .filter(|c| c.topic == opts.topic)
@@ -133,10 +139,10 @@ fn read_topic(rec: &Recording, opts: &SourceOptions) -> Result<Series, Skip> {
     };
     let messages = rec
         .messages(&Selection::topics([opts.topic.clone()]))
-        .map_err(unreadable)?;
+        .map_err(unreadable(rec.path()))?;
     for (index, m) in messages.enumerate() {
-        let m = m.map_err(unreadable)?;
-        let a: BodyAcceleration = rec.decode(&m, index as u64).map_err(unreadable)?;
+        let m = m.map_err(unreadable(rec.path()))?;
+        let a: BodyAcceleration = rec.decode(&m, index as u64).map_err(unreadable(rec.path()))?;
         for (v, c) in s.values.iter_mut().zip(&opts.channels) {
             v.push(c.of(&a).ok_or(Skip::MissingChannel {
                 channel: c.name(),
@@ -170,7 +176,7 @@ fn fuse_in_memory(rec: &Recording, channels: &[Channel]) -> Result<(Series, Vec<
     let mut cfg = FuseConfig::default();
     if let Some(g) = rec
         .attachment_json("vessel.json")
-        .map_err(unreadable)?
+        .map_err(unreadable(rec.path()))?
         .and_then(|v| v.get("g").and_then(|g| g.as_f64()))
         .filter(|g| g.is_finite() && *g > 0.0)
     {
