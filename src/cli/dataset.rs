@@ -242,7 +242,7 @@ fn summarise(s: &BuildSummary, what: &str) -> ExitCode {
     let m = &s.metadata;
     let splits: Vec<String> = m.rows_by_split.iter().map(|(k, v)| format!("{k} {v}")).collect();
     println!(
-        "{}: {} {what} of {} cases from {} recordings ({}); {} channels × {} samples at {} Hz; {:.1} MB",
+        "{}: {} {what} of {} cases from {} recordings ({}); {} channels × {} samples at {} Hz; {}",
         s.output.display(),
         m.rows,
         m.cases,
@@ -251,7 +251,11 @@ fn summarise(s: &BuildSummary, what: &str) -> ExitCode {
         m.channels.len(),
         m.window_samples,
         m.sample_rate_hz,
-        s.bytes as f64 / 1e6
+        if s.bytes >= 1_000_000 {
+            format!("{:.1} MB", s.bytes as f64 / 1e6)
+        } else {
+            format!("{:.1} kB", s.bytes as f64 / 1e3)
+        }
     );
     if !m.skipped.is_empty() {
         println!(

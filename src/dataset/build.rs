@@ -276,7 +276,13 @@ fn metadata(opts: &BuildOptions, windows: &[Window], outcomes: &[FileOutcome], d
 fn windows_of_file(path: &Path, opts: &BuildOptions) -> (Vec<Window>, FileOutcome) {
     let mut outcome = FileOutcome::new(path);
     let result = source::open(path)
-        .and_then(|rec| source::read(&rec, &opts.source))
+        .and_then(|rec| {
+            // A recording without a label topic is skipped before its signal is read.
+            if !opts.window.keep_unlabelled && !rec.has_topic(source::TRUTH) {
+                return Err(Skip::NoLabel);
+            }
+            source::read(&rec, &opts.source)
+        })
         .and_then(|src| {
             outcome.fused = src.fused;
             outcome.warnings = src.warnings;
