@@ -339,8 +339,9 @@ fn bad_inputs_are_reported_the_rest_goes_on_and_skips_are_counted_by_reason() {
     assert_eq!(s.metadata.dropped_windows["duplicate of an earlier window"], 1);
     assert!(!s.metadata.skipped.contains_key("no label (/sea_state/truth)"));
 
-    // A recording whose acceleration message breaks its schema: unreadable, said once with
-    // the path in front and the reader's detail after it.
+    // A recording whose acceleration message breaks its schema (and has no label: kept, so that
+    // its signal is read): unreadable, said once with the path in front and the reader's
+    // detail after it.
     let broken = dir.join("broken.mcap");
     common::write_unchecked_message(
         &broken,
@@ -356,6 +357,7 @@ fn bad_inputs_are_reported_the_rest_goes_on_and_skips_are_counted_by_reason() {
         "-o",
         dir.join("broken.parquet").to_str().unwrap(),
         "--force",
+        "--keep-unlabelled",
     ]);
     let err = common::stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
