@@ -1,0 +1,229 @@
+"""`python training/train.py --data DATA.parquet --out MODEL.onnx`: train, test, export, check."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import RECIPE_VERSION
+from .data import DatasetError, hold_out_validation, load
+
+VESSEL = "CSAD 1:90"
+REPO = Path(__file__).resolve().parents[2]
+
+
+def ints(text: str) -> tuple[int, ...]:
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer or a comma-separated list, got {text!r}") from None
+    if not values or min(values) < 1:
+        raise argparse.ArgumentTypeError(f"values must be >= 1, got {text!r}")
+    return values
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="train.py",
+        description="Train the seastate CNN on a `seastate dataset` table and export one ONNX model.",
+    )
+    p.add_argument("--data", required=True, type=Path, help="dataset Parquet of `seastate dataset build`")
+    p.add_argument("--out", required=True, type=Path, help="ONNX file to write (plus OUT.parity.json and OUT.report.json)")
+    g = p.add_argument_group("training")
+    g.add_argument("--epochs", type=int, default=100, help="most epochs (default 100)")
+    g.add_argument("--batch", type=int, default=64, help="batch size (default 64)")
+    g.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (default 1e-3)")
+    g.add_argument("--patience", type=int, default=10, help="epochs without a better validation loss before stopping (default 10)")
+    g.add_argument("--seed", type=int, default=0, help="seed of weights, shuffling and held-out validation (default 0)")
+    g.add_argument("--device", default="auto", help="auto (cuda when present, else cpu), cpu, cuda, cuda:1 ...")
+    g.add_argument("--threads", type=int, default=0, help="CPU threads for torch (default: torch's choice)")
+    g.add_argument("--time-limit", type=float, default=None, metavar="MINUTES", help="stop after this many minutes (best epoch kept)")
+    g.add_argument("--loss-weights", type=float, nargs=4, default=(1.0, 1.0, 1.0, 1.0), metavar=("HS", "TP", "SECTOR", "DIRECTION"),
+                   help="weights of the four loss terms (default 1 1 1 1)")
+    g.add_argument("--validation-fraction", type=float, default=0.2,
+                   help="share of training cases held out when the table has no validation rows (default 0.2)")
+    m = p.add_argument_group("model")
+    m.add_argument("--filters", type=int, default=32, help="filters per convolution (default 32; the thesis used 254)")
+    m.add_argument("--kernel", type=int, default=9, help="kernel size, odd (default 9)")
+    m.add_argument("--blocks", type=ints, default=(4,), help="convolution blocks: one value, or hs,tp,direction with --trunk separate (default 4)")
+    m.add_argument("--layers", type=ints, default=(2,), help="convolutions per block, as --blocks (default 2)")
+    m.add_argument("--dropout", type=float, default=0.5, help="dropout before the heads (default 0.5)")
+    m.add_argument("--trunk", choices=("shared", "separate"), default="shared",
+                   help="one trunk for every head, or one per quantity as the thesis' parallel networks (default shared)")
+    p.add_argument("--vessel", default=VESSEL, help=f"vessel named in the model metadata (default {VESSEL!r})")
+    p.add_argument("--quiet", action="store_true", help="no per-epoch lines")
+    return p
+
+
+def versions() -> dict:
+    import onnx
+    import onnxruntime
+    import pyarrow
+    import torch
+
+    return {
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "onnx": onnx.__version__,
+        "onnxruntime": onnxruntime.__version__,
+        "numpy": np.__version__,
+        "pyarrow": pyarrow.__version__,
+    }
+
+
+def run(args: argparse.Namespace):
+    """Trains, tests and exports; returns the report (as written) and the trained model."""
+    # torch is imported here so that `--help` and argument errors are instant.
+    from .export import (OUTPUTS, FORMAT_VERSION, INPUT, OPSET, ParityError, check_parity, code_version,
+                         parity_inputs, save, set_metadata, to_onnx, write_parity)
+    from .fit import FitConfig, fit, pick_device, seed_everything
+    from .metrics import evaluate, summary
+    from .model import ModelConfig, SeaStateModel, TargetScale, parameter_count
+
+    log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    started = time.perf_counter()
+    seed_everything(args.seed)
+
+    ds = load(args.data)
+    hold_out_validation(ds, args.validation_fraction, args.seed)
+    rows = {s: len(v) for s, v in ds.splits.items()}
+    if rows["train"] == 0:
+        raise DatasetError(f"{args.data}: the training split is empty")
+    if rows["validation"] == 0:
+        raise DatasetError(f"{args.data}: no validation rows, and too few training cases to hold some out")
+    for note in ds.notes:
+        log(f"note: {note}")
+    log(f"dataset {args.data}: {rows['train']} train, {rows['validation']} validation, {rows['test']} test windows of "
+        f"{len(ds.channels)} x {ds.window_samples} samples at {ds.sample_rate_hz:g} Hz")
+
+    norm = ds.normalisation()
+    mean = [norm[c]["mean"] for c in ds.channels]
+    std = [norm[c]["std"] for c in ds.channels]
+    train = ds.splits["train"]
+    log_hs, log_tp = np.log(train.hs), np.log(train.tp)
+    scale = TargetScale(float(log_hs.mean()), float(log_hs.std()) or 1.0, float(log_tp.mean()), float(log_tp.std()) or 1.0)
+
+    cfg = ModelConfig(channels=len(ds.channels), filters=args.filters, kernel=args.kernel, blocks=args.blocks,
+                      layers=args.layers, dropout=args.dropout, trunk=args.trunk)
+    model = SeaStateModel(cfg, mean, std, scale)
+    if model.net.min_length() > ds.window_samples:
+        raise ValueError(f"{max(cfg.blocks)} blocks pool a window to nothing: {ds.window_samples} samples < {model.net.min_length()}")
+    n_params = parameter_count(model)
+    fcfg = FitConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, patience=args.patience, seed=args.seed,
+                     w_hs=args.loss_weights[0], w_tp=args.loss_weights[1], w_sector=args.loss_weights[2],
+                     w_direction=args.loss_weights[3], threads=args.threads, device=args.device)
+    log(f"model: {cfg.trunk} trunk, {cfg.filters} filters, kernel {cfg.kernel}, blocks {list(cfg.blocks)}, "
+        f"layers {list(cfg.layers)}: {n_params} parameters; device {pick_device(args.device)}")
+
+    result = fit(model, train, ds.splits["validation"], fcfg, log=log,
+                 time_limit_s=None if args.time_limit is None else 60.0 * args.time_limit)
+    log(f"{result.stopped} after {len(result.history)} epochs; best validation loss {result.best_validation_loss:.5f} "
+        f"at epoch {result.best_epoch}; {result.seconds_per_epoch:.1f} s per epoch")
+
+    model.cpu().eval()
+    test = evaluate(model, ds.splits["test"])
+    validation = evaluate(model, ds.splits["validation"])
+    if test is not None:
+        log(f"test: Hs {test['hs']['mean_abs_pct']:.2f} % (std {test['hs']['std_abs_pct']:.2f}), "
+            f"Tp {test['tp']['mean_abs_pct']:.2f} % (std {test['tp']['std_abs_pct']:.2f}), "
+            f"sector {100 * test['sector']['accuracy']:.1f} % (within one {100 * test['sector']['within_one_accuracy']:.1f} %)")
+    else:
+        log("test: the test split is empty, no metrics")
+
+    units = ds.metadata.get("units") or {}
+    meta = {
+        "seastate.format_version": str(FORMAT_VERSION),
+        "seastate.window_s": json.dumps(ds.window_s),
+        "seastate.sample_rate_hz": json.dumps(ds.sample_rate_hz),
+        "seastate.window_samples": str(ds.window_samples),
+        "seastate.channels": json.dumps(ds.channels),
+        "seastate.units": json.dumps({c: units.get(c, "") for c in ds.channels}),
+        "seastate.vessel": args.vessel,
+        "seastate.dataset_sha256": ds.sha256,
+        "seastate.code_version": code_version(REPO),
+        "seastate.test_metrics": json.dumps(summary(test)),
+        "seastate.normalisation": json.dumps(norm),
+        "seastate.outputs": json.dumps({
+            "hs": {"shape": ["batch"], "unit": "m"},
+            "tp": {"shape": ["batch"], "unit": "s"},
+            "sector_probabilities": {"shape": ["batch", 12], "unit": "1",
+                                     "note": "index k-1 is sector k; sector k covers [(k-1)*30-15, (k-1)*30+15) deg"},
+            "direction_sincos": {"shape": ["batch", 2], "unit": "1",
+                                 "note": "unit vector (sin b, cos b) of the relative direction b the waves travel to"},
+        }),
+        "seastate.architecture": json.dumps({**cfg.to_dict(), "parameters": n_params}),
+        "seastate.training": json.dumps({
+            "recipe_version": RECIPE_VERSION, "seed": args.seed, "epochs_run": len(result.history),
+            "best_epoch": result.best_epoch, "stopped": result.stopped, "device": result.device,
+            "dataset_seastate_version": ds.metadata.get("seastate_version"),
+        }),
+    }
+
+    out: Path = args.out
+    out.parent.mkdir(parents=True, exist_ok=True)
+    parity_path = Path(str(out) + ".parity.json")
+    report_path = Path(str(out) + ".report.json")
+    tmp_model = out.with_name(out.name + ".partial")
+    proto = to_onnx(model, len(ds.channels), ds.window_samples)
+    proto.producer_name = "seastate training"
+    proto.producer_version = meta["seastate.code_version"]
+    proto.doc_string = "seastate sea-state estimator: Hs, Tp and relative wave direction from CO accelerations"
+    set_metadata(proto, meta)
+    sha = save(proto, tmp_model)
+    x_par, source = parity_inputs(ds.splits["test"].x, len(ds.channels), ds.window_samples, args.seed, np.array(std))
+    parity = write_parity(parity_path, model, x_par, source, sha)
+    try:
+        worst = check_parity(tmp_model, parity)
+    except ParityError:
+        tmp_model.unlink(missing_ok=True)
+        raise
+    os.replace(tmp_model, out)
+    log(f"onnxruntime agrees with torch to {worst:.2g} (tolerance {parity['tolerance']:g})")
+
+    report = {
+        "model": {"path": str(out), "sha256": sha, "bytes": out.stat().st_size, "parameters": n_params,
+                  "opset": OPSET, "input": INPUT, "outputs": list(OUTPUTS), "architecture": cfg.to_dict()},
+        "metadata": meta,
+        "dataset": {"path": str(args.data), "sha256": ds.sha256, "rows": rows, "channels": ds.channels,
+                    "window_samples": ds.window_samples, "sample_rate_hz": ds.sample_rate_hz, "notes": ds.notes},
+        "training": {**fcfg.to_dict(), "target_scale": {"log_hs_mean": scale.log_hs_mean, "log_hs_std": scale.log_hs_std,
+                                                          "log_tp_mean": scale.log_tp_mean, "log_tp_std": scale.log_tp_std},
+                     "stopped": result.stopped, "best_epoch": result.best_epoch,
+                     "best_validation_loss": result.best_validation_loss, "epochs_run": len(result.history),
+                     "seconds": result.seconds, "seconds_per_epoch": result.seconds_per_epoch,
+                     "cpu_seconds_per_epoch": result.cpu_seconds_per_epoch, "device": result.device,
+                     "threads": result.threads, "history": result.history},
+        "metrics": {"test": test, "validation": validation},
+        "parity": {"path": str(parity_path), "windows": len(x_par), "source": source, "max_abs_diff": worst,
+                   "tolerance": parity["tolerance"]},
+        "versions": versions(),
+        "seconds_total": time.perf_counter() - started,
+    }
+    report_path.write_text(json.dumps(report, indent=1, allow_nan=True))
+    log(f"wrote {out} ({report['model']['bytes']} bytes), {parity_path.name}, {report_path.name}")
+    return report, model
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    if args.epochs < 1 or args.batch < 1 or args.patience < 1 or args.filters < 1:
+        parser().error("--epochs, --batch, --patience and --filters must be >= 1")
+    from .export import ParityError
+
+    try:
+        run(args)
+    except ParityError as e:
+        print(f"train.py: parity check failed: {e}", file=sys.stderr)
+        return 1
+    except (DatasetError, ValueError, OSError) as e:
+        print(f"train.py: {e}", file=sys.stderr)
+        return 1
+    return 0

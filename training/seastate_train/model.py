@@ -1,0 +1,163 @@
+"""The network: section 7.3's family of 1-D CNNs, as one multi-head model.
+
+    acceleration [B, C, N] (raw, SI units)
+      -> Normalise: (x - mean_c) / std_c, the training split's constants baked in
+      -> trunk(s): blocks of `layers` x (Conv1d(kernel, stride 1, 'same') + ReLU),
+                   MaxPool1d(3) between blocks, global average pooling after the last
+      -> Dropout -> linear heads:
+           hs  = exp(mu_logHs + sigma_logHs * z)      [B]      m
+           tp  = exp(mu_logTp + sigma_logTp * z)      [B]      s
+           sector_probabilities = softmax(logits)     [B, 12]
+           direction_sincos = (sin b, cos b) / |.|    [B, 2]
+
+`trunk="shared"` puts every head on one trunk; `trunk="separate"` gives Hs, Tp and direction
+(sector and sin/cos) a trunk each, as the thesis' three parallel networks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from .data import SECTORS
+
+HEADS = ("hs", "tp", "direction")
+
+
+@dataclass
+class ModelConfig:
+    channels: int = 3
+    filters: int = 32
+    kernel: int = 9
+    blocks: tuple[int, ...] = (4,)  # one value, or one per trunk (hs, tp, direction) when separate
+    layers: tuple[int, ...] = (2,)
+    pool: int = 3
+    dropout: float = 0.5
+    trunk: str = "shared"  # "shared" | "separate"
+
+    def per_trunk(self, values: tuple[int, ...], name: str) -> tuple[int, ...]:
+        n = 1 if self.trunk == "shared" else len(HEADS)
+        if len(values) == 1:
+            return tuple(values) * n
+        if len(values) != n:
+            raise ValueError(f"{name}: give one value or {n} (hs, tp, direction) for a {self.trunk} trunk")
+        return tuple(values)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["blocks"], d["layers"] = list(self.blocks), list(self.layers)
+        return d
+
+
+class Normalise(nn.Module):
+    """(x - mean) / std per channel, with constants stored in the model (and the ONNX graph)."""
+
+    def __init__(self, mean: list[float], std: list[float]):
+        super().__init__()
+        std = [s if s > 0 else 1.0 for s in std]
+        self.register_buffer("mean", torch.tensor(mean, dtype=torch.float32).view(1, -1, 1))
+        self.register_buffer("inv_std", (1.0 / torch.tensor(std, dtype=torch.float64)).float().view(1, -1, 1))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.mean) * self.inv_std
+
+
+class Trunk(nn.Module):
+    """Convolution blocks with max-pooling between them and global average pooling at the end."""
+
+    def __init__(self, channels: int, filters: int, kernel: int, blocks: int, layers: int, pool: int):
+        super().__init__()
+        if kernel % 2 != 1:
+            raise ValueError("kernel must be odd ('same' padding is symmetric)")
+        mods: list[nn.Module] = []
+        cin = channels
+        for b in range(blocks):
+            if b > 0:
+                mods.append(nn.MaxPool1d(pool))
+            for _ in range(layers):
+                mods += [nn.Conv1d(cin, filters, kernel, padding=kernel // 2), nn.ReLU()]
+                cin = filters
+        self.body = nn.Sequential(*mods)
+        self.features = filters
+        self.min_length = pool ** (blocks - 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        # The mean over time is global average pooling (and deterministic on CUDA, unlike
+        # the adaptive pooling layer's backward pass).
+        return self.body(x).mean(dim=-1)
+
+
+class SeaStateNet(nn.Module):
+    """Raw outputs on normalised input: standardised log Hs and log Tp, sector logits, sin/cos."""
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.cfg = cfg
+        blocks = cfg.per_trunk(cfg.blocks, "blocks")
+        layers = cfg.per_trunk(cfg.layers, "layers")
+        names = ("shared",) if cfg.trunk == "shared" else HEADS
+        if cfg.trunk not in ("shared", "separate"):
+            raise ValueError(f"trunk must be 'shared' or 'separate', not {cfg.trunk!r}")
+        self.trunks = nn.ModuleDict({
+            name: Trunk(cfg.channels, cfg.filters, cfg.kernel, b, l, cfg.pool)
+            for name, b, l in zip(names, blocks, layers)
+        })
+        self.dropout = nn.Dropout(cfg.dropout)
+        f = cfg.filters
+        self.hs = nn.Linear(f, 1)
+        self.tp = nn.Linear(f, 1)
+        self.sector = nn.Linear(f, SECTORS)
+        self.sincos = nn.Linear(f, 2)
+
+    def min_length(self) -> int:
+        return max(t.min_length for t in self.trunks.values())
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        if self.cfg.trunk == "shared":
+            f = self.dropout(self.trunks["shared"](x))
+            fh = ft = fd = f
+        else:
+            fh = self.dropout(self.trunks["hs"](x))
+            ft = self.dropout(self.trunks["tp"](x))
+            fd = self.dropout(self.trunks["direction"](x))
+        return self.hs(fh).squeeze(-1), self.tp(ft).squeeze(-1), self.sector(fd), self.sincos(fd)
+
+
+@dataclass
+class TargetScale:
+    """Mean and std of log Hs and log Tp on the training split: the regressions' units."""
+
+    log_hs_mean: float = 0.0
+    log_hs_std: float = 1.0
+    log_tp_mean: float = 0.0
+    log_tp_std: float = 1.0
+    extra: dict = field(default_factory=dict)
+
+
+class SeaStateModel(nn.Module):
+    """The whole estimator as exported: raw accelerations in, physical outputs out."""
+
+    def __init__(self, cfg: ModelConfig, mean: list[float], std: list[float], scale: TargetScale):
+        super().__init__()
+        self.normalise = Normalise(mean, std)
+        self.net = SeaStateNet(cfg)
+        self.register_buffer("target_mean", torch.tensor([scale.log_hs_mean, scale.log_tp_mean], dtype=torch.float32))
+        self.register_buffer("target_std", torch.tensor([scale.log_hs_std, scale.log_tp_std], dtype=torch.float32))
+
+    def raw(self, acceleration: torch.Tensor):
+        return self.net(self.normalise(acceleration))
+
+    def forward(self, acceleration: torch.Tensor):
+        z_hs, z_tp, logits, sincos = self.raw(acceleration)
+        hs = torch.exp(self.target_mean[0] + self.target_std[0] * z_hs)
+        tp = torch.exp(self.target_mean[1] + self.target_std[1] * z_tp)
+        probabilities = torch.softmax(logits, dim=-1)
+        direction = F.normalize(sincos, dim=-1, eps=1e-12)
+        return hs, tp, probabilities, direction
+
+
+def parameter_count(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())

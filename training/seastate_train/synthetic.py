@@ -1,0 +1,194 @@
+"""Synthetic dataset tables that follow the `seastate dataset` contract.
+
+For tests and for sizing the model: each window is one sine per channel whose amplitude grows
+with Hs and whose period is Tp, with the direction in the ratios and signs of roll and pitch
+against heave (sin β in roll, cos β in pitch), plus a little noise. A small network learns it
+in a few epochs. It is not a model of the vessel: the physics lives in `seastate simulate`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .data import DEFAULT_CHANNELS, METADATA_KEY, SECTORS
+
+UNITS = {"linear_z": "m/s^2", "angular_x": "rad/s^2", "angular_y": "rad/s^2"}
+
+
+def sector_of(direction_deg: float) -> int:
+    """Sector k in 1..12 covers [(k-1)*30 - 15, (k-1)*30 + 15) degrees (docs/channels.md)."""
+    return int(((direction_deg + 15.0) % 360.0) // 30.0) + 1
+
+
+def write(
+    path: str | Path,
+    cases: int = 60,
+    windows_per_case: int = 2,
+    window_samples: int = 200,
+    sample_rate_hz: float = 20.0,
+    seed: int = 1,
+    split_fractions: tuple[float, float, float] = (0.7, 0.15, 0.15),
+    metadata_in: str = "parquet",
+    noise: float = 0.05,
+) -> dict:
+    """Writes a table of `cases * windows_per_case` rows; returns its metadata.
+
+    `metadata_in` is "parquet" (key-value metadata) or "sidecar" (`<path>.json`). Splits are by
+    case, so all windows of a case fall in one split.
+    """
+    path = Path(path)
+    rng = np.random.default_rng(seed)
+    n = window_samples
+    fs = sample_rate_hz
+    window_s = n / fs
+    stride_s = window_s
+    t = np.arange(n) / fs
+
+    order = rng.permutation(cases)
+    n_train = int(round(split_fractions[0] * cases))
+    n_val = int(round(split_fractions[1] * cases))
+    case_split = np.empty(cases, dtype=object)
+    case_split[order[:n_train]] = "train"
+    case_split[order[n_train : n_train + n_val]] = "validation"
+    case_split[order[n_train + n_val :]] = "test"
+
+    rows = cases * windows_per_case
+    sig = {c: np.empty((rows, n), dtype=np.float32) for c in DEFAULT_CHANNELS}
+    cols: dict[str, list] = {k: [] for k in (
+        "window_id", "source_file", "case_id", "origin", "kind", "spectrum", "seed", "sea_state",
+        "hs_m", "tp_s", "direction_deg", "sector", "sector_onehot", "window_start_s",
+        "window_start_ns", "sample_rate_hz", "split",
+    )}
+    r = 0
+    for case in range(cases):
+        hs = float(rng.uniform(0.01, 0.10))
+        tp = float(rng.uniform(0.6, 1.6))
+        beta = float(rng.uniform(0.0, 360.0))
+        k = sector_of(beta)
+        omega = 2.0 * math.pi / tp
+        amp = hs * omega**2  # an acceleration amplitude that grows with Hs and falls with Tp
+        b = math.radians(beta)
+        case_seed = int(rng.integers(0, 2**63))
+        for w in range(windows_per_case):
+            start = w * stride_s
+            phase = float(rng.uniform(0.0, 2.0 * math.pi))
+            arg = omega * (t + start) + phase
+            eps = lambda: noise * amp * rng.standard_normal(n)
+            sig["linear_z"][r] = amp * np.sin(arg) + eps()
+            sig["angular_x"][r] = 2.0 * amp * math.sin(b) * np.cos(arg) + eps()
+            sig["angular_y"][r] = 2.0 * amp * math.cos(b) * np.sin(arg) + eps()
+            onehot = [0.0] * SECTORS
+            onehot[k - 1] = 1.0
+            cid = f"synthetic-{case:05d}"
+            cols["window_id"].append(f"{cid}/{w}")
+            cols["source_file"].append(f"{cid}.mcap")
+            cols["case_id"].append(cid)
+            cols["origin"].append("simulation")
+            cols["kind"].append("regular")
+            cols["spectrum"].append("regular")
+            cols["seed"].append(case_seed)
+            cols["sea_state"].append(None)
+            cols["hs_m"].append(hs)
+            cols["tp_s"].append(tp)
+            cols["direction_deg"].append(beta)
+            cols["sector"].append(k)
+            cols["sector_onehot"].append(onehot)
+            cols["window_start_s"].append(start)
+            cols["window_start_ns"].append(int(round(start * 1e9)))
+            cols["sample_rate_hz"].append(fs)
+            cols["split"].append(str(case_split[case]))
+            r += 1
+
+    f32list = pa.list_(pa.float32())
+    arrays = {
+        "window_id": pa.array(cols["window_id"], pa.utf8()),
+        "source_file": pa.array(cols["source_file"], pa.utf8()),
+        "case_id": pa.array(cols["case_id"], pa.utf8()),
+        "origin": pa.array(cols["origin"], pa.utf8()),
+        "kind": pa.array(cols["kind"], pa.utf8()),
+        "spectrum": pa.array(cols["spectrum"], pa.utf8()),
+        "seed": pa.array(cols["seed"], pa.uint64()),
+        "sea_state": pa.array(cols["sea_state"], pa.uint8()),
+        "hs_m": pa.array(cols["hs_m"], pa.float64()),
+        "tp_s": pa.array(cols["tp_s"], pa.float64()),
+        "direction_deg": pa.array(cols["direction_deg"], pa.float64()),
+        "sector": pa.array(cols["sector"], pa.uint8()),
+        "sector_onehot": pa.array(cols["sector_onehot"], f32list),
+        "window_start_s": pa.array(cols["window_start_s"], pa.float64()),
+        "window_start_ns": pa.array(cols["window_start_ns"], pa.int64()),
+        "sample_rate_hz": pa.array(cols["sample_rate_hz"], pa.float64()),
+        "split": pa.array(cols["split"], pa.utf8()),
+    }
+    for c in DEFAULT_CHANNELS:
+        flat = pa.array(sig[c].reshape(-1), pa.float32())
+        offsets = pa.array(np.arange(0, rows * n + 1, n, dtype=np.int32), pa.int32())
+        arrays[c] = pa.ListArray.from_arrays(offsets, flat)
+    table = pa.table(arrays)
+
+    train = np.array(cols["split"]) == "train"
+    h = hashlib.sha256()
+    for c in DEFAULT_CHANNELS:
+        h.update(sig[c].tobytes())
+    h.update(np.array(cols["hs_m"]).tobytes())
+    meta = {
+        "format_version": 1,
+        "channels": list(DEFAULT_CHANNELS),
+        "units": {c: UNITS[c] for c in DEFAULT_CHANNELS},
+        "window_s": window_s,
+        "stride_s": stride_s,
+        "sample_rate_hz": fs,
+        "window_samples": n,
+        "split": {
+            "by": "case",
+            "seed": seed,
+            "fractions": {"train": split_fractions[0], "validation": split_fractions[1], "test": split_fractions[2]},
+            "rows": {s: int((np.array(cols["split"]) == s).sum()) for s in ("train", "validation", "test")},
+        },
+        "normalisation": {
+            c: {
+                "mean": float(sig[c][train].astype(np.float64).mean()) if train.any() else 0.0,
+                "std": float(sig[c][train].astype(np.float64).std()) if train.any() else 1.0,
+            }
+            for c in DEFAULT_CHANNELS
+        },
+        "dataset_sha256": h.hexdigest(),
+        "seastate_version": "synthetic",
+    }
+    blob = json.dumps(meta).encode()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if metadata_in == "parquet":
+        table = table.replace_schema_metadata({METADATA_KEY: blob})
+    elif metadata_in == "sidecar":
+        Path(str(path) + ".json").write_bytes(blob)
+    else:
+        raise ValueError(f"metadata_in must be 'parquet' or 'sidecar', not {metadata_in!r}")
+    pq.write_table(table, path)
+    return meta
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(description="Write a synthetic dataset table following the seastate dataset contract.")
+    p.add_argument("out")
+    p.add_argument("--cases", type=int, default=60)
+    p.add_argument("--windows-per-case", type=int, default=2)
+    p.add_argument("--window-samples", type=int, default=800)
+    p.add_argument("--sample-rate", type=float, default=20.0)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--sidecar", action="store_true", help="metadata in <out>.json instead of the Parquet file")
+    a = p.parse_args(argv)
+    write(a.out, a.cases, a.windows_per_case, a.window_samples, a.sample_rate, a.seed,
+          metadata_in="sidecar" if a.sidecar else "parquet")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
