@@ -1,9 +1,13 @@
 """Synthetic dataset tables that follow the `seastate dataset` contract.
 
-For tests and for sizing the model: each window is one sine per channel whose amplitude grows
-with Hs and whose period is Tp, with the direction in the ratios and signs of roll and pitch
-against heave (sin β in roll, cos β in pitch), plus a little noise. A small network learns it
-in a few epochs. It is not a model of the vessel: the physics lives in `seastate simulate`.
+For tests and for sizing the model. `sea="regular"`: each window is one sine per channel whose
+amplitude grows with Hs and whose period is Tp, with the direction in the ratios and signs of
+roll and pitch against heave (sin b in roll, cos b in pitch), plus a little noise; a small
+network learns it in a few epochs. `sea="irregular"`: the same pattern over five wave
+components drawn from a Pierson-Moskowitz spectrum of (Hs, Tp) and passed through toy
+second-order responses, so that a 40-s window holds a random share of the sea's energy, as in
+the thesis' five-component seas. Neither is a model of the vessel: the physics lives in
+`seastate simulate`.
 """
 
 from __future__ import annotations
@@ -27,6 +31,22 @@ def sector_of(direction_deg: float) -> int:
     return int(((direction_deg + 15.0) % 360.0) // 30.0) + 1
 
 
+def _components(rng: np.random.Generator, hs: float, wp: float, count: int = 5):
+    """Five components at random frequencies in [0.7, 2.5] wp, amplitudes sqrt(2 S dw)."""
+    lo, hi = 0.7 * wp, 2.5 * wp
+    w = np.sort(rng.uniform(lo, hi, count))
+    s = 5.0 / 16.0 * hs**2 * wp**4 * w**-5.0 * np.exp(-1.25 * (wp / w) ** 4)
+    # dw from the spread of the grid, so that the components' variance is that of the band
+    a = np.sqrt(2.0 * s * (hi - lo) / count)
+    return w, a, rng.uniform(0.0, 2.0 * math.pi, count)
+
+
+def _response(w: np.ndarray, wn: float, zeta: float) -> np.ndarray:
+    """|H| of a damped second-order system with natural frequency wn [rad/s]."""
+    r = w / wn
+    return 1.0 / np.sqrt((1.0 - r**2) ** 2 + (2.0 * zeta * r) ** 2)
+
+
 def write(
     path: str | Path,
     cases: int = 60,
@@ -37,12 +57,15 @@ def write(
     split_fractions: tuple[float, float, float] = (0.7, 0.15, 0.15),
     metadata_in: str = "parquet",
     noise: float = 0.05,
+    sea: str = "regular",
 ) -> dict:
     """Writes a table of `cases * windows_per_case` rows; returns its metadata.
 
     `metadata_in` is "parquet" (key-value metadata) or "sidecar" (`<path>.json`). Splits are by
     case, so all windows of a case fall in one split.
     """
+    if sea not in ("regular", "irregular"):
+        raise ValueError(f"sea must be 'regular' or 'irregular', not {sea!r}")
     path = Path(path)
     rng = np.random.default_rng(seed)
     n = window_samples
@@ -76,14 +99,22 @@ def write(
         amp = hs * omega**2  # an acceleration amplitude that grows with Hs and falls with Tp
         b = math.radians(beta)
         case_seed = int(rng.integers(0, 2**63))
+        if sea == "irregular":
+            w_i, a_i, e_i = _components(rng, hs, omega)
         for w in range(windows_per_case):
             start = w * stride_s
-            phase = float(rng.uniform(0.0, 2.0 * math.pi))
-            arg = omega * (t + start) + phase
             eps = lambda: noise * amp * rng.standard_normal(n)
-            sig["linear_z"][r] = amp * np.sin(arg) + eps()
-            sig["angular_x"][r] = 2.0 * amp * math.sin(b) * np.cos(arg) + eps()
-            sig["angular_y"][r] = 2.0 * amp * math.cos(b) * np.sin(arg) + eps()
+            if sea == "irregular":
+                arg = np.outer(t + start, w_i) + e_i  # [N, 5]
+                acc = a_i * w_i**2
+                sig["linear_z"][r] = np.sin(arg) @ (acc * _response(w_i, 6.0, 0.5)) + eps()
+                sig["angular_x"][r] = 2.0 * math.sin(b) * (np.cos(arg) @ (acc * _response(w_i, 4.5, 0.1))) + eps()
+                sig["angular_y"][r] = 2.0 * math.cos(b) * (np.sin(arg) @ (acc * _response(w_i, 7.0, 0.4))) + eps()
+            else:
+                arg = omega * (t + start) + float(rng.uniform(0.0, 2.0 * math.pi))
+                sig["linear_z"][r] = amp * np.sin(arg) + eps()
+                sig["angular_x"][r] = 2.0 * amp * math.sin(b) * np.cos(arg) + eps()
+                sig["angular_y"][r] = 2.0 * amp * math.cos(b) * np.sin(arg) + eps()
             onehot = [0.0] * SECTORS
             onehot[k - 1] = 1.0
             cid = f"synthetic-{case:05d}"
@@ -91,8 +122,8 @@ def write(
             cols["source_file"].append(f"{cid}.mcap")
             cols["case_id"].append(cid)
             cols["origin"].append("simulation")
-            cols["kind"].append("regular")
-            cols["spectrum"].append("regular")
+            cols["kind"].append(sea)
+            cols["spectrum"].append("regular" if sea == "regular" else "pierson-moskowitz")
             cols["seed"].append(case_seed)
             cols["sea_state"].append(None)
             cols["hs_m"].append(hs)
@@ -183,10 +214,11 @@ def main(argv=None) -> int:
     p.add_argument("--window-samples", type=int, default=800)
     p.add_argument("--sample-rate", type=float, default=20.0)
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--sea", choices=("regular", "irregular"), default="regular")
     p.add_argument("--sidecar", action="store_true", help="metadata in <out>.json instead of the Parquet file")
     a = p.parse_args(argv)
     write(a.out, a.cases, a.windows_per_case, a.window_samples, a.sample_rate, a.seed,
-          metadata_in="sidecar" if a.sidecar else "parquet")
+          metadata_in="sidecar" if a.sidecar else "parquet", sea=a.sea)
     return 0
 
 
