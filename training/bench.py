@@ -24,7 +24,7 @@ import torch  # noqa: E402
 from seastate_train import cli, data  # noqa: E402
 from seastate_train.export import save, to_onnx  # noqa: E402
 from seastate_train.fit import FitConfig, Targets, losses, seed_everything  # noqa: E402
-from seastate_train.model import ModelConfig, SeaStateModel, TargetScale, parameter_count  # noqa: E402
+from seastate_train.model import SeaStateModel, TargetScale, parameter_count  # noqa: E402
 
 DEFAULT_CONFIGS = [
     "shared16=--filters 16 --blocks 4 --layers 2",
@@ -38,8 +38,7 @@ DEFAULT_CONFIGS = [
 
 def measure(ds: data.Dataset, name: str, opts: str, steps: int, batch: int, repeat: int) -> dict:
     a = cli.parser().parse_args(["--data", "-", "--out", "-", *shlex.split(opts)])
-    cfg = ModelConfig(channels=len(ds.channels), filters=a.filters, kernel=a.kernel, blocks=a.blocks,
-                      layers=a.layers, dropout=a.dropout, trunk=a.trunk)
+    cfg = cli.model_config(a, len(ds.channels))
     norm = ds.normalisation()
     seed_everything(0)
     model = SeaStateModel(cfg, [norm[c]["mean"] for c in ds.channels], [norm[c]["std"] for c in ds.channels], TargetScale())

@@ -17,6 +17,9 @@ from . import RECIPE_VERSION
 from .data import DatasetError, hold_out_validation, load
 
 VESSEL = "CSAD 1:90"
+# (blocks, layers) when not given: the thesis' grid-search depths for Hs, Tp and direction
+# (section 7.3) for separate trunks; four blocks of two for a shared one.
+DEFAULT_DEPTH = {"separate": ((4, 3, 2), (3, 5, 3)), "shared": ((4,), (2,))}
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -51,16 +54,32 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--validation-fraction", type=float, default=0.2,
                    help="share of training cases held out when the table has no validation rows (default 0.2)")
     m = p.add_argument_group("model")
-    m.add_argument("--filters", type=int, default=32, help="filters per convolution (default 32; the thesis used 254)")
+    m.add_argument("--filters", type=int, default=16, help="filters per convolution (default 16; the thesis used 254)")
     m.add_argument("--kernel", type=int, default=9, help="kernel size, odd (default 9)")
-    m.add_argument("--blocks", type=ints, default=(4,), help="convolution blocks: one value, or hs,tp,direction with --trunk separate (default 4)")
-    m.add_argument("--layers", type=ints, default=(2,), help="convolutions per block, as --blocks (default 2)")
+    m.add_argument("--blocks", type=ints, default=None,
+                   help="convolution blocks: one value, or hs,tp,direction with --trunk separate "
+                        f"(default {','.join(map(str, DEFAULT_DEPTH['separate'][0]))} separate, {DEFAULT_DEPTH['shared'][0][0]} shared)")
+    m.add_argument("--layers", type=ints, default=None,
+                   help="convolutions per block, as --blocks "
+                        f"(default {','.join(map(str, DEFAULT_DEPTH['separate'][1]))} separate, {DEFAULT_DEPTH['shared'][1][0]} shared)")
     m.add_argument("--dropout", type=float, default=0.5, help="dropout before the heads (default 0.5)")
-    m.add_argument("--trunk", choices=("shared", "separate"), default="shared",
-                   help="one trunk for every head, or one per quantity as the thesis' parallel networks (default shared)")
+    m.add_argument("--trunk", choices=("shared", "separate"), default="separate",
+                   help="one trunk per quantity (Hs, Tp, direction) as the thesis' parallel networks, or one for every head (default separate)")
     p.add_argument("--vessel", default=VESSEL, help=f"vessel named in the model metadata (default {VESSEL!r})")
     p.add_argument("--quiet", action="store_true", help="no per-epoch lines")
     return p
+
+
+def model_config(args: argparse.Namespace, channels: int):
+    from .model import ModelConfig
+
+    blocks = args.blocks or DEFAULT_DEPTH[args.trunk][0]
+    layers = args.layers or DEFAULT_DEPTH[args.trunk][1]
+    cfg = ModelConfig(channels=channels, filters=args.filters, kernel=args.kernel, blocks=blocks,
+                      layers=layers, dropout=args.dropout, trunk=args.trunk)
+    cfg.per_trunk(cfg.blocks, "--blocks")
+    cfg.per_trunk(cfg.layers, "--layers")
+    return cfg
 
 
 def versions() -> dict:
@@ -86,7 +105,7 @@ def run(args: argparse.Namespace):
                          parity_inputs, save, set_metadata, to_onnx, write_parity)
     from .fit import FitConfig, fit, pick_device, seed_everything
     from .metrics import evaluate, summary
-    from .model import ModelConfig, SeaStateModel, TargetScale, parameter_count
+    from .model import SeaStateModel, TargetScale, parameter_count
 
     log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
     started = time.perf_counter()
@@ -111,8 +130,7 @@ def run(args: argparse.Namespace):
     log_hs, log_tp = np.log(train.hs), np.log(train.tp)
     scale = TargetScale(float(log_hs.mean()), float(log_hs.std()) or 1.0, float(log_tp.mean()), float(log_tp.std()) or 1.0)
 
-    cfg = ModelConfig(channels=len(ds.channels), filters=args.filters, kernel=args.kernel, blocks=args.blocks,
-                      layers=args.layers, dropout=args.dropout, trunk=args.trunk)
+    cfg = model_config(args, len(ds.channels))
     model = SeaStateModel(cfg, mean, std, scale)
     if model.net.min_length() > ds.window_samples:
         raise ValueError(f"{max(cfg.blocks)} blocks pool a window to nothing: {ds.window_samples} samples < {model.net.min_length()}")

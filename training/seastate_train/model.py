@@ -30,20 +30,22 @@ HEADS = ("hs", "tp", "direction")
 @dataclass
 class ModelConfig:
     channels: int = 3
-    filters: int = 32
+    filters: int = 16
     kernel: int = 9
-    blocks: tuple[int, ...] = (4,)  # one value, or one per trunk (hs, tp, direction) when separate
-    layers: tuple[int, ...] = (2,)
+    blocks: tuple[int, ...] = (4, 3, 2)  # one value, or one per trunk (hs, tp, direction) when separate
+    layers: tuple[int, ...] = (3, 5, 3)
     pool: int = 3
     dropout: float = 0.5
-    trunk: str = "shared"  # "shared" | "separate"
+    trunk: str = "separate"  # "separate" | "shared"
 
     def per_trunk(self, values: tuple[int, ...], name: str) -> tuple[int, ...]:
         n = 1 if self.trunk == "shared" else len(HEADS)
         if len(values) == 1:
             return tuple(values) * n
         if len(values) != n:
-            raise ValueError(f"{name}: give one value or {n} (hs, tp, direction) for a {self.trunk} trunk")
+            if n == 1:
+                raise ValueError(f"{name}: a shared trunk takes one value, not {len(values)}")
+            raise ValueError(f"{name}: separate trunks take one value or {n} (hs, tp, direction), not {len(values)}")
         return tuple(values)
 
     def to_dict(self) -> dict:

@@ -117,6 +117,12 @@ def test_contract_violations_name_the_problem(tmp):
         data.load(tmp / "nochan.parquet")
 
 
+def test_per_trunk_depths_must_match_the_trunks(table, tmp, capsys):
+    rc = cli.main(["--data", str(table[0]), "--out", str(tmp / "x.onnx"), "--trunk", "shared", "--blocks", "4,3,2"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "--blocks: a shared trunk takes one value, not 3" in err
+
+
 def test_cli_reports_a_bad_file_in_one_line(tmp, capsys):
     rc = cli.main(["--data", str(tmp / "missing.parquet"), "--out", str(tmp / "x.onnx")])
     err = capsys.readouterr().err.strip().splitlines()
@@ -274,7 +280,8 @@ def test_same_seed_same_model_other_seed_other_model(tmp, table, trained):
 def test_empty_test_split_gives_random_parity_windows(tmp):
     path = tmp / "notest.parquet"
     synthetic.write(path, cases=30, window_samples=N, seed=8, split_fractions=(0.8, 0.2, 0.0))
-    out, report, _ = train(tmp, path, "notest.onnx", "--epochs", "1")
+    out, report, _ = train(tmp, path, "notest.onnx", "--epochs", "1", "--trunk", "shared")
+    assert report["model"]["architecture"]["trunk"] == "shared"
     props = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
     assert json.loads(props["seastate.test_metrics"]) is None
     assert report["parity"]["source"].startswith("seeded random")
