@@ -27,12 +27,12 @@ from seastate_train.fit import FitConfig, Targets, losses, seed_everything  # no
 from seastate_train.model import SeaStateModel, TargetScale, parameter_count  # noqa: E402
 
 DEFAULT_CONFIGS = [
-    "shared16=--filters 16 --blocks 4 --layers 2",
-    "shared32=--filters 32 --blocks 4 --layers 2",
-    "shared32x3=--filters 32 --blocks 4 --layers 3",
-    "shared64=--filters 64 --blocks 4 --layers 2",
-    "separate16=--trunk separate --filters 16 --blocks 4,3,2 --layers 3,5,3",
-    "separate32=--trunk separate --filters 32 --blocks 4,3,2 --layers 3,5,3",
+    "default=",
+    "shared16=--trunk shared --filters 16 --blocks 4 --layers 2",
+    "shared32=--trunk shared --filters 32 --blocks 4 --layers 2",
+    "shared32x3=--trunk shared --filters 32 --blocks 4 --layers 3",
+    "shared64=--trunk shared --filters 64 --blocks 4 --layers 2",
+    "separate32=--filters 32",
 ]
 
 

@@ -47,7 +47,8 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--patience", type=int, default=10, help="epochs without a better validation loss before stopping (default 10)")
     g.add_argument("--seed", type=int, default=0, help="seed of weights, shuffling and held-out validation (default 0)")
     g.add_argument("--device", default="auto", help="auto (cuda when present, else cpu), cpu, cuda, cuda:1 ...")
-    g.add_argument("--threads", type=int, default=0, help="CPU threads for torch (default: torch's choice)")
+    g.add_argument("--threads", type=int, default=1,
+                   help="CPU threads for torch (default 1, the fastest on a busy 2-core machine; 0: one per core)")
     g.add_argument("--time-limit", type=float, default=None, metavar="MINUTES", help="stop after this many minutes (best epoch kept)")
     g.add_argument("--loss-weights", type=float, nargs=4, default=(1.0, 1.0, 1.0, 1.0), metavar=("HS", "TP", "SECTOR", "DIRECTION"),
                    help="weights of the four loss terms (default 1 1 1 1)")

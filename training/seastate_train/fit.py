@@ -39,7 +39,7 @@ class FitConfig:
     w_tp: float = 1.0
     w_sector: float = 1.0
     w_direction: float = 1.0
-    threads: int = 0  # 0: torch's default
+    threads: int = 1  # 0: torch's default (one per core)
     device: str = "auto"
 
     def to_dict(self) -> dict:

@@ -215,10 +215,14 @@ def main(argv=None) -> int:
     p.add_argument("--sample-rate", type=float, default=20.0)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--sea", choices=("regular", "irregular"), default="regular")
+    p.add_argument("--split", default="0.7,0.15,0.15", help="train,validation,test shares of the cases (default 0.7,0.15,0.15)")
     p.add_argument("--sidecar", action="store_true", help="metadata in <out>.json instead of the Parquet file")
     a = p.parse_args(argv)
+    shares = tuple(float(v) for v in a.split.split(","))
+    if len(shares) != 3:
+        p.error("--split takes three shares: train,validation,test")
     write(a.out, a.cases, a.windows_per_case, a.window_samples, a.sample_rate, a.seed,
-          metadata_in="sidecar" if a.sidecar else "parquet", sea=a.sea)
+          split_fractions=shares, metadata_in="sidecar" if a.sidecar else "parquet", sea=a.sea)
     return 0
 
 
