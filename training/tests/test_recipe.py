@@ -123,6 +123,13 @@ def test_per_trunk_depths_must_match_the_trunks(table, tmp, capsys):
     assert rc == 1 and "--blocks: a shared trunk takes one value, not 3" in err
 
 
+@pytest.mark.skipif(torch.cuda.is_available(), reason="a CUDA device is present")
+def test_asking_for_a_missing_gpu_is_one_line(table, tmp, capsys):
+    rc = cli.main(["--data", str(table[0]), "--out", str(tmp / "x.onnx"), "--device", "cuda", "--epochs", "1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and err[-1] == "train.py: --device 'cuda': PyTorch sees no CUDA device here"
+
+
 def test_cli_reports_a_bad_file_in_one_line(tmp, capsys):
     rc = cli.main(["--data", str(tmp / "missing.parquet"), "--out", str(tmp / "x.onnx")])
     err = capsys.readouterr().err.strip().splitlines()
