@@ -87,6 +87,20 @@ fn the_report_recomputes_from_the_messages() {
     // percent (design notes: about 5–6 % mean error).
     let floor = report["floor"]["overall"]["hs"]["mean_abs_pct"].as_f64().unwrap();
     assert!(floor < 15.0 && floor < mean, "{floor} vs {mean}");
+    // The pictures a person looks at, as PNG.
+    for name in [
+        "hs.png",
+        "tp.png",
+        "confusion.png",
+        "hs-error-vs-tp.png",
+        "hs-error-vs-direction.png",
+    ] {
+        let bytes = std::fs::read(report_dir.join(name)).unwrap();
+        assert!(
+            bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.len() > 1000,
+            "{name}"
+        );
+    }
     // Not overwritten without --force.
     let o = seastate(&args);
     assert!(!o.status.success() && stderr(&o).contains("--force"));

@@ -69,6 +69,14 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     std::fs::write(&tmp, serde_json::to_vec_pretty(&body)?)
         .with_context(|| format!("{}: cannot write", tmp.display()))?;
     std::fs::rename(&tmp, &json).with_context(|| format!("{}: cannot write", json.display()))?;
+    if let Some(sec) = &r.overall.sector {
+        for (name, png) in seastate::evaluate::plots::all(&pairs, &sec.confusion) {
+            let p = a.output.join(name);
+            let tmp = p.with_extension("png.tmp");
+            std::fs::write(&tmp, png).with_context(|| format!("{}: cannot write", tmp.display()))?;
+            std::fs::rename(&tmp, &p).with_context(|| format!("{}: cannot write", p.display()))?;
+        }
+    }
     println!("{} pairs ({what}): {}", pairs.len(), summary_line(&r.overall));
     for (state, s) in &r.by_sea_state {
         println!("  sea state {state}: {}", summary_line(s));

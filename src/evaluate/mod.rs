@@ -6,6 +6,7 @@
 
 pub mod floor;
 pub mod output;
+pub mod plots;
 
 use std::collections::BTreeMap;
 
