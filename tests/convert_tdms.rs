@@ -25,31 +25,7 @@ fn lab(name: &str) -> PathBuf {
     repo().join("fixtures/lab/tdms").join(name)
 }
 
-/// Installs the pinned readers once per test run (as `tests/interop.rs` does).
-fn setup() {
-    static DONE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
-    let result = DONE.get_or_init(|| {
-        let o = Command::new("bash")
-            .arg(repo().join("tests/interop/setup.sh"))
-            .output()
-            .unwrap();
-        if o.status.success() {
-            Ok(())
-        } else {
-            Err(String::from_utf8_lossy(&o.stderr).into_owned())
-        }
-    });
-    if let Err(e) = result {
-        panic!("interop setup failed:\n{e}");
-    }
-}
-
-fn python() -> PathBuf {
-    std::env::var_os("SEASTATE_INTEROP_VENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| repo().join("target/interop-venv"))
-        .join("bin/python")
-}
+use common::{interop_python as python, interop_setup as setup};
 
 /// What npTDMS reads from `path`.
 fn nptdms(path: &Path) -> Json {

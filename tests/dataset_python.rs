@@ -16,19 +16,8 @@ fn repo() -> PathBuf {
 
 /// The interop virtualenv (tests/interop/setup.sh, pinned versions) and its Python.
 fn python() -> PathBuf {
-    let o = Command::new("bash")
-        .arg(repo().join("tests/interop/setup.sh"))
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "interop setup failed:\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    std::env::var_os("SEASTATE_INTEROP_VENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| repo().join("target/interop-venv"))
-        .join("bin/python")
+    common::interop_setup();
+    common::interop_python()
 }
 
 #[test]

@@ -13,31 +13,7 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// Installs the pinned readers once per test run (the tests of this file run in parallel).
-fn setup() {
-    static DONE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
-    let result = DONE.get_or_init(|| {
-        let o = Command::new("bash")
-            .arg(repo().join("tests/interop/setup.sh"))
-            .output()
-            .unwrap();
-        if o.status.success() {
-            Ok(())
-        } else {
-            Err(String::from_utf8_lossy(&o.stderr).into_owned())
-        }
-    });
-    if let Err(e) = result {
-        panic!("interop setup failed:\n{e}");
-    }
-}
-
-fn python() -> PathBuf {
-    std::env::var_os("SEASTATE_INTEROP_VENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| repo().join("target/interop-venv"))
-        .join("bin/python")
-}
+use common::{interop_python as python, interop_setup as setup};
 
 /// The files the project writes today; each later stage adds its outputs here.
 fn project_files(dir: &Path) -> Vec<PathBuf> {

@@ -364,3 +364,32 @@ pub fn simulate_cli(dir: &std::path::Path, name: &str, extra: &[&str]) -> std::p
     assert!(o.status.success(), "{}", stderr(&o));
     out
 }
+
+/// Installs the pinned interop readers (tests/interop/setup.sh) once per test binary; panics
+/// with the script's output when it fails.
+pub fn interop_setup() {
+    static DONE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let result = DONE.get_or_init(|| {
+        let o = std::process::Command::new("bash")
+            .arg(repo.join("tests/interop/setup.sh"))
+            .output()
+            .unwrap();
+        if o.status.success() {
+            Ok(())
+        } else {
+            Err(String::from_utf8_lossy(&o.stderr).into_owned())
+        }
+    });
+    if let Err(e) = result {
+        panic!("interop setup failed:\n{e}");
+    }
+}
+
+/// The interop virtualenv's Python.
+pub fn interop_python() -> std::path::PathBuf {
+    std::env::var_os("SEASTATE_INTEROP_VENV")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/interop-venv"))
+        .join("bin/python")
+}
