@@ -87,10 +87,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         fuse: a.fuse,
         writer: WriterOptions::stage("annotate").force(a.force),
     };
-    let jobs = a
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .clamp(1, work.len().max(1));
+    let jobs = super::jobs(a.jobs, work.len());
     let bar = super::progress(work.len() as u64, "annotate");
     if work.len() < 2 {
         bar.finish_and_clear();
@@ -133,15 +130,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
             None => Some(format!("{}: not annotated", work[k].0.display())),
         })
         .collect();
-    for e in &failed {
-        eprintln!("seastate: error: {e}");
-    }
-    if failed.is_empty() {
-        Ok(ExitCode::SUCCESS)
-    } else {
-        eprintln!("seastate: {} of {} files failed", failed.len(), work.len());
-        Ok(ExitCode::from(1))
-    }
+    Ok(super::batch_exit(&failed, work.len(), "files"))
 }
 
 /// One line per file: the last smoothed estimate against the label.

@@ -150,10 +150,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         Some(f) => f.join(format!("{}.mcap", r.id)),
         None => a.output.clone(),
     };
-    let jobs = a
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .clamp(1, runs.len().max(1));
+    let jobs = super::jobs(a.jobs, runs.len());
     let bar = super::progress(runs.len() as u64, "convert");
     if runs.len() < 2 {
         bar.finish_and_clear();

@@ -161,10 +161,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             );
         }
     }
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .clamp(1, work.len().max(1));
+    let jobs = super::jobs(args.jobs, work.len());
     let bar = super::progress(work.len() as u64, "fuse");
     if work.len() < 2 {
         bar.finish_and_clear();
@@ -194,15 +191,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             _ => None,
         })
         .collect();
-    for e in &failed {
-        eprintln!("seastate: error: {e}");
-    }
-    if failed.is_empty() {
-        Ok(ExitCode::SUCCESS)
-    } else {
-        eprintln!("seastate: {} of {} files failed", failed.len(), work.len());
-        Ok(ExitCode::from(1))
-    }
+    Ok(super::batch_exit(&failed, work.len(), "files"))
 }
 
 fn report(input: &Path, s: &FuseSummary) {

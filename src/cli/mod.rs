@@ -69,3 +69,23 @@ pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
     bar.set_message(what.to_string());
     bar
 }
+
+/// Worker threads: the `--jobs` given, else every core, and never more than `work` items.
+pub fn jobs(requested: Option<usize>, work: usize) -> usize {
+    requested
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .clamp(1, work.max(1))
+}
+
+/// Prints each failure and the batch count; exit code 1 when anything failed.
+pub fn batch_exit(failed: &[String], total: usize, what: &str) -> std::process::ExitCode {
+    for e in failed {
+        eprintln!("seastate: error: {e}");
+    }
+    if failed.is_empty() {
+        std::process::ExitCode::SUCCESS
+    } else {
+        eprintln!("seastate: {} of {total} {what} failed", failed.len());
+        std::process::ExitCode::from(1)
+    }
+}
