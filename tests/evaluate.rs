@@ -114,3 +114,101 @@ fn files_without_estimates_are_reported() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("/sea_state/estimate"), "{}", stderr(&o));
 }
+
+/// `evaluate --dataset`: the closed-form model (hs = 4·RMS of the first channel) on a table's
+/// test split; the report's Hs error must be what that formula gives on the table's own samples.
+#[test]
+fn a_dataset_split_is_scored_window_by_window() {
+    use seastate::dataset::table::read_split;
+    let dir = tempfile::tempdir().unwrap();
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models/closed-form.onnx");
+    let mut raws = Vec::new();
+    for (k, (hs, dir_deg)) in [("0.03", "180"), ("0.06", "60")].iter().enumerate() {
+        let raw = dir.path().join(format!("raw{k}.mcap"));
+        let o = seastate(&[
+            "simulate",
+            "--hs",
+            hs,
+            "--tp",
+            "1.1",
+            "--direction",
+            dir_deg,
+            "--duration",
+            "80",
+            "--imu-rate",
+            "20",
+            "--record",
+            "imu",
+            "--seed",
+            &k.to_string(),
+            "-o",
+            s(&raw),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        raws.push(raw);
+    }
+    let table = dir.path().join("t.parquet");
+    let mut args = vec![
+        "dataset",
+        "build",
+        "--fuse",
+        "--split",
+        "0,0,1",
+        "--stride",
+        "20",
+        "-o",
+        s(&table),
+    ];
+    args.extend(raws.iter().map(|p| s(p)));
+    let o = seastate(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let out = dir.path().join("report");
+    let o = seastate(&[
+        "evaluate",
+        "--dataset",
+        s(&table),
+        "--model",
+        s(&model),
+        "-o",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+
+    let w = read_split(&table, "test", &["linear_z", "angular_x", "angular_y"], 800).unwrap();
+    // Two 80-s records, windows of 40 s every 20 s: three each.
+    assert_eq!(w.len(), 6);
+    let abs: Vec<f64> = (0..w.len())
+        .map(|r| {
+            let z = &w.signals[r * 2400..r * 2400 + 800];
+            let rms = (z.iter().map(|&v| f64::from(v) * f64::from(v)).sum::<f64>() / 800.0).sqrt();
+            (100.0 * (4.0 * rms - w.labels[r].hs_m) / w.labels[r].hs_m).abs()
+        })
+        .collect();
+    let mean = abs.iter().sum::<f64>() / abs.len() as f64;
+    let got = report["report"]["overall"]["hs"]["mean_abs_pct"]
+        .as_f64()
+        .unwrap();
+    // f32 arithmetic in the model against f64 here: 1e-5 relative on each estimate.
+    assert!((got - mean).abs() < 1e-3 * mean.max(1.0), "{got} against {mean}");
+    assert_eq!(report["speed"]["windows"], 6);
+    assert_eq!(report["split"], "test");
+
+    // A split with no rows is one clear line.
+    let o = seastate(&[
+        "evaluate",
+        "--dataset",
+        s(&table),
+        "--split",
+        "train",
+        "--model",
+        s(&model),
+        "-o",
+        s(&out),
+        "--force",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("no labelled train window"), "{}", stderr(&o));
+}

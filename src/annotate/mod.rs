@@ -6,6 +6,7 @@
 //! over about 20 minutes). [`onnx`] runs the model with ONNX Runtime; [`output`] is the MCAP
 //! adapter.
 
+pub mod model;
 pub mod onnx;
 pub mod output;
 

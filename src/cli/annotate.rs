@@ -4,6 +4,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use anyhow::{bail, Context};
+use seastate::annotate::model::model_bytes;
 use seastate::annotate::onnx::OnnxModel;
 use seastate::annotate::output::{annotate_file, AnnotateOptions, AnnotateSummary};
 use seastate::recording::WriterOptions;
@@ -16,9 +17,10 @@ pub struct Args {
     /// Output: a .mcap file for one input, else a folder (one file per input, same name).
     #[arg(short, long)]
     output: PathBuf,
-    /// The ONNX model (exported by training/train.py).
+    /// The ONNX model (exported by training/train.py); default: the built-in model
+    /// (docs/model-card.md).
     #[arg(long, value_name = "FILE")]
-    model: PathBuf,
+    model: Option<PathBuf>,
     /// Window stride [s].
     #[arg(long, default_value_t = 10.0)]
     stride: f64,
@@ -60,12 +62,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     if !(a.stride > 0.0 && a.horizon > 0.0 && a.batch > 0) {
         bail!("--stride, --horizon and --batch must be positive");
     }
-    let bytes =
-        std::fs::read(&a.model).with_context(|| format!("{}: cannot read the model", a.model.display()))?;
-    let name = a
-        .model
-        .file_name()
-        .map_or_else(|| "model".into(), |n| n.to_string_lossy().into_owned());
+    let (bytes, name) = model_bytes(a.model.as_deref())?;
     // Load once up front so a bad model or a missing runtime is one clear line before any work.
     let first = OnnxModel::from_bytes(&bytes, &name, 1)?;
     let work = targets(a)?;

@@ -2,19 +2,34 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context};
+use seastate::annotate::model::model_bytes;
+use seastate::annotate::onnx::OnnxModel;
+use seastate::evaluate::dataset::dataset_pairs;
 use seastate::evaluate::output::{recording_pairs, Skipped};
-use seastate::evaluate::{report, summary_line};
+use seastate::evaluate::{report, summary_line, Pair};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Annotated recordings (`/sea_state/estimate` and `/sea_state/truth`).
-    #[arg(required = true)]
+    #[arg(required_unless_present = "dataset", conflicts_with = "dataset")]
     inputs: Vec<PathBuf>,
+    /// Score a model on a dataset table's split instead (the windows as training saw them).
+    #[arg(long, value_name = "PARQUET")]
+    dataset: Option<PathBuf>,
+    /// The split scored with --dataset: test, validation or train.
+    #[arg(long, default_value = "test", requires = "dataset")]
+    split: String,
+    /// The model scored with --dataset; default: the built-in one.
+    #[arg(long, value_name = "FILE", requires = "dataset")]
+    model: Option<PathBuf>,
+    /// Windows per inference call with --dataset.
+    #[arg(long, default_value_t = 64)]
+    batch: usize,
     /// Folder for report.json and the plots.
     #[arg(short, long)]
     output: PathBuf,
     /// Score the smoothed estimates (`/sea_state/estimate_smoothed`) instead of the per-window ones.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "dataset")]
     smoothed: bool,
     /// Replace an existing report.
     #[arg(long)]
@@ -23,6 +38,9 @@ pub struct Args {
 
 /// Scores every input's estimates against its labels; writes report.json and the plots.
 pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
+    if let Some(table) = &a.dataset {
+        return run_dataset(a, table);
+    }
     let mut pairs = Vec::new();
     let mut floor = Vec::new();
     let mut skipped = Skipped::default();
@@ -50,45 +68,8 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     } else {
         "per-window estimates"
     };
-    let r = report(what, &pairs);
-    std::fs::create_dir_all(&a.output).with_context(|| format!("{}: cannot create", a.output.display()))?;
-    let json = a.output.join("report.json");
-    if json.exists() && !a.force {
-        bail!("{}: already exists (use --force to overwrite)", json.display());
-    }
-    let floor_report = (!floor.is_empty()).then(|| {
-        report(
-            "Hs, Tp from the true wave elevation over the same windows",
-            &floor,
-        )
-    });
-    let body = serde_json::json!({
-        "report": r, "floor": floor_report, "skipped": skipped, "files": a.inputs.len(), "failed": failed
-    });
-    let tmp = json.with_extension("json.tmp");
-    std::fs::write(&tmp, serde_json::to_vec_pretty(&body)?)
-        .with_context(|| format!("{}: cannot write", tmp.display()))?;
-    std::fs::rename(&tmp, &json).with_context(|| format!("{}: cannot write", json.display()))?;
-    if let Some(sec) = &r.overall.sector {
-        for (name, png) in seastate::evaluate::plots::all(&pairs, &sec.confusion) {
-            let p = a.output.join(name);
-            let tmp = p.with_extension("png.tmp");
-            std::fs::write(&tmp, png).with_context(|| format!("{}: cannot write", tmp.display()))?;
-            std::fs::rename(&tmp, &p).with_context(|| format!("{}: cannot write", p.display()))?;
-        }
-    }
-    println!("{} pairs ({what}): {}", pairs.len(), summary_line(&r.overall));
-    for (state, s) in &r.by_sea_state {
-        println!("  sea state {state}: {}", summary_line(s));
-    }
-    if let Some(f) = &floor_report {
-        let mut s = f.overall.clone();
-        s.sector = None;
-        println!(
-            "floor (from the true wave elevation over the same windows): {}",
-            summary_line(&s)
-        );
-    }
+    let extra = serde_json::json!({"skipped": skipped, "files": a.inputs.len(), "failed": failed});
+    write_report(a, what, &pairs, &floor, extra)?;
     if skipped.no_label + skipped.label_changes_in_window > 0 {
         eprintln!(
             "seastate: warning: {} estimates without a label, {} across a label change, left out",
@@ -100,4 +81,83 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// `--dataset`: the model on a table's split.
+fn run_dataset(a: &Args, table: &std::path::Path) -> anyhow::Result<ExitCode> {
+    if a.batch == 0 {
+        bail!("--batch must be positive");
+    }
+    let json = a.output.join("report.json");
+    if json.exists() && !a.force {
+        bail!("{}: already exists (use --force to overwrite)", json.display());
+    }
+    let (bytes, name) = model_bytes(a.model.as_deref())?;
+    let mut model = OnnxModel::from_bytes(&bytes, &name, 1)?;
+    let score = dataset_pairs(table, &a.split, &mut model, a.batch)?;
+    let n = score.pairs.len();
+    let what = format!("{name} on the {} split of {}", a.split, table.display());
+    let speed = serde_json::json!({
+        "windows": n,
+        "inference_s": score.inference_s,
+        "windows_per_s": n as f64 / score.inference_s,
+        "threads": 1,
+        "batch": a.batch,
+    });
+    let extra = serde_json::json!({"dataset": table, "split": a.split, "model": name, "model_sha256": model.card.sha256, "speed": speed});
+    write_report(a, &what, &score.pairs, &[], extra)?;
+    println!(
+        "inference: {n} windows in {:.2} s on one thread ({:.0} windows/s)",
+        score.inference_s,
+        n as f64 / score.inference_s
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Writes report.json (the scores, the floor when there is one, and `extra`) and the plots,
+/// each atomically; prints the summary.
+fn write_report(
+    a: &Args,
+    what: &str,
+    pairs: &[Pair],
+    floor: &[Pair],
+    extra: serde_json::Value,
+) -> anyhow::Result<()> {
+    let r = report(what, pairs);
+    std::fs::create_dir_all(&a.output).with_context(|| format!("{}: cannot create", a.output.display()))?;
+    let json = a.output.join("report.json");
+    if json.exists() && !a.force {
+        bail!("{}: already exists (use --force to overwrite)", json.display());
+    }
+    let floor_report = (!floor.is_empty())
+        .then(|| report("Hs, Tp from the true wave elevation over the same windows", floor));
+    let mut body = serde_json::json!({"report": r, "floor": floor_report});
+    if let (Some(b), serde_json::Value::Object(e)) = (body.as_object_mut(), extra) {
+        b.extend(e);
+    }
+    let tmp = json.with_extension("json.tmp");
+    std::fs::write(&tmp, serde_json::to_vec_pretty(&body)?)
+        .with_context(|| format!("{}: cannot write", tmp.display()))?;
+    std::fs::rename(&tmp, &json).with_context(|| format!("{}: cannot write", json.display()))?;
+    if let Some(sec) = &r.overall.sector {
+        for (name, png) in seastate::evaluate::plots::all(pairs, &sec.confusion) {
+            let p = a.output.join(name);
+            let tmp = p.with_extension("png.tmp");
+            std::fs::write(&tmp, png).with_context(|| format!("{}: cannot write", tmp.display()))?;
+            std::fs::rename(&tmp, &p).with_context(|| format!("{}: cannot write", p.display()))?;
+        }
+    }
+    println!("{} pairs ({what}): {}", pairs.len(), summary_line(&r.overall));
+    for (state, s) in &r.by_sea_state {
+        println!("  sea state {state}: {}", summary_line(s));
+    }
+    if let Some(f) = floor_report {
+        let mut s = f.overall.clone();
+        s.sector = None;
+        println!(
+            "floor (from the true wave elevation over the same windows): {}",
+            summary_line(&s)
+        );
+    }
+    Ok(())
 }

@@ -3,10 +3,12 @@
 mod annotate;
 mod convert;
 mod dataset;
+mod demo;
 mod evaluate;
 mod export;
 mod fuse;
 mod inspect;
+mod model;
 mod simulate;
 
 use std::process::ExitCode;
@@ -23,6 +25,9 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The whole pipeline on built-in defaults: simulate a few sea states, fuse, annotate with
+    /// the built-in model, print truth against estimate.
+    Demo(Box<demo::Args>),
     /// Show what recordings hold: per topic the schema, count, rate, time span and values;
     /// attachments and metadata.
     Inspect(inspect::Args),
@@ -41,12 +46,16 @@ enum Command {
     Fuse(Box<fuse::Args>),
     /// Datasets for training: build a Parquet table of labelled windows, check it, curate more.
     Dataset(Box<dataset::Args>),
+    /// Inspect an ONNX model's card, or check it against its training framework's outputs.
+    Model(model::Args),
 }
 
 /// Parses the command line and runs the chosen subcommand.
 pub fn run() -> anyhow::Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Demo(args) => demo::run(&args),
+        Command::Model(args) => model::run(&args),
         Command::Inspect(args) => inspect::run(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::Fuse(args) => fuse::run(&args),

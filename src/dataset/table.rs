@@ -536,3 +536,101 @@ pub fn table_stats(path: &Path) -> Result<TableStats, DatasetError> {
         sha256_matches,
     })
 }
+
+/// The label columns of one row.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RowLabel {
+    pub hs_m: f64,
+    pub tp_s: f64,
+    pub direction_deg: f64,
+    pub sector: u8,
+    pub sea_state: Option<u8>,
+}
+
+/// Labelled windows of one split, as `evaluate --dataset` scores them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SplitWindows {
+    pub window_ids: Vec<String>,
+    pub labels: Vec<RowLabel>,
+    /// The channels read, in the order asked for.
+    pub channels: Vec<String>,
+    pub window_samples: usize,
+    /// Laid out [window][channel][sample].
+    pub signals: Vec<f32>,
+    /// The table's `seastate.dataset` metadata.
+    pub metadata: Option<serde_json::Value>,
+}
+
+impl SplitWindows {
+    pub fn len(&self) -> usize {
+        self.labels.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.labels.is_empty()
+    }
+}
+
+/// Reads the labelled rows of `split` (train, validation or test) with the signal columns
+/// `channels`; every window must have `window_samples` samples per channel.
+pub fn read_split(
+    path: &Path,
+    split: &str,
+    channels: &[&str],
+    window_samples: usize,
+) -> Result<SplitWindows, DatasetError> {
+    let (df, metadata) = read_table(path)?;
+    let ids = strings(&df, path, "window_id")?;
+    let splits = strings(&df, path, "split")?;
+    let hs = floats(&df, path, "hs_m")?;
+    let tp = floats(&df, path, "tp_s")?;
+    let dir = floats(&df, path, "direction_deg")?;
+    let sector = bytes(&df, path, "sector")?;
+    let sea_state = bytes(&df, path, "sea_state")?;
+    let signals = channels
+        .iter()
+        .map(|c| lists(&df, path, c))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut out = SplitWindows {
+        window_ids: Vec::new(),
+        labels: Vec::new(),
+        channels: channels.iter().map(|c| c.to_string()).collect(),
+        window_samples,
+        signals: Vec::new(),
+        metadata,
+    };
+    for r in 0..df.height() {
+        if splits[r].as_deref() != Some(split) {
+            continue;
+        }
+        let id = ids[r].clone().unwrap_or_default();
+        let (Some(hs_m), Some(tp_s), Some(sector)) = (hs[r], tp[r], sector[r]) else {
+            continue;
+        };
+        let label = RowLabel {
+            hs_m,
+            tp_s,
+            direction_deg: dir[r].unwrap_or(f64::NAN),
+            sector,
+            sea_state: sea_state[r],
+        };
+        for (c, col) in channels.iter().zip(&signals) {
+            let s = col[r]
+                .as_ref()
+                .ok_or_else(|| DatasetError::table(path, format!("row {r} ({id}): column {c} is null")))?;
+            if s.len() != window_samples {
+                return Err(DatasetError::table(
+                    path,
+                    format!(
+                        "row {r} ({id}): column {c} has {} samples, the model wants {window_samples}",
+                        s.len()
+                    ),
+                ));
+            }
+            out.signals.extend_from_slice(s);
+        }
+        out.window_ids.push(id);
+        out.labels.push(label);
+    }
+    Ok(out)
+}

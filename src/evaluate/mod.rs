@@ -4,6 +4,7 @@
 //! sea state. The pure core takes (estimate, label) pairs; [`output`] gathers them from annotated
 //! recordings.
 
+pub mod dataset;
 pub mod floor;
 pub mod output;
 pub mod plots;

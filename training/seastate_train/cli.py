@@ -45,6 +45,10 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--batch", type=int, default=64, help="batch size (default 64)")
     g.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (default 1e-3)")
     g.add_argument("--patience", type=int, default=10, help="epochs without a better validation loss before stopping (default 10)")
+    g.add_argument("--lr-decay", type=float, default=0.5,
+                   help="learning rate times this after --lr-patience epochs without a better validation loss (default 0.5; 1: constant)")
+    g.add_argument("--lr-patience", type=int, default=3, help="epochs without improvement before the learning rate decays (default 3)")
+    g.add_argument("--min-lr", type=float, default=1e-5, help="the learning rate decays no further (default 1e-5)")
     g.add_argument("--seed", type=int, default=0, help="seed of weights, shuffling and held-out validation (default 0)")
     g.add_argument("--device", default="auto", help="auto (cuda when present, else cpu), cpu, cuda, cuda:1 ...")
     g.add_argument("--threads", type=int, default=1,
@@ -137,6 +141,7 @@ def run(args: argparse.Namespace):
         raise ValueError(f"{max(cfg.blocks)} blocks pool a window to nothing: {ds.window_samples} samples < {model.net.min_length()}")
     n_params = parameter_count(model)
     fcfg = FitConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, patience=args.patience, seed=args.seed,
+                     lr_decay=args.lr_decay, lr_patience=args.lr_patience, min_lr=args.min_lr,
                      w_hs=args.loss_weights[0], w_tp=args.loss_weights[1], w_sector=args.loss_weights[2],
                      w_direction=args.loss_weights[3], threads=args.threads, device=args.device)
     log(f"model: {cfg.trunk} trunk, {cfg.filters} filters, kernel {cfg.kernel}, blocks {list(cfg.blocks)}, "
@@ -233,8 +238,10 @@ def run(args: argparse.Namespace):
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    if args.epochs < 1 or args.batch < 1 or args.patience < 1 or args.filters < 1:
-        parser().error("--epochs, --batch, --patience and --filters must be >= 1")
+    if args.epochs < 1 or args.batch < 1 or args.patience < 1 or args.filters < 1 or args.lr_patience < 1:
+        parser().error("--epochs, --batch, --patience, --lr-patience and --filters must be >= 1")
+    if not (0.0 < args.lr_decay <= 1.0) or not (args.min_lr > 0.0):
+        parser().error("--lr-decay must be in (0, 1] and --min-lr positive")
     from .export import ParityError
 
     try:

@@ -33,6 +33,11 @@ class FitConfig:
     batch: int = 64
     lr: float = 1e-3
     patience: int = 10
+    # Learning rate times lr_decay after lr_patience epochs without a better validation loss,
+    # down to min_lr (reduce-on-plateau); lr_decay 1 keeps it constant.
+    lr_decay: float = 0.5
+    lr_patience: int = 3
+    min_lr: float = 1e-5
     min_delta: float = 0.0
     seed: int = 0
     w_hs: float = 1.0
@@ -142,6 +147,8 @@ def fit(model: SeaStateModel, train: Split, validation: Split, cfg: FitConfig, l
         raise ValueError("early stopping needs validation rows")
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     gen = torch.Generator().manual_seed(cfg.seed)
+    lr = cfg.lr
+    since_decay = 0
 
     best = math.inf
     best_epoch = 0
@@ -166,15 +173,23 @@ def fit(model: SeaStateModel, train: Split, validation: Split, cfg: FitConfig, l
         val = evaluate_loss(model, va, cfg)
         epochs_done = epoch
         row = {"epoch": epoch, "train_loss": run / max(seen, 1), "validation_loss": val["total"],
-               "validation": val, "seconds": time.perf_counter() - te}
+               "validation": val, "lr": lr, "seconds": time.perf_counter() - te}
         history.append(row)
         improved = val["total"] < best - cfg.min_delta
         if improved:
             best, best_epoch = val["total"], epoch
             best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+            since_decay = 0
+        else:
+            since_decay += 1
         log(f"epoch {epoch:3d}  train {row['train_loss']:.4f}  validation {val['total']:.4f}"
             f"  (hs {val['hs']:.4f} tp {val['tp']:.4f} sector {val['sector']:.4f} dir {val['direction']:.4f})"
-            f"  {row['seconds']:.1f} s{'  *' if improved else ''}")
+            f"  lr {lr:.2g}  {row['seconds']:.1f} s{'  *' if improved else ''}")
+        if since_decay >= cfg.lr_patience and lr * cfg.lr_decay >= cfg.min_lr and cfg.lr_decay < 1.0:
+            lr *= cfg.lr_decay
+            for g in opt.param_groups:
+                g["lr"] = lr
+            since_decay = 0
         if epoch - best_epoch >= cfg.patience:
             stopped = "early stopping"
             break

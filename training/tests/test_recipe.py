@@ -274,6 +274,17 @@ def test_early_stopping_stops_and_keeps_the_best_epoch(table):
     assert again == pytest.approx(best, rel=1e-6)
 
 
+def test_learning_rate_halves_on_a_plateau_down_to_its_floor(table):
+    ds = data.load(table[0])
+    seed_everything(0)
+    model = small_model(ds)
+    # min_delta so large that only the first epoch counts as an improvement: every 2 epochs
+    # without one halve the rate, until the next halving would go below min_lr.
+    cfg = FitConfig(epochs=9, patience=100, lr=1e-3, min_delta=1e9, lr_patience=2, min_lr=1e-4, threads=1)
+    r = fit(model, ds.splits["train"], ds.splits["validation"], cfg, log=lambda m: None)
+    assert [h["lr"] for h in r.history] == pytest.approx([1e-3, 1e-3, 1e-3, 5e-4, 5e-4, 2.5e-4, 2.5e-4, 1.25e-4, 1.25e-4])
+
+
 def test_same_seed_same_model_other_seed_other_model(tmp, table, trained):
     parquet, _ = table
     first, report, _ = trained

@@ -1,0 +1,194 @@
+//! Which model annotate runs: a file, or the default one built into the binary; and the parity
+//! check of an exported model against the outputs its training framework wrote for it
+//! (`<model>.parity.json`, training/seastate_train/export.py).
+
+use std::borrow::Cow;
+use std::path::Path;
+
+use serde::Deserialize;
+
+use super::onnx::OnnxModel;
+use super::AnnotateError;
+
+/// The default model: trained by `training/train.py` on the `realistic` campaign (model card:
+/// docs/model-card.md).
+pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../models/default.onnx");
+
+/// The name annotate reports for the default model.
+pub const DEFAULT_MODEL_NAME: &str = "default (models/default.onnx, built in)";
+
+/// The bytes and display name of `path`, or of the built-in default when `path` is `None`.
+pub fn model_bytes(path: Option<&Path>) -> Result<(Cow<'static, [u8]>, String), AnnotateError> {
+    match path {
+        None => Ok((Cow::Borrowed(DEFAULT_MODEL), DEFAULT_MODEL_NAME.to_string())),
+        Some(p) => {
+            let name = p.display().to_string();
+            let bytes = std::fs::read(p).map_err(|e| AnnotateError::Model {
+                model: name.clone(),
+                problem: format!("cannot read it: {e}"),
+            })?;
+            Ok((Cow::Owned(bytes), name))
+        }
+    }
+}
+
+/// A parity file: inputs and the training framework's outputs on them.
+#[derive(Debug, Clone, Deserialize)]
+pub struct ParityFile {
+    pub format_version: u32,
+    pub model_sha256: String,
+    pub tolerance: f64,
+    #[serde(default)]
+    pub source: String,
+    pub input_shape: Vec<usize>,
+    pub input: Vec<f64>,
+    pub outputs: ParityOutputs,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct ParityOutputs {
+    pub hs: ParityTensor,
+    pub tp: ParityTensor,
+    pub sector_probabilities: ParityTensor,
+    #[serde(default)]
+    pub direction_sincos: Option<ParityTensor>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct ParityTensor {
+    pub shape: Vec<usize>,
+    pub values: Vec<f64>,
+}
+
+/// The largest difference per output between ONNX Runtime and the framework.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParityReport {
+    pub windows: usize,
+    pub tolerance: f64,
+    /// (output, largest |ONNX Runtime − framework|).
+    pub max_abs_diff: Vec<(&'static str, f64)>,
+}
+
+impl ParityReport {
+    pub fn worst(&self) -> f64 {
+        self.max_abs_diff.iter().map(|(_, d)| *d).fold(0.0, f64::max)
+    }
+
+    pub fn passed(&self) -> bool {
+        self.worst() <= self.tolerance
+    }
+}
+
+impl ParityFile {
+    /// Parses a parity file; the error says what is wrong with it.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let p: Self = serde_json::from_str(text).map_err(|e| format!("not a parity file: {e}"))?;
+        if p.format_version != 1 {
+            return Err(format!("format_version {} is not 1", p.format_version));
+        }
+        let n: usize = p.input_shape.iter().product();
+        if p.input_shape.len() != 3 || n != p.input.len() {
+            return Err(format!(
+                "input_shape {:?} does not hold the {} input values",
+                p.input_shape,
+                p.input.len()
+            ));
+        }
+        if p.tolerance.is_nan() || p.tolerance <= 0.0 {
+            return Err(format!("tolerance {} is not positive", p.tolerance));
+        }
+        Ok(p)
+    }
+}
+
+/// Runs the parity inputs through `model` and compares every output with the framework's.
+/// The input values are float32 written as exact decimals, so the cast gives the same bits.
+pub fn check_parity(model: &mut OnnxModel, parity: &ParityFile) -> Result<ParityReport, AnnotateError> {
+    let [batch, c, n] = [
+        parity.input_shape[0],
+        parity.input_shape[1],
+        parity.input_shape[2],
+    ];
+    let name = model.card.name.clone();
+    let bad = |problem: String| AnnotateError::Model {
+        model: name.clone(),
+        problem,
+    };
+    if (c, n) != (model.card.channels.len(), model.card.window_samples) {
+        return Err(bad(format!(
+            "the parity file's windows are {c} × {n}, the model's {} × {}",
+            model.card.channels.len(),
+            model.card.window_samples
+        )));
+    }
+    let x: Vec<f32> = parity.input.iter().map(|&v| v as f32).collect();
+    let got = model.infer(x, batch)?;
+    let o = &parity.outputs;
+    let mut diffs = Vec::new();
+    let mut compare =
+        |key: &'static str, want: &ParityTensor, per: usize, pick: &dyn Fn(usize, usize) -> f64| {
+            if want.values.len() != batch * per {
+                return Err(bad(format!(
+                    "parity output {key:?} has {} values, expected {batch} × {per}",
+                    want.values.len()
+                )));
+            }
+            let worst = (0..batch)
+                .flat_map(|b| (0..per).map(move |k| (b, k)))
+                .map(|(b, k)| (pick(b, k) - want.values[b * per + k]).abs())
+                .fold(0.0, f64::max);
+            diffs.push((key, worst));
+            Ok(())
+        };
+    compare("hs", &o.hs, 1, &|b, _| got[b].hs)?;
+    compare("tp", &o.tp, 1, &|b, _| got[b].tp)?;
+    compare("sector_probabilities", &o.sector_probabilities, 12, &|b, k| {
+        got[b].probabilities[k]
+    })?;
+    if let Some(d) = &o.direction_sincos {
+        if got.iter().any(|g| g.direction_sincos.is_none()) {
+            return Err(bad(
+                "the parity file has direction_sincos; the model does not".into()
+            ));
+        }
+        compare("direction_sincos", d, 2, &|b, k| {
+            got[b].direction_sincos.expect("checked above")[k]
+        })?;
+    }
+    Ok(ParityReport {
+        windows: batch,
+        tolerance: parity.tolerance,
+        max_abs_diff: diffs,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parity_files_with_inconsistent_shapes_are_refused() {
+        let ok = r#"{"format_version":1,"model_sha256":"x","tolerance":1e-4,"input_shape":[1,1,2],
+            "input":[0.5,1.0],"outputs":{"hs":{"shape":[1],"values":[0.1]},"tp":{"shape":[1],"values":[1.0]},
+            "sector_probabilities":{"shape":[1,12],"values":[0,0,0,0,0,0,0,0,0,0,0,1]}}}"#;
+        assert!(ParityFile::parse(ok).is_ok());
+        let short = ok.replace("[0.5,1.0]", "[0.5]");
+        assert!(ParityFile::parse(&short).unwrap_err().contains("input_shape"));
+        let v2 = ok.replace("\"format_version\":1", "\"format_version\":2");
+        assert!(ParityFile::parse(&v2).unwrap_err().contains("format_version"));
+    }
+
+    #[test]
+    fn the_default_model_is_an_onnx_file_with_seastate_metadata() {
+        // ONNX is protobuf; the training recipe writes seastate.* metadata_props keys.
+        assert!(DEFAULT_MODEL.len() > 10_000);
+        let text = String::from_utf8_lossy(DEFAULT_MODEL);
+        for key in [
+            "seastate.window_s",
+            "seastate.sample_rate_hz",
+            "seastate.channels",
+        ] {
+            assert!(text.contains(key), "{key} missing from the default model");
+        }
+    }
+}

@@ -1,0 +1,107 @@
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{bail, Context};
+use seastate::annotate::model::{check_parity, model_bytes, ParityFile};
+use seastate::annotate::onnx::{sha256_hex, OnnxModel};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, clap::Subcommand)]
+enum Command {
+    /// Print a model's card: window, rate, channels, vessel, dataset, code version, test metrics.
+    Show {
+        /// The ONNX model; default: the built-in one.
+        model: Option<PathBuf>,
+        /// One JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run a parity file's inputs through ONNX Runtime and compare with the training
+    /// framework's outputs (exit 1 above the file's tolerance).
+    Check {
+        /// The ONNX model; default: the built-in one.
+        model: Option<PathBuf>,
+        /// The parity file; default: MODEL.parity.json (required for the built-in model).
+        #[arg(long, value_name = "FILE")]
+        parity: Option<PathBuf>,
+    },
+}
+
+pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
+    match &a.command {
+        Command::Show { model, json } => show(model.as_ref(), *json),
+        Command::Check { model, parity } => check(model.as_ref(), parity.as_ref()),
+    }
+}
+
+fn show(path: Option<&PathBuf>, json: bool) -> anyhow::Result<ExitCode> {
+    let (bytes, name) = model_bytes(path.map(PathBuf::as_path))?;
+    let model = OnnxModel::from_bytes(&bytes, &name, 1)?;
+    let c = &model.card;
+    if json {
+        println!("{}", serde_json::to_string_pretty(c)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("model      {}", c.name);
+    println!("sha256     {}", c.sha256);
+    println!("bytes      {}", bytes.len());
+    println!(
+        "input      acceleration [batch, {}, {}] float32: {} at {} Hz over {} s",
+        c.channels.len(),
+        c.window_samples,
+        c.channel_names().join(", "),
+        c.sample_rate_hz,
+        c.window_s
+    );
+    let or_none = |v: &Option<String>| v.clone().unwrap_or_else(|| "(not given)".into());
+    println!("vessel     {}", or_none(&c.vessel));
+    println!("dataset    {}", or_none(&c.dataset_sha256));
+    println!("code       {}", or_none(&c.code_version));
+    if let Some(m) = &c.test_metrics {
+        println!("test       {m}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn check(path: Option<&PathBuf>, parity: Option<&PathBuf>) -> anyhow::Result<ExitCode> {
+    let parity_path = match (parity, path) {
+        (Some(p), _) => p.clone(),
+        (None, Some(m)) => PathBuf::from(format!("{}.parity.json", m.display())),
+        (None, None) => bail!("--parity FILE is needed to check the built-in model (models/default.onnx.parity.json in the source)"),
+    };
+    let text = std::fs::read_to_string(&parity_path)
+        .with_context(|| format!("{}: cannot read the parity file", parity_path.display()))?;
+    let parity = ParityFile::parse(&text).map_err(|e| anyhow::anyhow!("{}: {e}", parity_path.display()))?;
+    let (bytes, name) = model_bytes(path.map(PathBuf::as_path))?;
+    let sha = sha256_hex(&bytes);
+    if sha != parity.model_sha256 {
+        bail!(
+            "{}: written for the model with sha256 {}, not {name} ({sha})",
+            parity_path.display(),
+            parity.model_sha256
+        );
+    }
+    let mut model = OnnxModel::from_bytes(&bytes, &name, 1)?;
+    let report = check_parity(&mut model, &parity)?;
+    for (key, d) in &report.max_abs_diff {
+        println!("{key:<22} max |onnxruntime - framework| = {d:.3e}");
+    }
+    let verdict = if report.passed() { "passed" } else { "FAILED" };
+    println!(
+        "{name}: parity {verdict} on {} windows ({}): worst {:.3e}, tolerance {:e}",
+        report.windows,
+        parity.source,
+        report.worst(),
+        report.tolerance
+    );
+    Ok(if report.passed() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
