@@ -2,6 +2,7 @@
 # Speed and peak memory of the estimator with the built-in model (or MODEL):
 #
 #   bash benches/annotate.sh [TABLE.parquet] [MODEL.onnx]
+#   SEASTATE_BIN=path/to/seastate bash benches/annotate.sh ...   (skip the build)
 #
 # 1. Inference alone: `evaluate --dataset` on the table's test split (one ONNX Runtime thread,
 #    batches of 64); windows per second from its report.json (table reading not counted).
@@ -13,8 +14,12 @@ set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 REPO="$(cd "$HERE/.." && pwd)"
 cd "$REPO"
-cargo build --release --quiet
-BIN="$REPO/target/release/seastate"
+# SEASTATE_BIN: an already built binary (default: build the release one).
+BIN="${SEASTATE_BIN:-}"
+if [[ -z "$BIN" ]]; then
+  cargo build --release --quiet
+  BIN="$REPO/target/release/seastate"
+fi
 WORK="$REPO/target/bench-annotate"
 mkdir -p "$WORK"
 TABLE="${1:-}"

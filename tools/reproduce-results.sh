@@ -44,7 +44,7 @@ PYEOF
   thesis-irregular|thesis-irregular-noisy)
     # One 40-s window per case, fused in memory (no fused copies on disk).
     "$BIN" dataset build "$work/sim" --fuse -o "$work/data.parquet"
-    "$PY" training/train.py --data "$work/data.parquet" --out "$work/model.onnx" --time-limit 45
+    "$PY" training/train.py --data "$work/data.parquet" --out "$work/model.onnx" --time-limit 35
     "$BIN" evaluate --dataset "$work/data.parquet" --model "$work/model.onnx" -o "$work/eval-test"
     ;;
   *) echo "unknown protocol $protocol" >&2; exit 2 ;;

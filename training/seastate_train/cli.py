@@ -67,7 +67,7 @@ def parser() -> argparse.ArgumentParser:
     m.add_argument("--layers", type=ints, default=None,
                    help="convolutions per block, as --blocks "
                         f"(default {','.join(map(str, DEFAULT_DEPTH['separate'][1]))} separate, {DEFAULT_DEPTH['shared'][1][0]} shared)")
-    m.add_argument("--dropout", type=float, default=0.5, help="dropout before the heads (default 0.5)")
+    m.add_argument("--dropout", type=float, default=0.1, help="dropout before the heads (default 0.1; the thesis used 0.5)")
     m.add_argument("--trunk", choices=("shared", "separate"), default="separate",
                    help="one trunk per quantity (Hs, Tp, direction) as the thesis' parallel networks, or one for every head (default separate)")
     p.add_argument("--vessel", default=VESSEL, help=f"vessel named in the model metadata (default {VESSEL!r})")

@@ -35,7 +35,7 @@ class ModelConfig:
     blocks: tuple[int, ...] = (4, 3, 2)  # one value, or one per trunk (hs, tp, direction) when separate
     layers: tuple[int, ...] = (3, 5, 3)
     pool: int = 3
-    dropout: float = 0.5
+    dropout: float = 0.1
     trunk: str = "separate"  # "separate" | "shared"
 
     def per_trunk(self, values: tuple[int, ...], name: str) -> tuple[int, ...]:
