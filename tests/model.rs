@@ -10,8 +10,9 @@ use std::path::{Path, PathBuf};
 use common::{seastate, stderr};
 use seastate::annotate::model::{check_parity, ParityFile, DEFAULT_MODEL, DEFAULT_MODEL_NAME};
 use seastate::annotate::onnx::{sha256_hex, OnnxModel};
-use seastate::annotate::output::{annotate_file, AnnotateOptions};
 use seastate::fuse::output::{fuse_file, FuseFileOptions};
+use seastate::messages::SeaStateEstimate;
+use seastate::recording::Recording;
 
 fn repo(p: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
@@ -140,17 +141,12 @@ fn annotate_without_a_model_uses_the_built_in_one_and_its_estimates_follow_the_s
         let out = dir.path().join(format!("out{k}.mcap"));
         let o = seastate(&["annotate", s(&fused), "-o", s(&out)]);
         assert!(o.status.success(), "{}", stderr(&o));
-        let mut model = OnnxModel::from_bytes(DEFAULT_MODEL, DEFAULT_MODEL_NAME, 1).unwrap();
-        let opts = AnnotateOptions {
-            stride_s: 10.0,
-            horizon_s: 160.0,
-            batch: 16,
-            fuse: false,
-            writer: seastate::recording::WriterOptions::stage("annotate").force(true),
-        };
-        let summary = annotate_file(&fused, &out, &mut model, &opts).unwrap();
-        assert_eq!(summary.estimates.len(), 13);
-        est.push(summary.smoothed.last().unwrap().clone());
+        // Default stride 10 s; the default 20-minute horizon spans the whole record, so the last
+        // smoothed estimate is the mean of all 13 windows.
+        let rec = Recording::open(&out).unwrap();
+        let read = |topic| rec.read_typed::<SeaStateEstimate>(topic, (None, None)).unwrap();
+        assert_eq!(read("/sea_state/estimate").len(), 13);
+        est.push(read("/sea_state/estimate_smoothed").pop().unwrap().message);
     }
     // The model's own test error is a few per cent per window (docs/model-card.md); averaged
     // over 13 windows of one realisation, 25 % on Hs and 15 % on Tp leave room for the sample

@@ -1,7 +1,5 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 use anyhow::{bail, Context};
 use seastate::annotate::model::model_bytes;
@@ -89,35 +87,23 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     if work.len() < 2 {
         bar.finish_and_clear();
     }
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<AnnotateSummary, String>>>> = Mutex::new(vec![None; work.len()]);
-    let spare = Mutex::new(Some(first));
-    std::thread::scope(|scope| {
-        for _ in 0..jobs {
-            scope.spawn(|| {
-                let taken = spare.lock().expect("no poisoned lock").take();
-                let mut model = match taken.map_or_else(|| OnnxModel::from_bytes(&bytes, &name, 1), Ok) {
-                    Ok(m) => m,
-                    Err(e) => {
-                        bar.suspend(|| eprintln!("seastate: error: {e}"));
-                        return;
-                    }
-                };
-                loop {
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some((input, output)) = work.get(k) else { break };
-                    let r = annotate_file(input, output, &mut model, &opts).map_err(|e| e.to_string());
-                    if let Ok(s) = &r {
-                        bar.suspend(|| report(input, s));
-                    }
-                    results.lock().expect("no poisoned lock")[k] = Some(r);
-                    bar.inc(1);
-                }
-            });
-        }
-    });
+    let results = super::with_models(
+        work.len(),
+        jobs,
+        first,
+        (&bytes, &name),
+        |model, k| {
+            let (input, output) = &work[k];
+            let r = annotate_file(input, output, model, &opts).map_err(|e| e.to_string());
+            if let Ok(s) = &r {
+                bar.suspend(|| report(input, s));
+            }
+            bar.inc(1);
+            r
+        },
+        |e| bar.suspend(|| eprintln!("seastate: error: {e}")),
+    );
     bar.finish_and_clear();
-    let results = results.into_inner().expect("no poisoned lock");
     let failed: Vec<String> = results
         .into_iter()
         .enumerate()

@@ -5,7 +5,6 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Mutex;
 
 use anyhow::Context;
 use seastate::annotate::model::model_bytes;
@@ -87,32 +86,15 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     let model_vessel = super::simulate::load_vessel(None)?;
     let writer = |stage: &str| WriterOptions::stage(stage).force(a.force);
     let bar = super::progress(3 * SEAS.len() as u64, "demo");
-    let results: Mutex<Vec<Option<anyhow::Result<AnnotateSummary>>>> =
-        Mutex::new((0..SEAS.len()).map(|_| None).collect());
-    let spare = Mutex::new(Some(first));
-    let jobs = super::jobs(None, SEAS.len());
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    std::thread::scope(|scope| {
-        for _ in 0..jobs {
-            scope.spawn(|| {
-                let taken = spare.lock().expect("no poisoned lock").take();
-                let mut model = taken.map_or_else(|| OnnxModel::from_bytes(&bytes, &name, 1), Ok);
-                loop {
-                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    if k >= SEAS.len() {
-                        break;
-                    }
-                    let r = match &mut model {
-                        Ok(m) => one_case(a, k, &dirs, m, &model_vessel, &writer, &|| bar.inc(1)),
-                        Err(e) => Err(anyhow::anyhow!("{e}")),
-                    };
-                    results.lock().expect("no poisoned lock")[k] = Some(r);
-                }
-            });
-        }
-    });
+    let results = super::with_models(
+        SEAS.len(),
+        super::jobs(None, SEAS.len()),
+        first,
+        (&bytes, &name),
+        |model, k| one_case(a, k, &dirs, model, &model_vessel, &writer, &|| bar.inc(1)),
+        |e| bar.suspend(|| eprintln!("seastate: error: {e}")),
+    );
     bar.finish_and_clear();
-    let results = results.into_inner().expect("no poisoned lock");
     println!(
         "model: {name}; {} s records, estimate smoothed over the whole record",
         a.duration

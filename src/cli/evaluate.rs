@@ -38,6 +38,11 @@ pub struct Args {
 
 /// Scores every input's estimates against its labels; writes report.json and the plots.
 pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
+    // Refused before any work, on either path.
+    let json = a.output.join("report.json");
+    if json.exists() && !a.force {
+        bail!("{}: already exists (use --force to overwrite)", json.display());
+    }
     if let Some(table) = &a.dataset {
         return run_dataset(a, table);
     }
@@ -88,10 +93,6 @@ fn run_dataset(a: &Args, table: &std::path::Path) -> anyhow::Result<ExitCode> {
     if a.batch == 0 {
         bail!("--batch must be positive");
     }
-    let json = a.output.join("report.json");
-    if json.exists() && !a.force {
-        bail!("{}: already exists (use --force to overwrite)", json.display());
-    }
     let (bytes, name) = model_bytes(a.model.as_deref())?;
     let mut model = OnnxModel::from_bytes(&bytes, &name, 1)?;
     let score = dataset_pairs(table, &a.split, &mut model, a.batch)?;
@@ -126,9 +127,6 @@ fn write_report(
     let r = report(what, pairs);
     std::fs::create_dir_all(&a.output).with_context(|| format!("{}: cannot create", a.output.display()))?;
     let json = a.output.join("report.json");
-    if json.exists() && !a.force {
-        bail!("{}: already exists (use --force to overwrite)", json.display());
-    }
     let floor_report = (!floor.is_empty())
         .then(|| report("Hs, Tp from the true wave elevation over the same windows", floor));
     let mut body = serde_json::json!({"report": r, "floor": floor_report});

@@ -98,3 +98,45 @@ pub fn batch_exit(failed: &[String], total: usize, what: &str) -> std::process::
         std::process::ExitCode::from(1)
     }
 }
+
+/// Runs `work(model, k)` for every k in 0..`n` on `jobs` workers, each with its own ONNX Runtime
+/// session: `first` (loaded up front, so a bad model is one line before any work) goes to one
+/// worker, the others load `bytes`. A worker whose model does not load reports it through
+/// `load_failed` and leaves its items to the others; items no worker reached stay `None`.
+pub fn with_models<T: Send>(
+    n: usize,
+    jobs: usize,
+    first: seastate::annotate::onnx::OnnxModel,
+    (bytes, name): (&[u8], &str),
+    work: impl Fn(&mut seastate::annotate::onnx::OnnxModel, usize) -> T + Sync,
+    load_failed: impl Fn(&seastate::annotate::AnnotateError) + Sync,
+) -> Vec<Option<T>> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<T>>> = Mutex::new((0..n).map(|_| None).collect());
+    let spare = Mutex::new(Some(first));
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            scope.spawn(|| {
+                let taken = spare.lock().expect("no poisoned lock").take();
+                let mut model = match taken.map_or_else(
+                    || seastate::annotate::onnx::OnnxModel::from_bytes(bytes, name, 1),
+                    Ok,
+                ) {
+                    Ok(m) => m,
+                    Err(e) => return load_failed(&e),
+                };
+                loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    if k >= n {
+                        break;
+                    }
+                    let r = work(&mut model, k);
+                    results.lock().expect("no poisoned lock")[k] = Some(r);
+                }
+            });
+        }
+    });
+    results.into_inner().expect("no poisoned lock")
+}
