@@ -48,6 +48,8 @@ fn main() {
         record: Record::nothing(),
         initial_offset: [0.0; 6],
         earth_rate_latitude_deg: None,
+        vessel_perturbation: None,
+        interpolation: Default::default(),
     };
     let t0 = Instant::now();
     for _ in 0..cases {

@@ -49,6 +49,8 @@ fn simulated(dir: &Path) -> PathBuf {
         },
         initial_offset: [0.0; 6],
         earth_rate_latitude_deg: None,
+        vessel_perturbation: None,
+        interpolation: Default::default(),
     };
     let p = dir.join("sim.mcap");
     simulate_to_file(&model, &case, &p, &WriterOptions::stage("simulate")).unwrap();

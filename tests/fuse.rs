@@ -60,6 +60,8 @@ fn case(direction: f64, duration: f64, rig: Option<Rig>, seed: u64) -> CaseConfi
         record: record(),
         initial_offset: [0.0; 6],
         earth_rate_latitude_deg: None,
+        vessel_perturbation: None,
+        interpolation: Default::default(),
     }
 }
 

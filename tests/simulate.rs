@@ -23,6 +23,7 @@ fn motion_only() -> Record {
         pose_hz: 0.0,
         measurement_hz: 0.0,
         dp_hz: 0.0,
+        truth_hz: 0.0,
     }
 }
 
@@ -41,6 +42,8 @@ fn case(sea: SeaConfig, duration: f64) -> CaseConfig {
         record: motion_only(),
         initial_offset: [0.0; 6],
         earth_rate_latitude_deg: None,
+        vessel_perturbation: None,
+        interpolation: Default::default(),
     }
 }
 

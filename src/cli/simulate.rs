@@ -16,7 +16,7 @@ pub struct Args {
     #[arg(short, long)]
     output: PathBuf,
     /// Run a campaign: a preset (thesis-irregular, thesis-irregular-noisy, thesis-regular,
-    /// realistic) or a campaign file (JSON; docs/simulate.md).
+    /// realistic, robust, basin-regular) or a campaign file (JSON; docs/simulate.md).
     #[arg(long, value_name = "PRESET|FILE")]
     campaign: Option<String>,
     /// Run only shard K of N (case i belongs to shard (i mod N) + 1), e.g. from a Slurm array.
@@ -89,7 +89,8 @@ pub struct Args {
     #[arg(long)]
     no_dp: bool,
     /// Topics and rates: a comma list of imu, motion=HZ, co_acceleration=HZ, wave_elevation=HZ,
-    /// pose=HZ, measurement=HZ, dp=HZ; topics not named are left out. Default: everything.
+    /// pose=HZ, measurement=HZ, dp=HZ, truth=HZ (the label's repetition, 1 Hz; 0 writes it once);
+    /// topics not named are left out. Default: everything.
     #[arg(long)]
     record: Option<String>,
 }
@@ -120,7 +121,8 @@ pub fn parse_record(spec: &str) -> anyhow::Result<Record> {
             "pose" => (&mut r.pose_hz, d.pose_hz),
             "measurement" => (&mut r.measurement_hz, d.measurement_hz),
             "dp" => (&mut r.dp_hz, d.dp_hz),
-            other => bail!("--record: unknown topic {other:?} (imu, motion, co_acceleration, wave_elevation, pose, measurement, dp)"),
+            "truth" => (&mut r.truth_hz, d.truth_hz),
+            other => bail!("--record: unknown topic {other:?} (imu, motion, co_acceleration, wave_elevation, pose, measurement, dp, truth)"),
         };
         *slot.0 = rate.unwrap_or(slot.1);
     }
@@ -197,6 +199,8 @@ fn case_from_flags(a: &Args) -> anyhow::Result<CaseConfig> {
         },
         initial_offset: [0.0; 6],
         earth_rate_latitude_deg: a.latitude,
+        vessel_perturbation: None,
+        interpolation: Default::default(),
     })
 }
 

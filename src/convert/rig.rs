@@ -362,6 +362,7 @@ impl LabRig {
                     left_handed_accelerometer: false,
                     rate_hz: i.rate_hz,
                     noise: i.noise,
+                    errors: None,
                 })
                 .collect(),
         }

@@ -4,17 +4,23 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use super::case::{stream, CaseConfig, CaseSummary, DpCase, Record, SeaConfig};
+use super::case::{stream, CaseConfig, CaseSummary, DpCase, Record, SeaConfig, TRUTH_HZ};
 use super::imu::{ImuNoise, Rig};
+use super::uncertainty::UncertaintySpec;
 use super::waves::{Realisation, Spectrum, THESIS_SEA_STATES};
 
 /// The campaigns the project knows by name.
-pub const PRESETS: [&str; 4] = [
+pub const PRESETS: [&str; 6] = [
     "thesis-irregular",
     "thesis-irregular-noisy",
     "thesis-regular",
     "realistic",
+    "robust",
+    "basin-regular",
 ];
+
+/// The presets whose cases carry the vessel, rig and sensor uncertainty by default.
+const UNCERTAIN_PRESETS: [&str; 2] = ["robust", "basin-regular"];
 
 /// A campaign as a file describes it: a preset (with optional changes) or explicit cases.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -30,6 +36,10 @@ pub struct CampaignSpec {
     pub seed: u64,
     #[serde(default)]
     pub duration_s: Option<f64>,
+    /// The distributions the preset cases' vessel, rig, sensors and DP tuning are drawn from;
+    /// the `robust` ones for `robust` and `basin-regular` when absent, none for the others.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<UncertaintySpec>,
     /// Explicit cases (used as they are, after any preset cases).
     #[serde(default)]
     pub cases: Vec<CaseConfig>,
@@ -85,6 +95,7 @@ fn record_for_dataset(rate: f64, elevation: bool) -> Record {
         pose_hz: 0.0,
         measurement_hz: 0.0,
         dp_hz: 0.0,
+        truth_hz: TRUTH_HZ,
     }
 }
 
@@ -95,13 +106,54 @@ fn table_3_draw<R: Rng>(rng: &mut R) -> (f64, f64) {
     (rng.random_range(s.hs.0..s.hs.1), rng.random_range(s.tp.0..s.tp.1))
 }
 
-/// Case `index` of a preset campaign with seed `seed`; depends on nothing else.
+/// Random stream of case `index`'s uncertainty draws, apart from its sea and sensors' streams.
+const UNCERTAINTY_STREAM: u64 = 1 << 40;
+
+/// Case `index` of a preset campaign with seed `seed`, with the preset's own uncertainty
+/// (the `robust` distributions for `robust` and `basin-regular`); depends on nothing else.
 pub fn preset_case(preset: &str, seed: u64, index: usize) -> Result<CaseConfig, CampaignError> {
+    let mut case = nominal_preset_case(preset, seed, index)?;
+    if UNCERTAIN_PRESETS.contains(&preset) {
+        apply_uncertainty(&mut case, &UncertaintySpec::robust(), seed, index);
+    }
+    Ok(case)
+}
+
+/// Draws case `index`'s vessel, rig, sensors and DP tuning from `u` (a stream of its own, so
+/// the sea and the noise draws stay those of the nominal case).
+pub fn apply_uncertainty(case: &mut CaseConfig, u: &UncertaintySpec, seed: u64, index: usize) {
+    let mut rng = stream(seed, UNCERTAINTY_STREAM + index as u64);
+    let (p, scheme) = u.vessel.draw(&mut rng);
+    case.vessel_perturbation = (!p.is_zero()).then_some(p);
+    case.interpolation = scheme;
+    let s = &u.sensors;
+    if !s.rates_hz.is_empty() {
+        let rate = s.rates_hz[rng.random_range(0..s.rates_hz.len())];
+        case.imu_rate_hz = rate;
+        let r = &mut case.record;
+        r.co_acceleration_hz = rate;
+        if r.wave_elevation_hz > 0.0 {
+            r.wave_elevation_hz = rate;
+        }
+    }
+    let rig = case.rig.get_or_insert_with(Rig::thesis_table_10);
+    for imu in &mut rig.imus {
+        if s.noise_scale.is_some() || s.accel_bias_std_m_s2 > 0.0 || s.gyro_bias_std_deg_s > 0.0 {
+            imu.noise = s.draw_noise(&mut rng);
+        }
+        imu.errors = s.draw_errors(&mut rng);
+    }
+    case.dp.gains = u.draw_dp(&mut rng);
+}
+
+/// Case `index` of a preset as the data's own vessel with the preset's sensors.
+fn nominal_preset_case(preset: &str, seed: u64, index: usize) -> Result<CaseConfig, CampaignError> {
     let mut rng = stream(seed, 1000 + index as u64);
     let case_seed: u64 = rng.random();
     let id = format!("{preset}-{index:06}");
+    let elevation = matches!(preset, "realistic" | "robust" | "basin-regular");
     let base = |sea: SeaConfig, duration: f64, rate: f64, rig: Rig| CaseConfig {
-        record: record_for_dataset(rate, preset == "realistic"),
+        record: record_for_dataset(rate, elevation),
         id: id.clone(),
         duration_s: duration,
         dt_s: 0.01,
@@ -114,6 +166,8 @@ pub fn preset_case(preset: &str, seed: u64, index: usize) -> Result<CaseConfig, 
         rig: Some(rig),
         initial_offset: [0.0; 6],
         earth_rate_latitude_deg: None,
+        vessel_perturbation: None,
+        interpolation: Default::default(),
     };
     // Section 7.1: 2000 cases for each of 12 directions, the sector centres.
     let sector_direction = (index % 12) as f64 * 30.0;
@@ -144,7 +198,26 @@ pub fn preset_case(preset: &str, seed: u64, index: usize) -> Result<CaseConfig, 
             };
             base(sea, 40.0, 20.0, Rig::thesis_table_10())
         }
-        "realistic" => {
+        "basin-regular" => {
+            // Regular waves as a basin runs them: Table 3's heights and periods, any heading,
+            // 120 s (the DP settles and the memory transients decay), the lab's 20 Hz by default.
+            let (h, t) = table_3_draw(&mut rng);
+            let phase = rng.random_range(0.0..std::f64::consts::TAU);
+            let direction = rng.random_range(0.0..360.0);
+            let sea = SeaConfig::Regular {
+                height_m: h,
+                period_s: t,
+                direction_deg: direction,
+                phase_rad: phase,
+            };
+            base(
+                sea,
+                120.0,
+                20.0,
+                Rig::thesis_table_10().with_noise(ImuNoise::thesis()),
+            )
+        }
+        "realistic" | "robust" => {
             let (hs, tp) = table_3_draw(&mut rng);
             let gamma = rng.random_range(1.0..5.0);
             let direction = rng.random_range(0.0..360.0);
@@ -177,7 +250,7 @@ pub fn preset_case(preset: &str, seed: u64, index: usize) -> Result<CaseConfig, 
 pub fn preset_count(preset: &str) -> usize {
     match preset {
         "thesis-irregular" | "thesis-irregular-noisy" => 24_000,
-        "thesis-regular" => 2_400,
+        "thesis-regular" | "basin-regular" => 2_400,
         _ => 6_000,
     }
 }
@@ -189,6 +262,7 @@ impl CampaignSpec {
             count: None,
             seed,
             duration_s: None,
+            uncertainty: None,
             cases: Vec::new(),
         }
     }
@@ -209,11 +283,15 @@ impl CampaignSpec {
     pub fn case(&self, index: usize) -> Result<CaseConfig, CampaignError> {
         let from_preset = self.len() - self.cases.len();
         let mut c = if index < from_preset {
-            preset_case(
-                self.preset.as_deref().expect("preset cases need a preset"),
-                self.seed,
-                index,
-            )?
+            let preset = self.preset.as_deref().expect("preset cases need a preset");
+            match &self.uncertainty {
+                None => preset_case(preset, self.seed, index)?,
+                Some(u) => {
+                    let mut c = nominal_preset_case(preset, self.seed, index)?;
+                    apply_uncertainty(&mut c, u, self.seed, index);
+                    c
+                }
+            }
         } else {
             let mut c = self.cases[index - from_preset].clone();
             if c.id.is_empty() {
@@ -233,6 +311,9 @@ impl CampaignSpec {
             if !PRESETS.contains(&p.as_str()) {
                 return Err(CampaignError::UnknownPreset(p.clone()));
             }
+        }
+        if let Some(u) = &self.uncertainty {
+            u.validate().map_err(CampaignError::Invalid)?;
         }
         let mut ids = std::collections::BTreeSet::new();
         for (k, c) in self.cases.iter().enumerate() {
@@ -278,11 +359,15 @@ pub struct ManifestRow {
     pub direction_deg: Option<f64>,
     pub sector: Option<u8>,
     pub error: String,
+    /// The interpolation scheme and natural periods (heave, roll, pitch) of a perturbed vessel.
+    pub interpolation: String,
+    pub natural_periods_s: Option<[f64; 3]>,
+    pub samples_lost: Option<u64>,
 }
 
 impl ManifestRow {
-    pub const HEADER: &'static str =
-        "index,file,case_id,seed,status,kind,spectrum,hs_m,tp_s,direction_deg,sector,error";
+    pub const HEADER: &'static str = "index,file,case_id,seed,status,kind,spectrum,hs_m,tp_s,direction_deg,sector,error,\
+                                      interpolation,heave_period_s,roll_period_s,pitch_period_s,imu_samples_lost";
 
     pub fn ok(index: usize, file: &str, case: &CaseConfig, s: &CaseSummary) -> Self {
         let spectrum = match &case.sea {
@@ -303,6 +388,9 @@ impl ManifestRow {
             direction_deg: Some(s.direction_deg),
             sector: Some(s.sector),
             error: String::new(),
+            interpolation: case.interpolation.name().into(),
+            natural_periods_s: s.vessel.as_ref().map(|v| v.natural_periods_s),
+            samples_lost: s.samples_lost,
         }
     }
 
@@ -320,6 +408,9 @@ impl ManifestRow {
             direction_deg: None,
             sector: None,
             error: error.into(),
+            interpolation: String::new(),
+            natural_periods_s: None,
+            samples_lost: None,
         }
     }
 
@@ -333,8 +424,9 @@ impl ManifestRow {
             }
         };
         let o = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
+        let period = |k: usize| o(self.natural_periods_s.map(|p| p[k]));
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.index,
             q(&self.file),
             q(&self.case_id),
@@ -346,7 +438,12 @@ impl ManifestRow {
             o(self.tp),
             o(self.direction_deg),
             self.sector.map(|s| s.to_string()).unwrap_or_default(),
-            q(&self.error)
+            q(&self.error),
+            self.interpolation,
+            period(0),
+            period(1),
+            period(2),
+            self.samples_lost.map(|n| n.to_string()).unwrap_or_default(),
         )
     }
 }

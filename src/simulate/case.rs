@@ -13,7 +13,8 @@ use super::dp::{DpConfig, DpOutput, DpSystem, ThrusterLayout};
 use super::dynamics::{Hull, HullError, Rk4, ETA, NU};
 use super::excitation::{Coverage, WaveLoads};
 use super::imu::{co_acceleration, ImuModel, Rig};
-use super::memory::{fit_radiation, FitOptions, FitReport, FluidMemory};
+use super::memory::{fit_radiation, FitOptions, FitReport, FluidMemory, Retardation};
+use super::uncertainty::{congruence, pair_factor, DpGains, RaoInterpolation, VesselPerturbation};
 use super::vessel::{RollCalibration, Vessel};
 use super::waves::{thesis_sea_state, Realisation, Sea, Spectrum, WaveError};
 use crate::messages::{
@@ -81,6 +82,9 @@ pub struct DpCase {
     /// Position measurement noise (Qualisys-like, 50 Hz): position [m] and heading [deg] std.
     #[serde(default = "default_measurement_noise")]
     pub measurement_noise: [f64; 2],
+    /// The controller and observer gains relative to the default tuning; as tuned when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gains: Option<DpGains>,
 }
 
 fn default_measurement_noise() -> [f64; 2] {
@@ -93,6 +97,7 @@ impl Default for DpCase {
             enabled: true,
             setpoint: [0.0; 3],
             measurement_noise: default_measurement_noise(),
+            gains: None,
         }
     }
 }
@@ -108,6 +113,17 @@ pub struct Record {
     pub pose_hz: f64,
     pub measurement_hz: f64,
     pub dp_hz: f64,
+    /// Repetitions of the `/sea_state/truth` label [Hz] after the one at t = 0, so that a plot
+    /// shows truth over the whole record; 0 writes the label once.
+    #[serde(skip_serializing_if = "is_one_hz")]
+    pub truth_hz: f64,
+}
+
+/// The default label repetition rate [Hz].
+pub const TRUTH_HZ: f64 = 1.0;
+
+fn is_one_hz(v: &f64) -> bool {
+    *v == TRUTH_HZ
 }
 
 impl Record {
@@ -121,6 +137,7 @@ impl Record {
             pose_hz: 0.0,
             measurement_hz: 0.0,
             dp_hz: 0.0,
+            truth_hz: TRUTH_HZ,
         }
     }
 }
@@ -135,6 +152,7 @@ impl Default for Record {
             pose_hz: 50.0,
             measurement_hz: 50.0,
             dp_hz: 10.0,
+            truth_hz: TRUTH_HZ,
         }
     }
 }
@@ -174,6 +192,12 @@ pub struct CaseConfig {
     /// Latitude [deg] for the earth-rate terms of the IMU model (thesis eq. 35); none when absent.
     #[serde(default)]
     pub earth_rate_latitude_deg: Option<f64>,
+    /// How this case's vessel differs from the data; the data as it is when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vessel_perturbation: Option<VesselPerturbation>,
+    /// How the force RAOs are read between the data's frequencies.
+    #[serde(default, skip_serializing_if = "RaoInterpolation::is_default")]
+    pub interpolation: RaoInterpolation,
 }
 
 /// A case that cannot be run, with the field that is wrong.
@@ -197,6 +221,7 @@ pub enum CaseError {
 const STREAM_SEA: u64 = 1;
 const STREAM_IMU: u64 = 2;
 const STREAM_MEASUREMENT: u64 = 3;
+const STREAM_SENSOR_TIMING: u64 = 4;
 
 /// Seeded generator of stream `stream` of a case.
 pub fn stream(seed: u64, stream: u64) -> ChaCha8Rng {
@@ -243,6 +268,63 @@ impl VesselModel {
             fit: fit.reports,
             a_inf: fit.a_inf,
         })
+    }
+
+    /// The model of a vessel that differs from this one by `p`, its force RAOs read by `scheme`
+    /// (a few microseconds: nothing is refitted). Added mass scales A∞ and potential damping
+    /// the fluid-memory kernel K, both by congruence; the tabulated A(ω), B(ω) follow, as
+    /// A'(ω) = A'∞ + K-scaled (A(ω) − A∞) and B'(ω) = K-scaled B(ω), so the frequency-domain
+    /// checks (natural periods, RAOs) see the same hull as the time-domain model.
+    pub fn perturbed(&self, p: &VesselPerturbation, scheme: RaoInterpolation) -> Result<Self, HullError> {
+        let mut v = (*self.vessel).clone();
+        let excited = if p.excitation_amplitude == [0.0; 6] && p.excitation_phase_deg == [0.0; 6] {
+            v.force_rao
+        } else {
+            v.force_rao.scaled(&p.excitation_factors())
+        };
+        v.force_rao = excited.with_interpolation(scheme, &self.vessel.omega);
+        v.mrb = congruence(&self.vessel.mrb, &p.mass_factors());
+        v.bv = congruence(&self.vessel.bv, &p.viscous_damping);
+        v.c[(3, 3)] *= 1.0 + p.gm_transverse;
+        v.c[(4, 4)] *= 1.0 + p.gm_longitudinal;
+        let a_inf = congruence(&self.a_inf, &p.added_mass);
+        if p.added_mass != [0.0; 6] || p.potential_damping != [0.0; 6] {
+            let memory_scale = Matrix6::from_fn(|i, j| pair_factor(&p.potential_damping, i, j));
+            for (a, b) in v.added_mass.iter_mut().zip(v.damping.iter_mut()) {
+                *a = a_inf + (*a - self.a_inf).component_mul(&memory_scale);
+                *b = b.component_mul(&memory_scale);
+            }
+        }
+        let models: Vec<Retardation> = self
+            .hull
+            .memory
+            .models()
+            .iter()
+            .map(|m| Retardation {
+                c: &m.c * pair_factor(&p.potential_damping, m.row, m.col),
+                ..m.clone()
+            })
+            .collect();
+        let (roll_linear, roll_quadratic) = self.roll.perturbed(p.roll_damping, p.roll_quadratic);
+        let mut d = v.bv;
+        d[(3, 3)] += roll_linear;
+        let hull = Hull::new(v.mrb + a_inf, d, v.c, FluidMemory::new(models), roll_quadratic)?;
+        Ok(Self {
+            vessel: Arc::new(v),
+            hull,
+            roll: RollCalibration {
+                linear: roll_linear,
+                quadratic: roll_quadratic,
+                ..self.roll.clone()
+            },
+            fit: self.fit.clone(),
+            a_inf,
+        })
+    }
+
+    /// Uncoupled natural periods of heave, roll and pitch [s] (see [`Vessel::natural_period`]).
+    pub fn natural_periods(&self) -> [f64; 3] {
+        [2, 3, 4].map(|dof| self.vessel.natural_period(dof).0)
     }
 
     /// The 3-DOF (surge, sway, yaw) control design model of the DP system (thesis eq. 14):
@@ -298,6 +380,23 @@ pub struct CaseSummary {
     pub max_position_error_m: f64,
     pub max_heading_error_deg: f64,
     pub warnings: Vec<String>,
+    /// The vessel as simulated, when it differs from the data.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vessel: Option<VesselSummary>,
+    /// IMU samples lost to dropouts and gaps, when any sensor had timing errors.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub samples_lost: Option<u64>,
+}
+
+/// What a perturbed vessel came out as.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VesselSummary {
+    pub interpolation: RaoInterpolation,
+    /// Uncoupled natural periods of heave, roll and pitch [s].
+    pub natural_periods_s: [f64; 3],
+    /// Added roll damping: linear [N·m·s/rad] and quadratic B₂ [N·m·s²/rad²].
+    pub roll_damping_linear: f64,
+    pub roll_damping_quadratic: f64,
 }
 
 /// Steps between samples for a rate [Hz] at step dt; errors unless 1/rate is a whole number of steps.
@@ -414,6 +513,23 @@ pub fn run_case<E>(
 ) -> Result<Result<CaseSummary, E>, CaseError> {
     check_case(case)?;
     let id = case.id.as_str();
+    let perturbed = match (&case.vessel_perturbation, case.interpolation) {
+        (None, RaoInterpolation::ComplexLinear) => None,
+        (p, scheme) => {
+            let p = p.clone().unwrap_or_default();
+            p.validate().map_err(|problem| CaseError::Field {
+                id: id.into(),
+                field: "vessel_perturbation".into(),
+                problem,
+            })?;
+            Some(
+                model
+                    .perturbed(&p, scheme)
+                    .map_err(|e| CaseError::Hull(e, id.into()))?,
+            )
+        }
+    };
+    let model = perturbed.as_ref().unwrap_or(model);
     let rig = case.rig.clone().unwrap_or_else(Rig::thesis_table_10);
     rig.validate().map_err(|p| CaseError::Field {
         id: id.into(),
@@ -475,11 +591,23 @@ pub fn run_case<E>(
     let pose_every = every(r.pose_hz, "record.pose_hz")?;
     let meas_every = every(r.measurement_hz, "record.measurement_hz")?;
     let dp_every = every(r.dp_hz, "record.dp_hz")?;
+    let truth_every = every(r.truth_hz, "record.truth_hz")?;
     // The DP system reads the position measurement at 50 Hz, whatever is recorded.
     let dp_measure_every =
         decimation(50.0, dt, id, "dt_s (the DP reads positions at 50 Hz)")?.expect("50 Hz");
 
     let mut imus: Vec<ImuModel> = rig.imus.iter().cloned().map(ImuModel::new).collect();
+    let mut timing: Vec<Option<SampleTiming>> = rig
+        .imus
+        .iter()
+        .zip(&imu_steps)
+        .map(|(imu, &steps)| {
+            imu.errors
+                .filter(|e| e.affects_timing())
+                .map(|e| SampleTiming::new(e, steps as f64 * dt))
+        })
+        .collect();
+    let mut timing_rng = stream(case.seed, STREAM_SENSOR_TIMING);
     let earth = case
         .earth_rate_latitude_deg
         .map(|lat| super::imu::earth_rate_ned(lat.to_radians()));
@@ -499,6 +627,9 @@ pub fn run_case<E>(
         // Notch the observer's wave filter at this sea's peak (thesis eq. 94a, 99).
         if tp > 0.0 {
             config.observer = config.observer.with_peak_period(tp);
+        }
+        if let Some(g) = case.dp.gains {
+            scale_dp_gains(&mut config, g);
         }
         let dp = DpSystem::new(config, setpoint).map_err(|e| CaseError::Field {
             id: id.into(),
@@ -570,6 +701,15 @@ pub fn run_case<E>(
     for k in 0..=steps {
         let t = k as f64 * dt;
         let t_ns = ns(t);
+        if k > 0 && !calm && truth_every.is_some_and(|e| k % e == 0) {
+            out!(
+                t_ns,
+                Emitted::Label(SeaState {
+                    timestamp: Time::from_nanos(t_ns),
+                    ..label.clone()
+                })
+            );
+        }
         let eta: [f64; 6] = y[ETA..ETA + 6].try_into().expect("6");
         let nu: [f64; 6] = y[NU..NU + 6].try_into().expect("6");
         // DP: measurement at 50 Hz, controller every step, thrust held over the step.
@@ -615,12 +755,19 @@ pub fn run_case<E>(
             if r.imu && k % imu_steps[i] == 0 {
                 let period = imu_steps[i] as f64 * dt;
                 let s = imu.sample(&eta, &nu, &nu_dot, g, earth.as_ref(), period, &mut imu_rng);
+                let stamp_ns = match timing[i].as_mut() {
+                    None => t_ns,
+                    Some(tm) => match tm.next(t, &mut timing_rng) {
+                        Some(offset) => t_ns.saturating_add_signed((offset * 1e9).round() as i64),
+                        None => continue,
+                    },
+                };
                 out!(
                     t_ns,
                     Emitted::Imu(
                         i,
                         Imu {
-                            timestamp: Time::from_nanos(t_ns),
+                            timestamp: Time::from_nanos(stamp_ns),
                             frame_id: imu.spec.id.clone(),
                             angular_velocity: s
                                 .angular_velocity
@@ -728,7 +875,69 @@ pub fn run_case<E>(
         max_position_error_m: max_pos,
         max_heading_error_deg: max_psi,
         warnings,
+        vessel: perturbed.as_ref().map(|m| VesselSummary {
+            interpolation: case.interpolation,
+            natural_periods_s: m.natural_periods(),
+            roll_damping_linear: m.roll.linear,
+            roll_damping_quadratic: m.roll.quadratic,
+        }),
+        samples_lost: timing
+            .iter()
+            .any(Option::is_some)
+            .then(|| timing.iter().flatten().map(|t| t.lost).sum()),
     }))
+}
+
+/// A DP tuning off the default: controller gains K₁, K₂ (thesis eq. 64–93) and observer gains
+/// K₃, K₄ (eq. 94–99) multiplied; the wave filter's frequencies stay with the sea.
+fn scale_dp_gains(config: &mut DpConfig, g: DpGains) {
+    let c = &mut config.controller;
+    c.k1 = c.k1.map(|k| k * g.controller);
+    c.k2 = c.k2.map(|k| k * g.controller);
+    let o = &mut config.observer;
+    o.k3 = o.k3.map(|k| k * g.observer);
+    o.k4 = o.k4.map(|k| k * g.observer);
+}
+
+/// The arrival of one IMU's samples: timestamp jitter, dropped samples and short gaps (a
+/// Poisson process of gaps, each uniform in length between one sample period and the longest).
+#[derive(Debug, Clone)]
+struct SampleTiming {
+    errors: super::imu::SensorErrors,
+    period: f64,
+    /// The current gap ends at this time [s].
+    gap_until: f64,
+    lost: u64,
+}
+
+impl SampleTiming {
+    fn new(errors: super::imu::SensorErrors, period: f64) -> Self {
+        Self {
+            errors,
+            period,
+            gap_until: f64::NEG_INFINITY,
+            lost: 0,
+        }
+    }
+
+    /// The timestamp error [s] of the sample taken at `t`, or None when it is lost. Draws the
+    /// same numbers for every sample, lost or not, so one error's setting never moves another's.
+    fn next<R: rand::Rng>(&mut self, t: f64, rng: &mut R) -> Option<f64> {
+        let e = &self.errors;
+        let jitter: f64 = rng.sample(rand_distr::StandardNormal);
+        let (drop, gap_start, gap_len): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
+        let limit = 0.4 * self.period;
+        let offset = (e.timestamp_jitter_s * jitter).clamp(-limit, limit);
+        if t >= self.gap_until && gap_start < e.gaps_per_minute / 60.0 * self.period {
+            let longest = e.max_gap_s.max(self.period);
+            self.gap_until = t + self.period + gap_len * (longest - self.period);
+        }
+        if t < self.gap_until || drop < e.dropout {
+            self.lost += 1;
+            return None;
+        }
+        Some(offset)
+    }
 }
 
 fn pose_message(t_ns: u64, frame: &str, eta: &[f64; 6]) -> PoseInFrame {

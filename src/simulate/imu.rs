@@ -67,6 +67,100 @@ pub struct ImuSpec {
     pub rate_hz: Option<f64>,
     #[serde(default)]
     pub noise: ImuNoise,
+    /// How the mounted sensor differs from this nominal description (simulation only: the
+    /// recording's rig.json gives the nominal rig, as a lab's rig file would).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub errors: Option<SensorErrors>,
+}
+
+/// The errors of one mounted IMU beyond its noise: where and how it really sits, how it scales
+/// and couples its axes, and how its samples arrive.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorErrors {
+    /// True position − nominal position, in {b} [m].
+    pub lever_m: [f64; 3],
+    /// Rotation of the true sensor frame from the nominal one, zyx Euler angles [deg].
+    pub misalignment_deg: [f64; 3],
+    /// Scale-factor error per accelerometer axis (0.01 reads 1 % high).
+    pub accel_scale: [f64; 3],
+    /// Scale-factor error per gyro axis.
+    pub gyro_scale: [f64; 3],
+    /// Cross-axis sensitivity of the accelerometer: entries xy, xz, yx, yz, zx, zy of the
+    /// sensitivity matrix S = I + diag(scale) + cross (IEEE Std 1293-1998 §10 model).
+    pub accel_cross_axis: [f64; 6],
+    /// Cross-axis sensitivity of the gyro, the same layout.
+    pub gyro_cross_axis: [f64; 6],
+    /// Standard deviation of the error of each sample's timestamp [s] (clipped to ±0.4 of the
+    /// sample period, so that timestamps stay in order).
+    pub timestamp_jitter_s: f64,
+    /// Probability that a sample is lost.
+    pub dropout: f64,
+    /// Mean number of short gaps per minute (a Poisson process).
+    pub gaps_per_minute: f64,
+    /// Longest gap [s]; each gap's length is uniform between one sample period and this.
+    pub max_gap_s: f64,
+}
+
+impl SensorErrors {
+    pub fn is_zero(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// S = I + diag(scale) + cross-axis terms.
+    fn sensitivity(scale: &[f64; 3], cross: &[f64; 6]) -> Matrix3<f64> {
+        let [xy, xz, yx, yz, zx, zy] = *cross;
+        Matrix3::new(
+            1.0 + scale[0],
+            xy,
+            xz, //
+            yx,
+            1.0 + scale[1],
+            yz, //
+            zx,
+            zy,
+            1.0 + scale[2],
+        )
+    }
+
+    /// Whether any sample can be lost, delayed or early.
+    pub fn affects_timing(&self) -> bool {
+        self.timestamp_jitter_s > 0.0 || self.dropout > 0.0 || self.gaps_per_minute > 0.0
+    }
+
+    /// Checks the values; the error names the field.
+    pub fn validate(&self, at: &str) -> Result<(), String> {
+        let all = self
+            .lever_m
+            .iter()
+            .chain(&self.misalignment_deg)
+            .chain(&self.accel_scale)
+            .chain(&self.gyro_scale)
+            .chain(&self.accel_cross_axis)
+            .chain(&self.gyro_cross_axis);
+        if all.clone().any(|v| !v.is_finite()) {
+            return Err(format!("{at}.errors: every value must be finite"));
+        }
+        if self
+            .accel_scale
+            .iter()
+            .chain(&self.gyro_scale)
+            .any(|s| *s <= -0.5)
+        {
+            return Err(format!("{at}.errors: a scale-factor error must be above −0.5"));
+        }
+        for (name, v, max) in [
+            ("timestamp_jitter_s", self.timestamp_jitter_s, 0.01),
+            ("dropout", self.dropout, 0.5),
+            ("gaps_per_minute", self.gaps_per_minute, 60.0),
+            ("max_gap_s", self.max_gap_s, 10.0),
+        ] {
+            if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                return Err(format!("{at}.errors.{name}: {v} must be in [0, {max}]"));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl ImuSpec {
@@ -98,6 +192,7 @@ impl Rig {
             left_handed_accelerometer: false,
             rate_hz: None,
             noise: ImuNoise::default(),
+            errors: None,
         };
         Self {
             imus: vec![
@@ -107,6 +202,15 @@ impl Rig {
                 imu("imu4", [450.0, -160.0, 82.0], [180.0, 0.0, 180.0]),
             ],
         }
+    }
+
+    /// The rig as described, without the mounting and timing errors of the simulated sensors.
+    pub fn nominal(&self) -> Self {
+        let mut r = self.clone();
+        for imu in &mut r.imus {
+            imu.errors = None;
+        }
+        r
     }
 
     /// The same rig with every IMU's noise set.
@@ -148,6 +252,9 @@ impl Rig {
                 if !(r.is_finite() && r > 0.0) {
                     return Err(format!("rig.imus[{k}].rate_hz ({}): must be positive", imu.id));
                 }
+            }
+            if let Some(e) = &imu.errors {
+                e.validate(&format!("rig.imus[{k}] ({})", imu.id))?;
             }
         }
         Ok(())
@@ -216,17 +323,36 @@ pub struct ImuSample {
 #[derive(Debug, Clone)]
 pub struct ImuModel {
     pub spec: ImuSpec,
+    /// R_b^s of the sensor as mounted (the nominal orientation turned by any misalignment).
     body_to_sensor: Matrix3<f64>,
+    /// The lever arm as mounted (nominal plus any error).
     lever: Vector3<f64>,
+    /// Sensitivity matrices of accelerometer and gyro, when not the identity.
+    sensitivity: Option<(Matrix3<f64>, Matrix3<f64>)>,
     gyro_bias: Vector3<f64>,
     accel_bias: Vector3<f64>,
 }
 
 impl ImuModel {
     pub fn new(spec: ImuSpec) -> Self {
+        let (mut body_to_sensor, mut lever) = (spec.sensor_to_body().transpose(), spec.lever());
+        let mut sensitivity = None;
+        if let Some(e) = &spec.errors {
+            // R_s^b(true) = R_s^b(nominal) R(misalignment): the small rotation is of the
+            // sensor frame about its own axes.
+            let [a, b, c] = e.misalignment_deg.map(f64::to_radians);
+            body_to_sensor = (spec.sensor_to_body() * rotation(a, b, c)).transpose();
+            lever += Vector3::from(e.lever_m);
+            let s = (
+                SensorErrors::sensitivity(&e.accel_scale, &e.accel_cross_axis),
+                SensorErrors::sensitivity(&e.gyro_scale, &e.gyro_cross_axis),
+            );
+            sensitivity = (s != (Matrix3::identity(), Matrix3::identity())).then_some(s);
+        }
         Self {
-            body_to_sensor: spec.sensor_to_body().transpose(),
-            lever: spec.lever(),
+            body_to_sensor,
+            lever,
+            sensitivity,
             gyro_bias: Vector3::from(spec.noise.gyro_bias_rad_s),
             accel_bias: Vector3::from(spec.noise.accel_bias_m_s2),
             spec,
@@ -253,11 +379,16 @@ impl ImuModel {
             w_b += w_ie_b;
         }
         let mut f_s = self.body_to_sensor * f_b;
+        let mut w_s = self.body_to_sensor * w_b;
+        if let Some((s_acc, s_gyro)) = &self.sensitivity {
+            f_s = s_acc * f_s;
+            w_s = s_gyro * w_s;
+        }
         if self.spec.left_handed_accelerometer {
             f_s = -f_s;
         }
         ImuSample {
-            angular_velocity: self.body_to_sensor * w_b,
+            angular_velocity: w_s,
             specific_force: f_s,
         }
     }

@@ -1,7 +1,7 @@
 //! `seastate simulate`: CSAD in DP in long-crested seas, with any IMU rig, to labelled MCAP.
 //!
-//! Pure physics modules (waves, vessel, excitation, fluid memory, IMU, DP) and a thin MCAP
-//! adapter.
+//! Pure physics modules (waves, vessel, excitation, fluid memory, IMU, DP, the vessel's
+//! uncertainty) and a thin MCAP adapter.
 
 pub mod campaign;
 pub mod case;
@@ -12,5 +12,7 @@ pub mod imu;
 pub mod kinematics;
 pub mod memory;
 pub mod output;
+pub mod rao;
+pub mod uncertainty;
 pub mod vessel;
 pub mod waves;

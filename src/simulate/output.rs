@@ -125,7 +125,7 @@ pub fn simulate_to_file(
     };
     let t0 = case.epoch_ns;
     w.attach_json("vessel.json", t0, &vessel)?;
-    w.attach_json("rig.json", t0, &rig)?;
+    w.attach_json("rig.json", t0, &rig.nominal())?;
     w.attach_json(
         "case.json",
         t0,

@@ -7,6 +7,9 @@
 use nalgebra::{Complex, Matrix6, Vector6};
 use serde::Deserialize;
 
+use super::uncertainty::RaoInterpolation;
+use super::waves::G;
+
 /// The embedded default vessel.
 pub const CSAD_JSON: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/vessels/csad.json"));
 
@@ -94,6 +97,24 @@ pub struct Rao {
     values: Vec<Complex<f64>>,
     n_freq: usize,
     n_head: usize,
+    /// The amplitude–phase form, when the RAO is read that way between frequencies.
+    polar: Option<Box<PolarRao>>,
+}
+
+/// A RAO as amplitude and phase for [`RaoInterpolation::AmplitudePhase`]: per DOF and heading
+/// the travel length d (the phase's best fit φ ≈ φ₀ − k d over the data's frequencies, the
+/// wave's travel between CO and the centre of the force) is taken out, and the remaining phase
+/// is unwrapped along frequency by the shorter turn between neighbours.
+#[derive(Debug, Clone, PartialEq)]
+struct PolarRao {
+    /// [dof][freq][heading], flattened like `values`.
+    amplitude: Vec<f64>,
+    /// Phase + k(ω) d, unwrapped along frequency [rad].
+    residual_phase: Vec<f64>,
+    /// d [m] per [dof][heading].
+    travel: Vec<f64>,
+    /// The grid's frequencies [rad/s].
+    omega: Vec<f64>,
 }
 
 /// Where a frequency lies on the grid: lower index and weight of the upper neighbour.
@@ -119,19 +140,151 @@ impl GridPoint {
 }
 
 impl Rao {
-    fn at_index(&self, dof: usize, f: usize, h: usize) -> Complex<f64> {
-        self.values[(dof * self.n_freq + f) * self.n_head + h]
+    fn index(&self, dof: usize, f: usize, h: usize) -> usize {
+        (dof * self.n_freq + f) * self.n_head + h
     }
 
-    /// Bilinear interpolation of the complex value in ω and in heading (periodic).
+    fn at_index(&self, dof: usize, f: usize, h: usize) -> Complex<f64> {
+        self.values[self.index(dof, f, h)]
+    }
+
+    /// The scheme this RAO is read with between frequencies.
+    pub fn interpolation(&self) -> RaoInterpolation {
+        if self.polar.is_some() {
+            RaoInterpolation::AmplitudePhase
+        } else {
+            RaoInterpolation::ComplexLinear
+        }
+    }
+
+    /// Interpolation in ω by the RAO's scheme and, between headings, of the complex value
+    /// (periodic). On the grid's frequencies both schemes give the data.
     pub fn interpolate(&self, dof: usize, omega: GridPoint, heading: GridPoint) -> Complex<f64> {
-        let f1 = (omega.i + 1).min(self.n_freq - 1);
         let h1 = (heading.i + 1) % self.n_head;
+        if let Some(p) = &self.polar {
+            let column = |h: usize| self.amplitude_phase(p, dof, omega, h);
+            return column(heading.i) * (1.0 - heading.w) + column(h1) * heading.w;
+        }
+        // Complex-linear: bilinear in ω and heading.
+        let f1 = (omega.i + 1).min(self.n_freq - 1);
         let lo = self.at_index(dof, omega.i, heading.i) * (1.0 - heading.w)
             + self.at_index(dof, omega.i, h1) * heading.w;
         let hi =
             self.at_index(dof, f1, heading.i) * (1.0 - heading.w) + self.at_index(dof, f1, h1) * heading.w;
         lo * (1.0 - omega.w) + hi * omega.w
+    }
+
+    fn amplitude_phase(&self, p: &PolarRao, dof: usize, omega: GridPoint, h: usize) -> Complex<f64> {
+        if omega.w == 0.0 {
+            return self.at_index(dof, omega.i, h);
+        }
+        let f1 = (omega.i + 1).min(self.n_freq - 1);
+        let (a, b) = (self.index(dof, omega.i, h), self.index(dof, f1, h));
+        let lerp = |x: f64, y: f64| x * (1.0 - omega.w) + y * omega.w;
+        let w = lerp(p.omega[omega.i], p.omega[f1]);
+        let amp = lerp(p.amplitude[a], p.amplitude[b]);
+        let phase =
+            lerp(p.residual_phase[a], p.residual_phase[b]) - w * w / G * p.travel[dof * self.n_head + h];
+        Complex::from_polar(amp, phase)
+    }
+
+    /// The same RAO with DOF j's values multiplied by `factors[j]` (read with the same scheme).
+    pub fn scaled(&self, factors: &[Complex<f64>; 6]) -> Self {
+        let per_dof = self.n_freq * self.n_head;
+        let values = self
+            .values
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v * factors[k / per_dof])
+            .collect();
+        let r = Self {
+            values,
+            n_freq: self.n_freq,
+            n_head: self.n_head,
+            polar: None,
+        };
+        match &self.polar {
+            Some(p) => r.with_interpolation(RaoInterpolation::AmplitudePhase, &p.omega),
+            None => r,
+        }
+    }
+
+    /// The same RAO read by `scheme` between the frequencies `omega` of its grid.
+    pub fn with_interpolation(mut self, scheme: RaoInterpolation, omega: &[f64]) -> Self {
+        self.polar = match scheme {
+            RaoInterpolation::ComplexLinear => None,
+            RaoInterpolation::AmplitudePhase => Some(Box::new(self.polar_form(omega))),
+        };
+        self
+    }
+
+    fn polar_form(&self, omega: &[f64]) -> PolarRao {
+        let k: Vec<f64> = omega.iter().map(|w| w * w / G).collect();
+        let mut amplitude = vec![0.0; self.values.len()];
+        let mut residual_phase = vec![0.0; self.values.len()];
+        let mut travel = vec![0.0; 6 * self.n_head];
+        for dof in 0..6 {
+            for h in 0..self.n_head {
+                let column: Vec<Complex<f64>> = (0..self.n_freq).map(|f| self.at_index(dof, f, h)).collect();
+                let phase = unwrap_shorter(&column.iter().map(|c| c.arg()).collect::<Vec<_>>());
+                let d = travel_length(&column, &phase, &k);
+                travel[dof * self.n_head + h] = d;
+                let residual: Vec<f64> = phase.iter().zip(&k).map(|(p, k)| p + k * d).collect();
+                let residual = unwrap_shorter(&residual);
+                for f in 0..self.n_freq {
+                    let i = self.index(dof, f, h);
+                    amplitude[i] = column[f].norm();
+                    residual_phase[i] = residual[f];
+                }
+            }
+        }
+        PolarRao {
+            amplitude,
+            residual_phase,
+            travel,
+            omega: omega.to_vec(),
+        }
+    }
+}
+
+/// A phase sequence made continuous by taking each step between neighbours the shorter way
+/// round (|Δφ| ≤ π).
+fn unwrap_shorter(phase: &[f64]) -> Vec<f64> {
+    use std::f64::consts::{PI, TAU};
+    let mut out = Vec::with_capacity(phase.len());
+    for (i, &p) in phase.iter().enumerate() {
+        if i == 0 {
+            out.push(p);
+            continue;
+        }
+        let prev: f64 = out[i - 1];
+        let step = (p - prev + PI).rem_euclid(TAU) - PI;
+        out.push(prev + step);
+    }
+    out
+}
+
+/// The travel length d of a force's phase, φ(ω) ≈ φ₀ − k(ω) d: weighted least squares of the
+/// unwrapped phase on k, each frequency weighted by its amplitude (where the force is small
+/// its phase says little). Zero when the force is nowhere appreciable.
+fn travel_length(column: &[Complex<f64>], phase: &[f64], k: &[f64]) -> f64 {
+    let w: Vec<f64> = column.iter().map(|c| c.norm()).collect();
+    let sw: f64 = w.iter().sum();
+    if sw <= 0.0 {
+        return 0.0;
+    }
+    let mk = w.iter().zip(k).map(|(w, k)| w * k).sum::<f64>() / sw;
+    let mp = w.iter().zip(phase).map(|(w, p)| w * p).sum::<f64>() / sw;
+    let skk: f64 = w.iter().zip(k).map(|(w, k)| w * (k - mk).powi(2)).sum();
+    let skp: f64 = w
+        .iter()
+        .zip(k.iter().zip(phase))
+        .map(|(w, (k, p))| w * (k - mk) * (p - mp))
+        .sum();
+    if skk <= 0.0 {
+        0.0
+    } else {
+        -skp / skk
     }
 }
 
@@ -231,6 +384,7 @@ fn table(
         values,
         n_freq,
         n_head,
+        polar: None,
     })
 }
 
@@ -515,6 +669,8 @@ impl Vessel {
             natural_frequency: wn,
             points: rows.len(),
             rms_residual: rms,
+            reference_velocity_factor: mx,
+            linear_slope: b_q,
         }
     }
 
@@ -549,9 +705,26 @@ pub struct RollCalibration {
     pub points: usize,
     /// RMS residual of the fitted damping [N·m·s/rad].
     pub rms_residual: f64,
+    /// The mean roll velocity per unit wave amplitude ω|H| of the fit's points [rad/(s·m)]:
+    /// where the linear and quadratic parts are traded when the damping model changes.
+    #[serde(skip_serializing)]
+    pub reference_velocity_factor: f64,
+    /// The fit's slope b_q of the needed damping against ω|H| [N·m·s²/rad²·m].
+    #[serde(skip_serializing)]
+    pub linear_slope: f64,
 }
 
 impl RollCalibration {
+    /// The added roll damping (linear, quadratic B₂) of a hull whose total damping at the
+    /// fit's mean roll velocity is `1 + total` times the calibration's, with `1 + quadratic`
+    /// times its quadratic part: at −1 purely linear, the linear part taking over the
+    /// quadratic one's equivalent b_q·x̄ there (and giving it back, down to zero, above 0).
+    pub fn perturbed(&self, total: f64, quadratic: f64) -> (f64, f64) {
+        let traded = quadratic * self.linear_slope * self.reference_velocity_factor;
+        let linear = (1.0 + total) * (self.linear - traded).max(0.0);
+        (linear, (1.0 + total) * (1.0 + quadratic) * self.quadratic)
+    }
+
     /// Equivalent linear damping at roll velocity amplitude `p_amp` [rad/s] of a harmonic roll.
     pub fn equivalent(&self, p_amp: f64) -> f64 {
         self.linear + 8.0 / (3.0 * std::f64::consts::PI) * self.quadratic * p_amp

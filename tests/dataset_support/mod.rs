@@ -41,6 +41,8 @@ pub fn case(id: &str, hs: f64, tp: f64, direction: f64, duration: f64, seed: u64
         },
         initial_offset: [0.0; 6],
         earth_rate_latitude_deg: None,
+        vessel_perturbation: None,
+        interpolation: Default::default(),
     }
 }
 
