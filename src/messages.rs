@@ -254,7 +254,7 @@ pub enum LabelSource {
 }
 
 /// Spectrum and its parameters in a sea-state label.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct SpectrumLabel {
     pub name: String,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -263,6 +263,36 @@ pub struct SpectrumLabel {
     pub components: Option<u32>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub realisation: Option<String>,
+    /// cos-2s spreading exponent s of a short-crested sea, D(θ) ∝ cos^{2s}((θ − θ₀)/2);
+    /// absent: long-crested (or, for a two-peaked sea, see `systems`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spreading: Option<f64>,
+    /// The wave systems of a two-peaked sea (wind sea, swell); empty otherwise. The label's
+    /// Hs is the total, its Tp and direction the dominant system's.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub systems: Vec<WaveSystemLabel>,
+}
+
+/// One wave system of a two-peaked sea, in a sea-state label.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WaveSystemLabel {
+    /// "wind-sea" or "swell".
+    pub role: String,
+    /// Significant wave height of the system alone, 4√m0 [m].
+    pub hs: f64,
+    /// Peak period [s].
+    pub tp: f64,
+    /// Relative direction [deg], waves going to, as the label's.
+    pub direction_deg: f64,
+    /// The system's spectrum ('ittc' or 'jonswap').
+    pub name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gamma: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spreading: Option<f64>,
+    /// Spectral density at the peak, S(2π/Tp) [m² s/rad]: the dominant system has the larger.
+    pub peak_density: f64,
+    pub dominant: bool,
 }
 
 /// `seastate.SeaState`: the label of a recording or a part of it.
@@ -465,8 +495,41 @@ mod tests {
                 gamma: Some(3.3),
                 components: Some(120),
                 realisation: None,
+                ..Default::default()
             },
             sea_state: Some(5),
+            seed: Some(7),
+            source: LabelSource::Simulation,
+            valid_from: Time::default(),
+            valid_to: t,
+        });
+        let system = |role: &str, dominant| WaveSystemLabel {
+            role: role.into(),
+            hs: 0.03,
+            tp: 1.0,
+            direction_deg: 150.0,
+            name: "jonswap".into(),
+            gamma: Some(3.3),
+            spreading: Some(4.0),
+            peak_density: 1e-4,
+            dominant,
+        };
+        check(&SeaState {
+            timestamp: t,
+            hs: 0.05,
+            tp: 1.2,
+            direction_deg: 150.0,
+            sector: sector_of(150.0),
+            kind: SeaKind::Irregular,
+            spectrum: SpectrumLabel {
+                name: "two-peaked".into(),
+                gamma: None,
+                components: Some(400),
+                realisation: Some("binned".into()),
+                spreading: None,
+                systems: vec![system("wind-sea", true), system("swell", false)],
+            },
+            sea_state: Some(3),
             seed: Some(7),
             source: LabelSource::Simulation,
             valid_from: Time::default(),

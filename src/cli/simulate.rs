@@ -61,6 +61,10 @@ pub struct Args {
     /// Realisation of an irregular sea: realistic (200 binned components) or thesis (5 of a 40-frequency grid).
     #[arg(long, default_value = "realistic")]
     realisation: String,
+    /// Irregular sea: make it short-crested, cos-2s directional spreading with exponent S ≥ 1
+    /// (absent: long-crested).
+    #[arg(long, value_name = "S")]
+    spreading: Option<f64>,
     /// Relative wave direction [deg], waves going to: 0 following, 90 towards starboard, 180 head sea.
     #[arg(long, default_value_t = 180.0)]
     direction: f64,
@@ -129,6 +133,9 @@ pub fn parse_record(spec: &str) -> anyhow::Result<Record> {
 
 fn case_from_flags(a: &Args) -> anyhow::Result<CaseConfig> {
     let sea = match (a.height, a.period, a.hs, a.tp) {
+        (Some(_), Some(_), None, None) if a.spreading.is_some() => {
+            bail!("--spreading applies to an irregular sea (--hs and --tp), not a regular wave")
+        }
         (Some(h), Some(t), None, None) => SeaConfig::Regular {
             height_m: h,
             period_s: t,
@@ -150,10 +157,18 @@ fn case_from_flags(a: &Args) -> anyhow::Result<CaseConfig> {
                 "thesis" => Realisation::THESIS,
                 other => bail!("--realisation: unknown realisation {other:?} (realistic or thesis)"),
             };
-            SeaConfig::Irregular {
-                spectrum,
-                realisation,
-                direction_deg: a.direction,
+            match a.spreading {
+                None => SeaConfig::Irregular {
+                    spectrum,
+                    realisation,
+                    direction_deg: a.direction,
+                },
+                Some(spreading) => SeaConfig::ShortCrested {
+                    spectrum,
+                    realisation,
+                    direction_deg: a.direction,
+                    spreading,
+                },
             }
         }
         (None, None, None, None) => {

@@ -304,6 +304,7 @@ pub fn wave_maker_label(w: &WaveSettings, from_ns: u64, to_ns: u64) -> Option<Se
                 gamma: None,
                 components: Some(1),
                 realisation: None,
+                ..Default::default()
             },
         ),
         WaveSettings::Irregular {
@@ -322,6 +323,7 @@ pub fn wave_maker_label(w: &WaveSettings, from_ns: u64, to_ns: u64) -> Option<Se
                 gamma: *gamma,
                 components: None,
                 realisation: Some("wave maker".into()),
+                ..Default::default()
             },
         ),
     };

@@ -286,7 +286,10 @@ impl ManifestRow {
 
     pub fn ok(index: usize, file: &str, case: &CaseConfig, s: &CaseSummary) -> Self {
         let spectrum = match &case.sea {
-            SeaConfig::Irregular { spectrum, .. } => spectrum.label_name().to_string(),
+            SeaConfig::Irregular { spectrum, .. } | SeaConfig::ShortCrested { spectrum, .. } => {
+                spectrum.label_name().to_string()
+            }
+            SeaConfig::TwoPeaked { .. } => "two-peaked".into(),
             SeaConfig::Regular { .. } => "regular".into(),
             SeaConfig::Calm {} => "calm".into(),
         };

@@ -14,11 +14,13 @@ use super::dynamics::{Hull, HullError, Rk4, ETA, NU};
 use super::excitation::{Coverage, WaveLoads};
 use super::imu::{co_acceleration, ImuModel, Rig};
 use super::memory::{fit_radiation, FitOptions, FitReport, FluidMemory};
+use super::seas::{self, WaveSystem};
 use super::vessel::{RollCalibration, Vessel};
 use super::waves::{thesis_sea_state, Realisation, Sea, Spectrum, WaveError};
 use crate::messages::{
     self, BodyAcceleration, DpGuidance, DpObserver, DpThrust, Imu, LabelSource, Pose, PoseInFrame,
     Quaternion, SeaKind, SeaState, SpectrumLabel, Time, Vector3, VesselMotion, WaveElevation,
+    WaveSystemLabel,
 };
 
 fn default_duration() -> f64 {
@@ -54,6 +56,25 @@ pub enum SeaConfig {
         realisation: Realisation,
         direction_deg: f64,
     },
+    /// The `irregular` sea spread in direction by cos-2s with exponent `spreading` (s ≥ 1)
+    /// about `direction_deg`: the same components as the irregular sea of the same seed, each
+    /// given its own direction from a separate random stream.
+    ShortCrested {
+        spectrum: Spectrum,
+        #[serde(default = "realistic")]
+        realisation: Realisation,
+        direction_deg: f64,
+        spreading: f64,
+    },
+    /// A wind sea and a swell, each realised by `realisation` about its own peak, with its own
+    /// direction and spreading. Labelled by the total Hs and the dominant system's Tp and
+    /// direction (`seas.rs`).
+    TwoPeaked {
+        wind_sea: WaveSystem,
+        swell: WaveSystem,
+        #[serde(default = "realistic")]
+        realisation: Realisation,
+    },
 }
 
 fn realistic() -> Realisation {
@@ -63,7 +84,10 @@ fn realistic() -> Realisation {
 impl SeaConfig {
     pub fn direction_deg(&self) -> f64 {
         match self {
-            Self::Regular { direction_deg, .. } | Self::Irregular { direction_deg, .. } => *direction_deg,
+            Self::Regular { direction_deg, .. }
+            | Self::Irregular { direction_deg, .. }
+            | Self::ShortCrested { direction_deg, .. } => *direction_deg,
+            Self::TwoPeaked { wind_sea, swell, .. } => seas::dominant(wind_sea, swell).direction_deg,
             Self::Calm {} => 0.0,
         }
     }
@@ -197,6 +221,9 @@ pub enum CaseError {
 const STREAM_SEA: u64 = 1;
 const STREAM_IMU: u64 = 2;
 const STREAM_MEASUREMENT: u64 = 3;
+/// Directions of a short-crested sea's components (apart, so that the components themselves
+/// are those of the long-crested sea of the same seed).
+const STREAM_SEA_DIRECTIONS: u64 = 4;
 
 /// Seeded generator of stream `stream` of a case.
 pub fn stream(seed: u64, stream: u64) -> ChaCha8Rng {
@@ -337,6 +364,7 @@ pub fn build_sea(case: &CaseConfig) -> Result<(Sea, f64, f64, SpectrumLabel, Sea
                 gamma: None,
                 components: Some(0),
                 realisation: None,
+                ..Default::default()
             };
             Ok((
                 Sea {
@@ -361,6 +389,7 @@ pub fn build_sea(case: &CaseConfig) -> Result<(Sea, f64, f64, SpectrumLabel, Sea
                 gamma: None,
                 components: Some(1),
                 realisation: None,
+                ..Default::default()
             };
             Ok((sea, *height_m, *period_s, label, SeaKind::Regular))
         }
@@ -376,8 +405,92 @@ pub fn build_sea(case: &CaseConfig) -> Result<(Sea, f64, f64, SpectrumLabel, Sea
                 gamma: spectrum.gamma(),
                 components: Some(realisation.component_count() as u32),
                 realisation: Some(realisation.label()),
+                ..Default::default()
             };
             Ok((sea, spectrum.hs(), spectrum.tp(), label, SeaKind::Irregular))
+        }
+        SeaConfig::ShortCrested {
+            spectrum,
+            realisation,
+            spreading,
+            ..
+        } => {
+            let seed: u64 = rand::Rng::random(&mut stream(case.seed, STREAM_SEA));
+            let directions: u64 = rand::Rng::random(&mut stream(case.seed, STREAM_SEA_DIRECTIONS));
+            let sea = Sea::irregular(spectrum, *realisation, chi, seed)
+                .and_then(|sea| sea.spread(*spreading, directions))
+                .map_err(sea_err)?;
+            let label = SpectrumLabel {
+                name: spectrum.label_name().into(),
+                gamma: spectrum.gamma(),
+                components: Some(sea.components.len() as u32),
+                realisation: Some(realisation.label()),
+                spreading: Some(*spreading),
+                systems: Vec::new(),
+            };
+            Ok((sea, spectrum.hs(), spectrum.tp(), label, SeaKind::Irregular))
+        }
+        SeaConfig::TwoPeaked {
+            wind_sea,
+            swell,
+            realisation,
+        } => {
+            // Wind sea first, then swell, from the sea stream and the directions stream; a
+            // direction seed is drawn for each system whether it is spread or not.
+            let (mut seeds, mut directions) = (
+                stream(case.seed, STREAM_SEA),
+                stream(case.seed, STREAM_SEA_DIRECTIONS),
+            );
+            let mut realise = |system: &WaveSystem, field: &str| -> Result<Sea, CaseError> {
+                let (seed, spread_seed): (u64, u64) =
+                    (rand::Rng::random(&mut seeds), rand::Rng::random(&mut directions));
+                if !system.direction_deg.is_finite() {
+                    return Err(CaseError::Field {
+                        id: case.id.clone(),
+                        field: format!("sea.{field}.direction_deg"),
+                        problem: "must be a finite number".into(),
+                    });
+                }
+                let chi = system.direction_deg.to_radians() + heading;
+                let sea = Sea::irregular(&system.spectrum, *realisation, chi, seed).map_err(sea_err)?;
+                match system.spreading {
+                    Some(s) => sea.spread(s, spread_seed).map_err(sea_err),
+                    None => Ok(sea),
+                }
+            };
+            let parts = [realise(wind_sea, "wind_sea")?, realise(swell, "swell")?];
+            let sea = Sea::superpose(&parts, chi);
+            let swell_dominant = seas::swell_dominates(wind_sea, swell);
+            let system_label = |system: &WaveSystem, role: &str, dominant: bool| WaveSystemLabel {
+                role: role.into(),
+                hs: system.spectrum.hs(),
+                tp: system.spectrum.tp(),
+                direction_deg: system.direction_deg.rem_euclid(360.0),
+                name: system.spectrum.label_name().into(),
+                gamma: system.spectrum.gamma(),
+                spreading: system.spreading,
+                peak_density: system.peak_density(),
+                dominant,
+            };
+            let label = SpectrumLabel {
+                name: "two-peaked".into(),
+                gamma: None,
+                components: Some(sea.components.len() as u32),
+                realisation: Some(realisation.label()),
+                spreading: None,
+                systems: vec![
+                    system_label(wind_sea, "wind-sea", !swell_dominant),
+                    system_label(swell, "swell", swell_dominant),
+                ],
+            };
+            let tp = seas::dominant(wind_sea, swell).spectrum.tp();
+            Ok((
+                sea,
+                seas::total_hs(wind_sea, swell),
+                tp,
+                label,
+                SeaKind::Irregular,
+            ))
         }
     }
 }

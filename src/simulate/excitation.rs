@@ -1,9 +1,15 @@
 //! Wave loads on the hull: first-order excitation from the force RAOs and, as an option, the
-//! second-order mean drift, for a long-crested sea (thesis section 4.3; Faltinsen 1990 ch. 3, 5).
+//! second-order mean drift (thesis section 4.3; Faltinsen 1990 ch. 3, 5).
 //!
-//! Component i of the sea, ζᵢ = aᵢ cos(φᵢ) with φᵢ = ωᵢ t − kᵢ (N cos χ + E sin χ) + εᵢ taken at
-//! the vessel's position (N, E), gives the force Fⱼ = aᵢ |Fⱼ(ωᵢ, β)| cos(φᵢ + arg Fⱼ(ωᵢ, β)) in
-//! {b}, β = χ − ψ the relative direction (the phase convention the design notes establish).
+//! Component i of the sea, ζᵢ = aᵢ cos(φᵢ) with φᵢ = ωᵢ t − kᵢ (N cos χᵢ + E sin χᵢ) + εᵢ taken
+//! at the vessel's position (N, E), gives the force Fⱼ = aᵢ |Fⱼ(ωᵢ, βᵢ)| cos(φᵢ + arg Fⱼ(ωᵢ, βᵢ))
+//! in {b}, βᵢ = χᵢ − ψ the relative direction (the phase convention the design notes establish).
+//! In a long-crested sea every χᵢ is the sea's χ and one heading interpolation serves all
+//! components; in a short-crested or multi-system sea each component has its own χᵢ, heading
+//! bracket and weight. Linear superposition over directions holds for the first-order loads;
+//! the mean drift of a spread sea is taken as the sum of each component's drift at its own
+//! heading (no cross-directional second-order terms, the usual practice for DP capability,
+//! Faltinsen 1990 §5.4).
 
 use std::sync::Arc;
 
@@ -21,6 +27,10 @@ struct Component {
     phase: f64,
     /// Where ω lies on the vessel's frequency grid (only covered components are kept).
     grid: GridPoint,
+    /// Direction χ [rad] in {n} the component travels to, and its cosine and sine.
+    direction: f64,
+    dir_cos: f64,
+    dir_sin: f64,
     /// Heading bracket [index] whose two columns are cached, and their RAO values.
     bracket: usize,
     lower: [Complex<f64>; 6],
@@ -41,6 +51,8 @@ pub struct WaveLoads {
     /// cos χ and sin χ of the wave direction.
     dir_cos: f64,
     dir_sin: f64,
+    /// The components travel in directions of their own (short-crested or multi-system sea).
+    spread: bool,
 }
 
 /// Cached phasors of the components, so that a Runge–Kutta step costs complex products rather
@@ -57,6 +69,9 @@ struct Phasors {
     chained: u32,
     /// e^{−ik·x₀} at the reference position x₀ along the wave direction.
     along_ref: Option<f64>,
+    /// The reference position (N₀, E₀) of a spread sea, whose components' phasors are
+    /// e^{−ikᵢ(N₀ cos χᵢ + E₀ sin χᵢ)}.
+    ne_ref: Option<(f64, f64)>,
     position: Vec<Complex<f64>>,
     k_max: f64,
 }
@@ -133,6 +148,50 @@ impl Phasors {
             }
         }
     }
+
+    /// The same for a spread sea: the horizontal offset (ΔN, ΔE) from the reference position,
+    /// re-anchored when k_max·|Δ| reaches SMALL_PHASE (so that every |kᵢ Δ·dᵢ| stays below it).
+    fn position_offset_ne(&mut self, components: &[Component], north: f64, east: f64) -> (f64, f64) {
+        if self.position.len() != components.len() {
+            self.k_max = components.iter().map(|c| c.wave_number).fold(0.0, f64::max);
+            self.ne_ref = None;
+        }
+        match self.ne_ref {
+            Some((n0, e0)) if (north - n0).hypot(east - e0) * self.k_max < SMALL_PHASE => {
+                (north - n0, east - e0)
+            }
+            _ => {
+                self.ne_ref = Some((north, east));
+                self.position = components
+                    .iter()
+                    .map(|c| {
+                        Complex::from_polar(1.0, -c.wave_number * (north * c.dir_cos + east * c.dir_sin))
+                    })
+                    .collect();
+                (0.0, 0.0)
+            }
+        }
+    }
+}
+
+impl Component {
+    /// Caches the RAO columns of heading bracket `bracket` and the next.
+    fn cache(&mut self, v: &Vessel, bracket: usize) {
+        let next = (bracket + 1) % v.headings.len();
+        self.bracket = bracket;
+        let fp = self.grid;
+        let at = |h: usize| GridPoint::at(h);
+        for j in 0..6 {
+            self.lower[j] = v.force_rao.interpolate(j, fp, at(bracket));
+            self.upper[j] = v.force_rao.interpolate(j, fp, at(next));
+        }
+        if let Some(d) = &v.drift {
+            for j in 0..3 {
+                self.drift_lower[j] = d.interpolate(j, fp, at(bracket));
+                self.drift_upper[j] = d.interpolate(j, fp, at(next));
+            }
+        }
+    }
 }
 
 /// What fraction of the sea the vessel data cannot excite.
@@ -173,6 +232,9 @@ impl WaveLoads {
                 omega: c.omega,
                 wave_number: c.wave_number(),
                 phase: c.phase,
+                direction: sea.direction_of(c),
+                dir_cos: sea.direction_of(c).cos(),
+                dir_sin: sea.direction_of(c).sin(),
                 grid,
                 bracket: usize::MAX,
                 lower: [Complex::default(); 6],
@@ -190,6 +252,7 @@ impl WaveLoads {
             coverage,
             dir_cos: sea.direction.cos(),
             dir_sin: sea.direction.sin(),
+            spread: !sea.is_long_crested(),
         }
     }
 
@@ -201,31 +264,19 @@ impl WaveLoads {
 
     /// Caches the RAO columns bracketing heading `beta` for every component.
     fn refresh(&mut self, bracket: usize) {
-        let n_head = self.vessel.headings.len();
         let v = &self.vessel;
-        let next = (bracket + 1) % n_head;
         for c in &mut self.components {
-            if c.bracket == bracket {
-                continue;
-            }
-            c.bracket = bracket;
-            let fp = c.grid;
-            let at = |h: usize| GridPoint::at(h);
-            for j in 0..6 {
-                c.lower[j] = v.force_rao.interpolate(j, fp, at(bracket));
-                c.upper[j] = v.force_rao.interpolate(j, fp, at(next));
-            }
-            if let Some(d) = &v.drift {
-                for j in 0..3 {
-                    c.drift_lower[j] = d.interpolate(j, fp, at(bracket));
-                    c.drift_upper[j] = d.interpolate(j, fp, at(next));
-                }
+            if c.bracket != bracket {
+                c.cache(v, bracket);
             }
         }
     }
 
     /// Generalised wave force in {b} [N, N·m] at time t for the vessel pose η.
     pub fn force(&mut self, t: f64, eta: &[f64; 6]) -> [f64; 6] {
+        if self.spread {
+            return self.force_spread(t, eta);
+        }
         let beta = self.direction - eta[5];
         let hp = self.vessel.heading_point(beta);
         self.refresh(hp.index());
@@ -257,6 +308,64 @@ impl WaveLoads {
             tau[dof] += drift[k];
         }
         self.phasors.position = position;
+        tau
+    }
+
+    /// `force` for a sea whose components travel in directions of their own: each component's
+    /// heading βᵢ = χᵢ − ψ picks its own RAO bracket and weight, and its position phase is
+    /// kᵢ(N cos χᵢ + E sin χᵢ).
+    fn force_spread(&mut self, t: f64, eta: &[f64; 6]) -> [f64; 6] {
+        let (dn, de) = self.phasors.position_offset_ne(&self.components, eta[0], eta[1]);
+        let position = std::mem::take(&mut self.phasors.position);
+        let time = self.phasors.time(&self.components, t);
+        let v = &*self.vessel;
+        let mut tau = [0.0; 6];
+        let mut drift = [0.0; 3];
+        for ((c, z), p) in self.components.iter_mut().zip(time).zip(&position) {
+            let hp = v.heading_point(c.direction - eta[5]);
+            if c.bracket != hp.index() {
+                c.cache(v, hp.index());
+            }
+            let w = hp.weight();
+            let e = z * p * small_rotation(c.wave_number * (dn * c.dir_cos + de * c.dir_sin));
+            for (j, tj) in tau.iter_mut().enumerate() {
+                let lo = c.lower[j].re * e.re - c.lower[j].im * e.im;
+                let hi = c.upper[j].re * e.re - c.upper[j].im * e.im;
+                *tj += (1.0 - w) * lo + w * hi;
+            }
+            if self.with_drift {
+                let a2 = c.amplitude * c.amplitude;
+                for (k, d) in drift.iter_mut().enumerate() {
+                    *d += a2 * (c.drift_lower[k] * (1.0 - w) + c.drift_upper[k] * w);
+                }
+            }
+        }
+        for (k, dof) in [0usize, 1, 5].into_iter().enumerate() {
+            tau[dof] += drift[k];
+        }
+        self.phasors.position = position;
+        tau
+    }
+
+    /// The force of any sea by the direct formula: per component its own heading, RAO
+    /// interpolation and position phase, one sine and cosine each, drift included.
+    #[cfg(test)]
+    fn force_reference(&self, t: f64, eta: &[f64; 6]) -> [f64; 6] {
+        let v = &self.vessel;
+        let mut tau = [0.0; 6];
+        for c in &self.components {
+            let hp = v.heading_point(c.direction - eta[5]);
+            let along = eta[0] * c.direction.cos() + eta[1] * c.direction.sin();
+            let e = Complex::from_polar(c.amplitude, c.omega * t - c.wave_number * along + c.phase);
+            for (j, tj) in tau.iter_mut().enumerate() {
+                *tj += (v.force_rao.interpolate(j, c.grid, hp) * e).re;
+            }
+            if let (true, Some(d)) = (self.with_drift, &v.drift) {
+                for (k, dof) in [0usize, 1, 5].into_iter().enumerate() {
+                    tau[dof] += c.amplitude * c.amplitude * d.interpolate(k, c.grid, hp);
+                }
+            }
+        }
         tau
     }
 
@@ -378,6 +487,94 @@ mod tests {
             }
         }
         assert!(worst < 1e-9, "{worst}");
+    }
+
+    /// RK4's request pattern (t, t + h/2 twice, t + h) over `steps` steps of 0.01 s with the
+    /// vessel drifting 0.5 m per 200 s and yawing ±0.05 rad: the worst difference between the
+    /// fast path and the direct per-component formula, relative to `scale`.
+    fn worst_against_reference(loads: &mut WaveLoads, steps: usize, scale: f64) -> f64 {
+        let h = 0.01;
+        let mut worst = 0.0f64;
+        for k in 0..steps {
+            let t = k as f64 * h;
+            let eta = |s: f64| {
+                [
+                    0.5 * (s / 200.0),
+                    0.01 * (0.3 * s).sin(),
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.05 * (0.1 * s).sin(),
+                ]
+            };
+            for s in [t, t + 0.5 * h, t + 0.5 * h, t + h] {
+                let (a, b) = (loads.force(s, &eta(s)), loads.force_reference(s, &eta(s)));
+                for j in 0..6 {
+                    worst = worst.max((a[j] - b[j]).abs() / scale);
+                }
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn a_spread_sea_takes_each_components_own_heading_and_position() {
+        // cos-2s with s = 2 about 2.0 rad: components spread over all headings, so every
+        // heading bracket of the table is used. The fast path (cached phasors, per-component
+        // brackets) equals the direct formula within the same 1e-9 as the long-crested one;
+        // with the mean drift too.
+        let v = Arc::new(Vessel::csad());
+        let spectrum = crate::simulate::waves::Spectrum::Ittc { hs: 0.05, tp: 1.1 };
+        let sea = Sea::irregular(&spectrum, crate::simulate::waves::Realisation::REALISTIC, 2.0, 3)
+            .unwrap()
+            .spread(2.0, 4)
+            .unwrap();
+        for drift in [false, true] {
+            let mut loads = WaveLoads::new(v.clone(), &sea, drift);
+            assert!(loads.spread);
+            let worst = worst_against_reference(&mut loads, 5_000, 1e4 * 0.05);
+            assert!(worst < 1e-9, "drift {drift}: {worst}");
+        }
+        // The reference formula is the long-crested one for a long-crested sea.
+        let long = Sea::irregular(&spectrum, crate::simulate::waves::Realisation::REALISTIC, 2.0, 3).unwrap();
+        let mut loads = WaveLoads::new(v, &long, true);
+        assert!(!loads.spread);
+        assert!(worst_against_reference(&mut loads, 500, 1e4 * 0.05) < 1e-9);
+    }
+
+    #[test]
+    fn own_directions_equal_to_the_seas_give_the_long_crested_force() {
+        // Every component given the sea's direction explicitly: the per-component path sums the
+        // same terms in another order and blend, so equal to round-off.
+        let v = Arc::new(Vessel::csad());
+        let spectrum = crate::simulate::waves::Spectrum::Jonswap {
+            hs: 0.04,
+            tp: 1.0,
+            gamma: 3.3,
+        };
+        let long = Sea::irregular(&spectrum, crate::simulate::waves::Realisation::REALISTIC, 0.7, 5).unwrap();
+        let mut own = long.clone();
+        for c in &mut own.components {
+            c.direction = Some(0.7);
+        }
+        let mut a = WaveLoads::new(v.clone(), &long, true);
+        let mut b = WaveLoads::new(v, &own, true);
+        for &(t, n, e, psi) in &[
+            (0.0, 0.0, 0.0, 0.0),
+            (3.3, 0.1, -0.05, 0.2),
+            (10.0, -0.3, 0.2, -1.0),
+        ] {
+            let eta = [n, e, 0.0, 0.0, 0.0, psi];
+            let (fa, fb) = (a.force(t, &eta), b.force(t, &eta));
+            for j in 0..6 {
+                assert!(
+                    (fa[j] - fb[j]).abs() < 1e-12 * (1.0 + fa[j].abs()),
+                    "dof {j}: {} vs {}",
+                    fa[j],
+                    fb[j]
+                );
+            }
+        }
     }
 
     #[test]

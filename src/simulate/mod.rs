@@ -1,4 +1,5 @@
-//! `seastate simulate`: CSAD in DP in long-crested seas, with any IMU rig, to labelled MCAP.
+//! `seastate simulate`: CSAD in DP in long- or short-crested, single- or two-peaked seas, with
+//! any IMU rig, to labelled MCAP.
 //!
 //! Pure physics modules (waves, vessel, excitation, fluid memory, IMU, DP) and a thin MCAP
 //! adapter.
@@ -12,5 +13,6 @@ pub mod imu;
 pub mod kinematics;
 pub mod memory;
 pub mod output;
+pub mod seas;
 pub mod vessel;
 pub mod waves;

@@ -1,8 +1,10 @@
-//! Long-crested waves: spectra, realisations and the surface elevation (thesis section 4.6).
+//! Waves: spectra, realisations and the surface elevation (thesis section 4.6).
 //!
-//! A sea is a sum of harmonic components ζ(t, x) = Σ aᵢ cos(ωᵢ t − kᵢ x·d + εᵢ) (thesis eq. 52)
-//! travelling in one direction d, with deep-water wave numbers kᵢ = ωᵢ²/g. Units: model scale,
-//! SI, ω in rad/s.
+//! A sea is a sum of harmonic components ζ(t, x) = Σ aᵢ cos(ωᵢ t − kᵢ x·dᵢ + εᵢ) (thesis eq. 52)
+//! with deep-water wave numbers kᵢ = ωᵢ²/g. In a long-crested sea every component travels in
+//! the sea's one direction d; in a short-crested or multi-system sea each component carries its
+//! own direction dᵢ (one direction per frequency, drawn from the spreading function). Units:
+//! model scale, SI, ω in rad/s.
 
 use rand::Rng;
 use rand_chacha::rand_core::SeedableRng;
@@ -33,6 +35,8 @@ pub enum WaveError {
     NotPositive { field: &'static str, value: f64 },
     #[error("gamma must be in [1, 10] for JONSWAP, got {0}")]
     Gamma(f64),
+    #[error("spreading exponent s must be a finite number of at least 1, got {0}")]
+    Spreading(f64),
     #[error("{field} must be at least {min}, got {value}")]
     TooFew {
         field: &'static str,
@@ -165,6 +169,10 @@ pub struct WaveComponent {
     pub omega: f64,
     /// Phase ε [rad] at t = 0 and the origin of {n}.
     pub phase: f64,
+    /// Direction χ [rad] in {n} the component travels to, when it has its own (short-crested
+    /// and multi-system seas); absent: the sea's direction.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub direction: Option<f64>,
 }
 
 impl WaveComponent {
@@ -237,8 +245,8 @@ impl Realisation {
     }
 }
 
-/// A long-crested sea: components travelling towards `direction` [rad] in {n} (from north
-/// towards east).
+/// A sea: components travelling towards `direction` [rad] in {n} (from north towards east),
+/// or each towards its own direction where it has one (`WaveComponent::direction`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Sea {
     pub direction: f64,
@@ -256,6 +264,7 @@ impl Sea {
                 amplitude: 0.5 * height,
                 omega: 2.0 * std::f64::consts::PI / period,
                 phase,
+                direction: None,
             }],
         })
     }
@@ -308,6 +317,7 @@ impl Sea {
                         amplitude: (2.0 * energy * m0 / kept).sqrt(),
                         omega,
                         phase: rng.random::<f64>() * two_pi,
+                        direction: None,
                     })
                     .collect()
             }
@@ -339,6 +349,7 @@ impl Sea {
                             amplitude: (2.0 * s(omega) * dw).sqrt(),
                             omega,
                             phase: rng.random::<f64>() * two_pi,
+                            direction: None,
                         }
                     })
                     .collect()
@@ -358,9 +369,20 @@ impl Sea {
             .sum()
     }
 
+    /// Direction χ [rad] in {n} of component `c`: its own, or the sea's.
+    pub fn direction_of(&self, c: &WaveComponent) -> f64 {
+        c.direction.unwrap_or(self.direction)
+    }
+
+    /// True when every component travels in the sea's one direction.
+    pub fn is_long_crested(&self) -> bool {
+        self.components.iter().all(|c| c.direction.is_none())
+    }
+
     /// Phase of component `c` at time t and position (north, east): ωt − k(x cos χ + y sin χ) + ε.
     pub fn phase_at(&self, c: &WaveComponent, t: f64, north: f64, east: f64) -> f64 {
-        let along = north * self.direction.cos() + east * self.direction.sin();
+        let chi = self.direction_of(c);
+        let along = north * chi.cos() + east * chi.sin();
         c.omega * t - c.wave_number() * along + c.phase
     }
 
@@ -371,6 +393,83 @@ impl Sea {
             .map(|c| c.amplitude * self.phase_at(c, t, north, east).cos())
             .sum()
     }
+
+    /// Surface slopes (∂ζ/∂N, ∂ζ/∂E) at time t and position (north, east): for
+    /// ζᵢ = aᵢ cos φᵢ, ∂ζᵢ/∂N = aᵢ kᵢ cos χᵢ sin φᵢ and ∂ζᵢ/∂E = aᵢ kᵢ sin χᵢ sin φᵢ (what a
+    /// pitch-roll buoy measures).
+    pub fn slope(&self, t: f64, north: f64, east: f64) -> (f64, f64) {
+        self.components.iter().fold((0.0, 0.0), |(n, e), c| {
+            let chi = self.direction_of(c);
+            let s = c.amplitude * c.wave_number() * self.phase_at(c, t, north, east).sin();
+            (n + s * chi.cos(), e + s * chi.sin())
+        })
+    }
+
+    /// Spreads the sea by the cos-2s function about its direction: each component gets its own
+    /// direction χᵢ = χ₀ + θᵢ, θᵢ drawn independently from D(θ) (`draw_cos2s`), all from
+    /// `seed`. This is the single-direction-per-frequency method: every frequency carries one
+    /// direction, so the sea stays ergodic (a record at one point sees the directional
+    /// spectrum) and no two components share a frequency to phase-lock (Jefferys 1987,
+    /// "Directional seas should be ergodic"). Amplitudes, frequencies and phases are untouched.
+    pub fn spread(mut self, s: f64, seed: u64) -> Result<Self, WaveError> {
+        validate_spreading(s)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        for c in &mut self.components {
+            c.direction = Some(self.direction + draw_cos2s(&mut rng, s));
+        }
+        Ok(self)
+    }
+
+    /// The sum of several seas (wave systems), each component keeping its system's direction;
+    /// the result's own direction is `direction` (the dominant system's, by convention).
+    pub fn superpose(systems: &[Sea], direction: f64) -> Self {
+        let components = systems
+            .iter()
+            .flat_map(|sea| {
+                sea.components.iter().map(|c| WaveComponent {
+                    direction: Some(sea.direction_of(c)),
+                    ..*c
+                })
+            })
+            .collect();
+        Self {
+            direction,
+            components,
+        }
+    }
+}
+
+/// Checks a cos-2s spreading exponent (s ≥ 1; s → ∞ is the long-crested limit).
+pub fn validate_spreading(s: f64) -> Result<f64, WaveError> {
+    if s.is_finite() && s >= 1.0 {
+        Ok(s)
+    } else {
+        Err(WaveError::Spreading(s))
+    }
+}
+
+/// A direction θ [rad] relative to the mean, drawn from the cos-2s spreading function
+/// D(θ) = Γ(s+1) / (2√π Γ(s+½)) cos^{2s}(θ/2), θ ∈ (−π, π] (Longuet-Higgins, Cartwright and
+/// Smith 1963; DNV-RP-C205 §3.5.8). Exactly, by a change of variables: with φ = θ/2 and
+/// y = sin φ, the density of y is ∝ cos^{2s}φ / cos φ = (1 − y²)^{s−½}, so (1 + y)/2 is
+/// Beta(s+½, s+½) and θ = 2 asin(2B − 1).
+pub fn draw_cos2s<R: Rng + ?Sized>(rng: &mut R, s: f64) -> f64 {
+    use rand_distr::Distribution;
+    let beta = rand_distr::Beta::new(s + 0.5, s + 0.5).expect("s ≥ 1");
+    let b: f64 = beta.sample(rng);
+    2.0 * (2.0 * b - 1.0).clamp(-1.0, 1.0).asin()
+}
+
+/// First circular moment of the cos-2s function, r₁ = E[cos θ] = s/(s+1) (Kuik, van Vledder
+/// and Holthuijsen 1988, with the moments of cos-2s): what a pitch-roll buoy measures
+/// as |a₁ + i b₁|; the circular spread is σ = √(2(1 − r₁)).
+pub fn cos2s_r1(s: f64) -> f64 {
+    s / (s + 1.0)
+}
+
+/// Second circular moment of the cos-2s function, r₂ = E[cos 2θ] = s(s−1)/((s+1)(s+2)).
+pub fn cos2s_r2(s: f64) -> f64 {
+    s * (s - 1.0) / ((s + 1.0) * (s + 2.0))
 }
 
 /// A sea state of the reference thesis' Table 3 (model scale).
@@ -581,6 +680,130 @@ mod tests {
         .validate()
         .is_err());
         assert!(Sea::regular(0.0, 1.0, 0.0, 0.0).is_err());
+    }
+
+    #[test]
+    fn cos_2s_draws_have_the_functions_circular_moments() {
+        // 20 000 draws: the sample mean of cos θ has standard error √(Var cos θ / n) with
+        // Var cos θ = (1 + r₂)/2 − r₁² (0.083 at s = 1, so 0.002); likewise cos 2θ with
+        // (1 + r₄)/2 − r₂². 5 standard errors. The mean of sin θ is 0 by symmetry (Var ≤ 1/2).
+        let n = 20_000;
+        for s in [1.0, 4.0, 15.0, 75.0] {
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let th: Vec<f64> = (0..n).map(|_| draw_cos2s(&mut rng, s)).collect();
+            assert!(th.iter().all(|t| t.abs() <= std::f64::consts::PI));
+            let mean = |f: &dyn Fn(f64) -> f64| th.iter().map(|t| f(*t)).sum::<f64>() / n as f64;
+            let (r1, r2) = (cos2s_r1(s), cos2s_r2(s));
+            // r₄ = Γ(s+1)² / (Γ(s−3) Γ(s+5)) = s(s−1)(s−2)(s−3) / ((s+1)(s+2)(s+3)(s+4)).
+            let r4 = s * (s - 1.0) * (s - 2.0) * (s - 3.0) / ((s + 1.0) * (s + 2.0) * (s + 3.0) * (s + 4.0));
+            let se1 = (((1.0 + r2) / 2.0 - r1 * r1) / n as f64).sqrt();
+            let se2 = (((1.0 + r4) / 2.0 - r2 * r2) / n as f64).sqrt();
+            let (c1, c2, s1) = (mean(&|t| t.cos()), mean(&|t| (2.0 * t).cos()), mean(&|t| t.sin()));
+            eprintln!("s {s}: r1 {c1:.4} vs {r1:.4}, r2 {c2:.4} vs {r2:.4}");
+            assert!((c1 - r1).abs() < 5.0 * se1, "s {s}: r1 {c1} vs {r1}");
+            assert!((c2 - r2).abs() < 5.0 * se2, "s {s}: r2 {c2} vs {r2}");
+            assert!(s1.abs() < 5.0 * (0.5 / n as f64).sqrt(), "s {s}: mean sin {s1}");
+        }
+    }
+
+    #[test]
+    fn cos_2s_draws_follow_the_density() {
+        // Histogram of 40 000 draws for s = 3 in 12 bins of 30° against ∫ D over each bin
+        // (Simpson, normalised numerically): each count is binomial, so within 5 √(n p (1 − p)).
+        let (n, s) = (40_000usize, 3.0);
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut counts = [0usize; 12];
+        let pi = std::f64::consts::PI;
+        for _ in 0..n {
+            let t = draw_cos2s(&mut rng, s);
+            counts[(((t + pi) / (2.0 * pi) * 12.0) as usize).min(11)] += 1;
+        }
+        let d = |t: f64| (0.5 * t).cos().powf(2.0 * s);
+        let integral = |a: f64, b: f64| {
+            let m = 200;
+            let h = (b - a) / m as f64;
+            (0..=m)
+                .map(|i| {
+                    let w = if i == 0 || i == m {
+                        1.0
+                    } else if i % 2 == 1 {
+                        4.0
+                    } else {
+                        2.0
+                    };
+                    w * d(a + i as f64 * h)
+                })
+                .sum::<f64>()
+                * h
+                / 3.0
+        };
+        let total = integral(-pi, pi);
+        for (k, &c) in counts.iter().enumerate() {
+            let (a, b) = (-pi + k as f64 * pi / 6.0, -pi + (k + 1) as f64 * pi / 6.0);
+            let p = integral(a, b) / total;
+            let expected = n as f64 * p;
+            let sd = (n as f64 * p * (1.0 - p)).sqrt();
+            assert!(
+                (c as f64 - expected).abs() <= 5.0 * sd + 1.0,
+                "bin {k}: {c} vs {expected:.1}"
+            );
+        }
+    }
+
+    #[test]
+    fn spreading_changes_only_the_directions() {
+        let s = Spectrum::Ittc { hs: 0.05, tp: 1.1 };
+        let long = Sea::irregular(&s, Realisation::REALISTIC, 0.3, 42).unwrap();
+        assert!(long.is_long_crested());
+        let short = long.clone().spread(4.0, 7).unwrap();
+        assert!(!short.is_long_crested());
+        for (a, b) in long.components.iter().zip(&short.components) {
+            assert_eq!((a.amplitude, a.omega, a.phase), (b.amplitude, b.omega, b.phase));
+        }
+        assert_eq!(short, long.clone().spread(4.0, 7).unwrap());
+        assert!(long.clone().spread(0.5, 7).is_err());
+        assert!(long.clone().spread(f64::INFINITY, 7).is_err());
+        // A huge s is long-crested to within a fraction of a degree: the spread of θ is
+        // √(2(1 − r₁)) = √(2/(s+1)) ≈ 0.0014 rad for s = 1e6.
+        let narrow = long.spread(1e6, 7).unwrap();
+        assert!(narrow
+            .components
+            .iter()
+            .all(|c| (c.direction.unwrap() - 0.3).abs() < 0.01));
+    }
+
+    #[test]
+    fn components_with_their_own_direction_move_that_way() {
+        // A regular wave given its own direction χ = 1.1 equals the long-crested wave towards
+        // 1.1, elevation and slopes; the slopes are the gradient of the elevation.
+        let own = {
+            let mut sea = Sea::regular(0.04, 1.0, 0.2, 0.4).unwrap();
+            sea.components[0].direction = Some(1.1);
+            sea
+        };
+        let plain = Sea::regular(0.04, 1.0, 1.1, 0.4).unwrap();
+        let h = 1e-5;
+        for &(t, n, e) in &[(0.0, 0.0, 0.0), (0.3, 0.5, -0.2), (2.1, -1.0, 0.7)] {
+            assert!((own.elevation(t, n, e) - plain.elevation(t, n, e)).abs() < 1e-15);
+            let (sn, se) = own.slope(t, n, e);
+            let dn = (own.elevation(t, n + h, e) - own.elevation(t, n - h, e)) / (2.0 * h);
+            let de = (own.elevation(t, n, e + h) - own.elevation(t, n, e - h)) / (2.0 * h);
+            assert!(
+                (sn - dn).abs() < 1e-7 && (se - de).abs() < 1e-7,
+                "{sn} {dn} {se} {de}"
+            );
+        }
+        // Superposed systems keep each system's direction; m0 adds up.
+        let swell = Sea::regular(0.02, 2.0, -0.5, 0.0).unwrap();
+        let both = Sea::superpose(&[plain.clone(), swell.clone()], 1.1);
+        assert_eq!(both.components.len(), 2);
+        assert_eq!(both.components[1].direction, Some(-0.5));
+        assert!((both.m0() - plain.m0() - swell.m0()).abs() < 1e-15);
+        let t = 0.77;
+        assert!(
+            (both.elevation(t, 0.3, 0.1) - plain.elevation(t, 0.3, 0.1) - swell.elevation(t, 0.3, 0.1)).abs()
+                < 1e-15
+        );
     }
 
     #[test]

@@ -92,6 +92,7 @@ impl Example {
                     gamma: None,
                     components: Some(1),
                     realisation: None,
+                    ..Default::default()
                 },
                 sea_state: None,
                 seed: None,
