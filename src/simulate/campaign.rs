@@ -6,21 +6,23 @@ use serde::{Deserialize, Serialize};
 
 use super::case::{stream, CaseConfig, CaseSummary, DpCase, Record, SeaConfig, TRUTH_HZ};
 use super::imu::{ImuNoise, Rig};
+use super::seas::field_sea;
 use super::uncertainty::UncertaintySpec;
 use super::waves::{Realisation, Spectrum, THESIS_SEA_STATES};
 
 /// The campaigns the project knows by name.
-pub const PRESETS: [&str; 6] = [
+pub const PRESETS: [&str; 7] = [
     "thesis-irregular",
     "thesis-irregular-noisy",
     "thesis-regular",
     "realistic",
     "robust",
+    "field",
     "basin-regular",
 ];
 
 /// The presets whose cases carry the vessel, rig and sensor uncertainty by default.
-const UNCERTAIN_PRESETS: [&str; 2] = ["robust", "basin-regular"];
+const UNCERTAIN_PRESETS: [&str; 3] = ["robust", "field", "basin-regular"];
 
 /// A campaign as a file describes it: a preset (with optional changes) or explicit cases.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -108,6 +110,8 @@ fn table_3_draw<R: Rng>(rng: &mut R) -> (f64, f64) {
 
 /// Random stream of case `index`'s uncertainty draws, apart from its sea and sensors' streams.
 const UNCERTAINTY_STREAM: u64 = 1 << 40;
+/// Random stream of a `field` case's sea beyond its Table 3 draw (spreading, swell).
+const FIELD_SEA_STREAM: u64 = 1 << 41;
 
 /// Case `index` of a preset campaign with seed `seed`, with the preset's own uncertainty
 /// (the `robust` distributions for `robust` and `basin-regular`); depends on nothing else.
@@ -151,7 +155,7 @@ fn nominal_preset_case(preset: &str, seed: u64, index: usize) -> Result<CaseConf
     let mut rng = stream(seed, 1000 + index as u64);
     let case_seed: u64 = rng.random();
     let id = format!("{preset}-{index:06}");
-    let elevation = matches!(preset, "realistic" | "robust" | "basin-regular");
+    let elevation = matches!(preset, "realistic" | "robust" | "field" | "basin-regular");
     let base = |sea: SeaConfig, duration: f64, rate: f64, rig: Rig| CaseConfig {
         record: record_for_dataset(rate, elevation),
         id: id.clone(),
@@ -217,7 +221,7 @@ fn nominal_preset_case(preset: &str, seed: u64, index: usize) -> Result<CaseConf
                 Rig::thesis_table_10().with_noise(ImuNoise::thesis()),
             )
         }
-        "realistic" | "robust" => {
+        "realistic" | "robust" | "field" => {
             let (hs, tp) = table_3_draw(&mut rng);
             let gamma = rng.random_range(1.0..5.0);
             let direction = rng.random_range(0.0..360.0);
@@ -235,10 +239,18 @@ fn nominal_preset_case(preset: &str, seed: u64, index: usize) -> Result<CaseConf
                 }
                 imu.noise = n;
             }
-            let sea = SeaConfig::Irregular {
-                spectrum: Spectrum::Jonswap { hs, tp, gamma },
-                realisation: Realisation::REALISTIC,
-                direction_deg: direction,
+            let spectrum = Spectrum::Jonswap { hs, tp, gamma };
+            let sea = if preset == "field" {
+                // The same Table 3 draw, as the sea a vessel meets outside a basin: spread, or
+                // with a swell (the label stays the draw; `seas::field_sea`).
+                let mut rng = stream(seed, FIELD_SEA_STREAM + index as u64);
+                field_sea(&mut rng, spectrum, direction, Realisation::REALISTIC)
+            } else {
+                SeaConfig::Irregular {
+                    spectrum,
+                    realisation: Realisation::REALISTIC,
+                    direction_deg: direction,
+                }
             };
             base(sea, 120.0, 20.0, rig)
         }
@@ -371,7 +383,10 @@ impl ManifestRow {
 
     pub fn ok(index: usize, file: &str, case: &CaseConfig, s: &CaseSummary) -> Self {
         let spectrum = match &case.sea {
-            SeaConfig::Irregular { spectrum, .. } => spectrum.label_name().to_string(),
+            SeaConfig::Irregular { spectrum, .. } | SeaConfig::ShortCrested { spectrum, .. } => {
+                spectrum.label_name().to_string()
+            }
+            SeaConfig::TwoPeaked { .. } => "two-peaked".into(),
             SeaConfig::Regular { .. } => "regular".into(),
             SeaConfig::Calm {} => "calm".into(),
         };
