@@ -1,12 +1,14 @@
-//! Speed of the simulator: physics alone (messages built and dropped), and whole cases written
-//! to MCAP, on one core. `cargo bench --bench simulate` (BENCH_CASES sets the number of cases).
+//! Speed of the simulator, on one core: physics alone (messages built and dropped), physics and
+//! the JSON encoding of every message (serde_json and the direct encoders), and whole cases
+//! written to MCAP at two zstd levels. `cargo bench --bench simulate` (BENCH_CASES sets the number of cases).
 //! Results go to docs/performance.md with the machine they ran on.
 
 use std::time::Instant;
 
+use seastate::messages::MessageType;
 use seastate::recording::WriterOptions;
 use seastate::simulate::campaign::CampaignSpec;
-use seastate::simulate::case::{run_case, CaseConfig, DpCase, Record, SeaConfig, VesselModel};
+use seastate::simulate::case::{run_case, CaseConfig, DpCase, Emitted, Record, SeaConfig, VesselModel};
 use seastate::simulate::output::simulate_to_file;
 use seastate::simulate::vessel::Vessel;
 use seastate::simulate::waves::{Realisation, Spectrum};
@@ -74,27 +76,97 @@ fn main() {
             .unwrap();
         }
         let physics = t0.elapsed().as_secs_f64();
-        let t0 = Instant::now();
-        let mut bytes = 0u64;
-        for c in &configs {
-            let p = dir.path().join(format!("{}.mcap", c.id));
-            let opts = WriterOptions {
-                validate: false,
-                ..WriterOptions::stage("simulate").force(true)
-            };
-            simulate_to_file(&model, c, &p, &opts).unwrap();
-            bytes += std::fs::metadata(&p).unwrap().len();
-            std::fs::remove_file(&p).unwrap();
+        // The JSON text of every message, through serde_json as the writer once did (a new
+        // Vec per message) and through the direct encoders into one reused buffer.
+        let mut encode_serde = |m: &Emitted| encode(m, |x| x.serialize().unwrap().len());
+        let json_serde = time_encoding(&model, &configs, &mut encode_serde) - physics;
+        let mut buf = Vec::new();
+        let mut encode_direct = |m: &Emitted| {
+            encode(m, |x| {
+                buf.clear();
+                x.write_json(&mut buf).unwrap();
+                buf.len()
+            })
+        };
+        let json_direct = time_encoding(&model, &configs, &mut encode_direct) - physics;
+        let mut bytes = [0u64; 2];
+        let mut full = [0f64; 2];
+        for (slot, level) in [(0, 3), (1, 1)] {
+            let t0 = Instant::now();
+            for c in &configs {
+                let p = dir.path().join(format!("{}.mcap", c.id));
+                let opts = WriterOptions {
+                    validate: false,
+                    compression_level: level,
+                    sync: false,
+                    ..WriterOptions::stage("simulate").force(true)
+                };
+                simulate_to_file(&model, c, &p, &opts).unwrap();
+                bytes[slot] += std::fs::metadata(&p).unwrap().len();
+                std::fs::remove_file(&p).unwrap();
+            }
+            full[slot] = t0.elapsed().as_secs_f64();
         }
-        let full = t0.elapsed().as_secs_f64();
+        let ms = |s: f64| 1e3 * s / cases as f64;
         println!(
-            "  {preset}: {cases} cases of {:.0} s; physics {:.1} ms/case ({:.0}× real time); with MCAP {:.1} ms/case; {:.2} MB/case, {:.0} messages/case",
+            "  {preset}: {cases} cases of {:.0} s, {:.0} messages/case; physics {:.1} ms/case ({:.0}× real time); \
+             JSON {:.1} ms/case through serde_json, {:.1} direct; whole case to MCAP (direct JSON) at zstd 3 {:.1} ms, {:.3} MB; at zstd 1 {:.1} ms, {:.3} MB",
             configs[0].duration_s,
-            1e3 * physics / cases as f64,
+            messages as f64 / cases as f64,
+            ms(physics),
             simulated / physics,
-            1e3 * full / cases as f64,
-            bytes as f64 / cases as f64 / 1e6,
-            messages as f64 / cases as f64
+            ms(json_serde),
+            ms(json_direct),
+            ms(full[0]),
+            bytes[0] as f64 / cases as f64 / 1e6,
+            ms(full[1]),
+            bytes[1] as f64 / cases as f64 / 1e6,
         );
     }
+}
+
+/// Hands the message inside `m` to `f` (its encoded length back), whatever its type.
+fn encode(m: &Emitted, f: impl FnOnce(&dyn Encode) -> usize) -> usize {
+    match m {
+        Emitted::Label(x) => f(x),
+        Emitted::Imu(_, x) => f(x),
+        Emitted::Pose(x) | Emitted::Measurement(x) => f(x),
+        Emitted::Motion(x) => f(x),
+        Emitted::CoAcceleration(x) => f(x),
+        Emitted::WaveElevation(x) => f(x),
+        Emitted::Guidance(x) => f(x),
+        Emitted::Observer(x) => f(x),
+        Emitted::Thrust(x) => f(x),
+    }
+}
+
+/// Both encodings of a message, behind one object type.
+trait Encode {
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()>;
+    fn serialize(&self) -> serde_json::Result<Vec<u8>>;
+}
+
+impl<T: MessageType> Encode for T {
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
+        MessageType::write_json(self, out)
+    }
+    fn serialize(&self) -> serde_json::Result<Vec<u8>> {
+        serde_json::to_vec(self)
+    }
+}
+
+/// Seconds to run every case and encode each message it emits with `f`.
+fn time_encoding(model: &VesselModel, configs: &[CaseConfig], f: &mut dyn FnMut(&Emitted) -> usize) -> f64 {
+    let t0 = Instant::now();
+    let mut bytes = 0usize;
+    for c in configs {
+        run_case(model, c, |_, m| {
+            bytes += f(&m);
+            Ok::<_, ()>(())
+        })
+        .unwrap()
+        .unwrap();
+    }
+    std::hint::black_box(bytes);
+    t0.elapsed().as_secs_f64()
 }

@@ -9,6 +9,99 @@ use serde::{Deserialize, Serialize};
 pub trait MessageType: Serialize + serde::de::DeserializeOwned {
     /// Name of the schema registered for this type (see [`crate::schema::SCHEMAS`]).
     const SCHEMA: &'static str;
+
+    /// Appends the message's JSON text to `out`: exactly what `serde_json::to_vec` gives. The
+    /// types written at every sample encode themselves directly (see [`json`]); the rest go
+    /// through serde_json.
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
+        serde_json::to_writer(out, self)
+    }
+}
+
+/// Direct JSON encoding of the high-rate messages, byte for byte the text serde_json writes
+/// for their derived `Serialize`: fields in declaration order, numbers through serde_json's own
+/// formatter, non-finite floats as `null`, strings escaped by serde_json whenever they hold a
+/// character that needs it.
+mod json {
+    use serde_json::ser::{CompactFormatter, Formatter};
+
+    const IN_MEMORY: &str = "writing to a Vec cannot fail";
+
+    pub fn raw(out: &mut Vec<u8>, text: &[u8]) {
+        out.extend_from_slice(text);
+    }
+
+    pub fn u32(out: &mut Vec<u8>, v: u32) {
+        CompactFormatter.write_u32(out, v).expect(IN_MEMORY);
+    }
+
+    pub fn f32(out: &mut Vec<u8>, v: f32) {
+        if v.is_finite() {
+            CompactFormatter.write_f32(out, v).expect(IN_MEMORY);
+        } else {
+            out.extend_from_slice(b"null");
+        }
+    }
+
+    pub fn f64(out: &mut Vec<u8>, v: f64) {
+        if v.is_finite() {
+            CompactFormatter.write_f64(out, v).expect(IN_MEMORY);
+        } else {
+            out.extend_from_slice(b"null");
+        }
+    }
+
+    /// `[a,b,...]` of doubles, as serde writes a fixed-size array.
+    pub fn f64_array(out: &mut Vec<u8>, v: &[f64]) {
+        out.push(b'[');
+        for (i, x) in v.iter().enumerate() {
+            if i > 0 {
+                out.push(b',');
+            }
+            f64(out, *x);
+        }
+        out.push(b']');
+    }
+
+    pub fn str(out: &mut Vec<u8>, s: &str) {
+        if s.bytes().all(|b| b >= 0x20 && b != b'"' && b != b'\\') {
+            out.push(b'"');
+            out.extend_from_slice(s.as_bytes());
+            out.push(b'"');
+        } else {
+            serde_json::to_writer(&mut *out, s).expect(IN_MEMORY);
+        }
+    }
+
+    pub fn time(out: &mut Vec<u8>, t: super::Time) {
+        raw(out, b"{\"sec\":");
+        u32(out, t.sec);
+        raw(out, b",\"nsec\":");
+        u32(out, t.nsec);
+        out.push(b'}');
+    }
+
+    /// A vector stored at double precision.
+    pub fn vector(out: &mut Vec<u8>, v: &super::Vector3) {
+        raw(out, b"{\"x\":");
+        f64(out, v.x);
+        raw(out, b",\"y\":");
+        f64(out, v.y);
+        raw(out, b",\"z\":");
+        f64(out, v.z);
+        out.push(b'}');
+    }
+
+    /// A vector stored at single precision (see [`super::single`]).
+    pub fn vector_single(out: &mut Vec<u8>, v: &super::Vector3) {
+        raw(out, b"{\"x\":");
+        f32(out, v.x as f32);
+        raw(out, b",\"y\":");
+        f32(out, v.y as f32);
+        raw(out, b",\"z\":");
+        f32(out, v.z as f32);
+        out.push(b'}');
+    }
 }
 
 /// Time as Foxglove writes it: seconds and nanoseconds.
@@ -173,6 +266,25 @@ pub struct PoseInFrame {
 }
 impl MessageType for PoseInFrame {
     const SCHEMA: &'static str = "foxglove.PoseInFrame";
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
+        json::raw(out, b"{\"timestamp\":");
+        json::time(out, self.timestamp);
+        json::raw(out, b",\"frame_id\":");
+        json::str(out, &self.frame_id);
+        json::raw(out, b",\"pose\":{\"position\":");
+        json::vector(out, &self.pose.position);
+        let q = &self.pose.orientation;
+        json::raw(out, b",\"orientation\":{\"x\":");
+        json::f64(out, q.x);
+        json::raw(out, b",\"y\":");
+        json::f64(out, q.y);
+        json::raw(out, b",\"z\":");
+        json::f64(out, q.z);
+        json::raw(out, b",\"w\":");
+        json::f64(out, q.w);
+        json::raw(out, b"}}}");
+        Ok(())
+    }
 }
 
 /// `seastate.Imu`: one IMU sample in its sensor frame.
@@ -189,6 +301,18 @@ pub struct Imu {
 }
 impl MessageType for Imu {
     const SCHEMA: &'static str = "seastate.Imu";
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
+        json::raw(out, b"{\"timestamp\":");
+        json::time(out, self.timestamp);
+        json::raw(out, b",\"frame_id\":");
+        json::str(out, &self.frame_id);
+        json::raw(out, b",\"angular_velocity\":");
+        json::vector_single(out, &self.angular_velocity);
+        json::raw(out, b",\"linear_acceleration\":");
+        json::vector_single(out, &self.linear_acceleration);
+        out.push(b'}');
+        Ok(())
+    }
 }
 
 /// `seastate.BodyAcceleration`: acceleration of CO in {b}.
@@ -209,6 +333,24 @@ pub struct BodyAcceleration {
 }
 impl MessageType for BodyAcceleration {
     const SCHEMA: &'static str = "seastate.BodyAcceleration";
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
+        json::raw(out, b"{\"timestamp\":");
+        json::time(out, self.timestamp);
+        json::raw(out, b",\"frame_id\":");
+        json::str(out, &self.frame_id);
+        json::raw(out, b",\"linear\":");
+        json::vector_single(out, &self.linear);
+        json::raw(out, b",\"angular\":");
+        json::vector_single(out, &self.angular);
+        if let Some(w) = &self.angular_velocity {
+            json::raw(out, b",\"angular_velocity\":");
+            json::vector_single(out, w);
+        }
+        json::raw(out, b",\"method\":");
+        json::str(out, &self.method);
+        out.push(b'}');
+        Ok(())
+    }
 }
 
 /// `seastate.VesselMotion`: exact η, ν, ν̇ at CO (simulation only).
@@ -221,6 +363,18 @@ pub struct VesselMotion {
 }
 impl MessageType for VesselMotion {
     const SCHEMA: &'static str = "seastate.VesselMotion";
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
+        json::raw(out, b"{\"timestamp\":");
+        json::time(out, self.timestamp);
+        json::raw(out, b",\"eta\":");
+        json::f64_array(out, &self.eta);
+        json::raw(out, b",\"nu\":");
+        json::f64_array(out, &self.nu);
+        json::raw(out, b",\"nu_dot\":");
+        json::f64_array(out, &self.nu_dot);
+        out.push(b'}');
+        Ok(())
+    }
 }
 
 /// `seastate.WaveElevation`: undisturbed surface elevation, positive up.
@@ -237,6 +391,22 @@ pub struct WaveElevation {
 }
 impl MessageType for WaveElevation {
     const SCHEMA: &'static str = "seastate.WaveElevation";
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
+        json::raw(out, b"{\"timestamp\":");
+        json::time(out, self.timestamp);
+        json::raw(out, b",\"elevation\":");
+        json::f32(out, self.elevation as f32);
+        if let Some(n) = self.north {
+            json::raw(out, b",\"north\":");
+            json::f64(out, n);
+        }
+        if let Some(e) = self.east {
+            json::raw(out, b",\"east\":");
+            json::f64(out, e);
+        }
+        out.push(b'}');
+        Ok(())
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -400,6 +570,7 @@ pub fn sector_of(direction_deg: f64) -> u8 {
 mod tests {
     use super::*;
     use crate::schema::embedded_validator;
+    use rand::{Rng, SeedableRng};
 
     fn check<T: MessageType>(m: &T) {
         let v = embedded_validator(T::SCHEMA).expect("schema embedded");
@@ -518,6 +689,137 @@ mod tests {
             thrust_commanded: vec![0.1; 6],
             thrust_actual: vec![0.1; 6],
         });
+    }
+
+    /// Doubles that exercise every branch of the number formatting: signed zeros, subnormals
+    /// (of f64 and of f32), the extremes of both types, values that round to f32's limits or
+    /// overflow it, integers, exponent boundaries of the shortest representation, non-finite.
+    fn awkward_doubles() -> Vec<f64> {
+        let mut v = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.1,
+            9.81,
+            1e15,
+            1e16,
+            1e17,
+            1e21,
+            1e22,
+            1e-5,
+            1e-6,
+            1e-7,
+            123456789.0,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+            5e-324,
+            -5e-324,
+            f64::MAX,
+            f64::MIN,
+            f64::EPSILON,
+            f64::from(f32::MIN_POSITIVE),
+            f64::from(f32::MIN_POSITIVE) / 3.0,
+            1e-45,
+            1.4e-45,
+            -1e-46,
+            f64::from(f32::MAX),
+            -f64::from(f32::MAX),
+            3.5e38,
+            1e39,
+            f64::from(f32::EPSILON),
+            f64::NAN,
+            -f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for _ in 0..2000 {
+            // Random bit patterns (every exponent) and random f32 bit patterns widened.
+            v.push(f64::from_bits(rng.random()));
+            v.push(f64::from(f32::from_bits(rng.random())));
+            v.push(rng.random_range(-20.0..20.0));
+        }
+        v
+    }
+
+    fn encodes_like_serde_json<T: MessageType>(m: &T) {
+        let mut fast = b"prefix".to_vec();
+        m.write_json(&mut fast).unwrap();
+        let reference = serde_json::to_vec(m).unwrap();
+        assert_eq!(
+            String::from_utf8_lossy(&fast[6..]),
+            String::from_utf8_lossy(&reference),
+            "{}",
+            T::SCHEMA
+        );
+        assert_eq!(&fast[..6], b"prefix", "appends to what the buffer holds");
+    }
+
+    #[test]
+    fn direct_json_encoding_is_serde_jsons_text() {
+        let values = awkward_doubles();
+        let frames = [
+            "imu1",
+            "",
+            "a \"quoted\" \\ frame",
+            "tab\there\nnew",
+            "ünïcödé ✓",
+            "\u{1}\u{1f}\u{7f}",
+        ];
+        let times = [
+            Time::default(),
+            Time::from_nanos(40_010_000_000),
+            Time {
+                sec: u32::MAX,
+                nsec: 999_999_999,
+            },
+        ];
+        for (k, w) in values.windows(4).enumerate() {
+            let t = times[k % times.len()];
+            let frame = frames[k % frames.len()].to_string();
+            let v = Vector3::new(w[0], w[1], w[2]);
+            let u = Vector3::new(w[3], w[0], w[1]);
+            encodes_like_serde_json(&Imu {
+                timestamp: t,
+                frame_id: frame.clone(),
+                angular_velocity: v,
+                linear_acceleration: u,
+            });
+            encodes_like_serde_json(&BodyAcceleration {
+                timestamp: t,
+                frame_id: frame.clone(),
+                linear: v,
+                angular: u,
+                angular_velocity: (k % 2 == 0).then_some(v),
+                method: frames[(k + 1) % frames.len()].to_string(),
+            });
+            encodes_like_serde_json(&WaveElevation {
+                timestamp: t,
+                elevation: w[0],
+                north: (k % 3 != 0).then_some(w[1]),
+                east: (k % 4 != 1).then_some(w[2]),
+            });
+            encodes_like_serde_json(&PoseInFrame {
+                timestamp: t,
+                frame_id: frame,
+                pose: Pose {
+                    position: v,
+                    orientation: Quaternion {
+                        x: w[3],
+                        y: w[2],
+                        z: w[1],
+                        w: w[0],
+                    },
+                },
+            });
+            encodes_like_serde_json(&VesselMotion {
+                timestamp: t,
+                eta: [w[0], w[1], w[2], w[3], w[0], w[1]],
+                nu: [w[3], w[2], w[1], w[0], w[3], w[2]],
+                nu_dot: [w[1], w[3], w[0], w[2], w[1], w[3]],
+            });
+        }
     }
 
     #[test]

@@ -300,9 +300,14 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
     let next = std::sync::atomic::AtomicUsize::new(0);
     let rows = std::sync::Mutex::new(Vec::with_capacity(indices.len()));
     // Case files are renamed into place unflushed (24 000 fsyncs cost a fifth of a campaign);
-    // the manifest, written and flushed last, is the record of what completed.
+    // the manifest, written and flushed last, is the record of what completed. zstd level 1:
+    // on these JSON chunks it is both faster than the default 3 and a few % smaller; chunks of
+    // 512 KiB fit level 1's window, so zstd never compresses from a wrapped buffer
+    // (docs/performance.md).
     let options = WriterOptions {
         sync: false,
+        compression_level: 1,
+        chunk_size: 512 << 10,
         ..WriterOptions::stage("simulate").force(a.force)
     };
     std::thread::scope(|scope| {

@@ -1,7 +1,7 @@
 //! Writing recordings atomically: a temporary file beside the target, renamed on success.
 
 use std::borrow::Cow;
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -82,7 +82,10 @@ pub struct RecordingWriter {
     target: PathBuf,
     tmp: PathBuf,
     inner: Option<mcap::Writer<BufWriter<File>>>,
-    sequences: HashMap<u16, u32>,
+    /// Next sequence number of each channel, by channel id (ids are small and dense).
+    sequences: Vec<u32>,
+    /// The encoding of the message being written, kept to reuse its allocation.
+    scratch: Vec<u8>,
     validate: bool,
     sync: bool,
     tool_metadata: BTreeMap<String, String>,
@@ -169,7 +172,8 @@ impl RecordingWriter {
             target: target.clone(),
             tmp,
             inner: None,
-            sequences: HashMap::new(),
+            sequences: Vec::new(),
+            scratch: Vec::new(),
             validate: options.validate,
             sync: options.sync,
             tool_metadata,
@@ -250,23 +254,37 @@ impl RecordingWriter {
         log_time: u64,
         message: &T,
     ) -> Result<()> {
-        let data = serde_json::to_vec(message).map_err(|e| RecordingError::Invalid {
-            path: self.target.clone(),
-            detail: format!("cannot encode a {} message: {e}", T::SCHEMA),
-        })?;
+        let mut data = std::mem::take(&mut self.scratch);
+        data.clear();
+        message
+            .write_json(&mut data)
+            .map_err(|e| RecordingError::Invalid {
+                path: self.target.clone(),
+                detail: format!("cannot encode a {} message: {e}", T::SCHEMA),
+            })?;
+        let written = self.write_encoded(channel, log_time, &data);
+        self.scratch = data;
+        written
+    }
+
+    /// Validates (when asked) and writes one encoded message with the channel's next sequence.
+    fn write_encoded(&mut self, channel: ChannelHandle, log_time: u64, data: &[u8]) -> Result<()> {
         if self.validate {
             if let Some(v) = channel.schema.and_then(schema::embedded_validator) {
-                let value = serde_json::from_slice(&data).expect("just encoded");
+                let value = serde_json::from_slice(data).expect("just encoded");
                 v.check_value(&value).map_err(|e| RecordingError::Invalid {
                     path: self.target.clone(),
                     detail: e.to_string(),
                 })?;
             }
         }
-        let seq = self.sequences.entry(channel.id).or_insert(0);
-        let sequence = *seq;
-        *seq = seq.wrapping_add(1);
-        self.write_raw(channel, sequence, log_time, log_time, &data)
+        let slot = usize::from(channel.id);
+        if slot >= self.sequences.len() {
+            self.sequences.resize(slot + 1, 0);
+        }
+        let sequence = self.sequences[slot];
+        self.sequences[slot] = sequence.wrapping_add(1);
+        self.write_raw(channel, sequence, log_time, log_time, data)
     }
 
     /// Writes message bytes as they are.

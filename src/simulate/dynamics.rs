@@ -7,6 +7,8 @@
 //!
 //! integrated with the classical 4th-order Runge–Kutta method at a fixed step.
 
+use std::sync::OnceLock;
+
 use nalgebra::{DMatrix, Matrix6, Vector3, Vector6};
 
 use super::excitation::WaveLoads;
@@ -32,6 +34,10 @@ pub struct Hull {
     pub memory: FluidMemory,
     /// Quadratic roll damping B₂: roll moment −B₂|p|p (see `Vessel::calibrate_roll_damping`).
     pub roll_quadratic: f64,
+    /// |λ| of the fastest linear mode, found on the first [`Hull::check_step`] (an eigenvalue
+    /// problem of the full state, the same for every case on the vessel). The matrices above
+    /// are not changed once the hull is built.
+    fastest_mode: OnceLock<f64>,
 }
 
 /// Why a hull model or step size cannot be used.
@@ -71,6 +77,7 @@ impl Hull {
             c,
             memory,
             roll_quadratic,
+            fastest_mode: OnceLock::new(),
         })
     }
 
@@ -168,7 +175,9 @@ impl Hull {
 
     /// Refuses a step the integrator cannot keep stable.
     pub fn check_step(&self, dt: f64) -> Result<(), HullError> {
-        let fastest = self.linear_modes().iter().map(|l| l.norm()).fold(0.0, f64::max);
+        let fastest = *self
+            .fastest_mode
+            .get_or_init(|| self.linear_modes().iter().map(|l| l.norm()).fold(0.0, f64::max));
         if fastest * dt >= RK4_LIMIT {
             return Err(HullError::Unstable {
                 dt,
