@@ -589,7 +589,12 @@ pub fn golden_cases() -> Vec<CaseConfig> {
             "sea": { "kind": "regular", "height_m": 0.04, "period_s": 1.1, "direction_deg": 200.0 } }),
     ]
     .into_iter()
-    .map(case_json)
+    .map(|v| {
+        // The label once, as it was written then (it is now repeated at 1 Hz by default).
+        let mut c = case_json(v);
+        c.record.truth_hz = 0.0;
+        c
+    })
     .collect()
 }
 

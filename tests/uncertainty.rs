@@ -482,6 +482,38 @@ fn robust_cases_are_realistic_cases_with_a_drawn_vessel_and_rig() {
         let b = preset_case("basin-regular", 9, i).unwrap();
         assert!(matches!(b.sea, SeaConfig::Regular { .. }) && b.vessel_perturbation.is_some());
     }
+    // `field` keeps each case's Table 3 draw as its label (total Hs, the dominant Tp and
+    // direction) and meets the vessel with spread and two-peaked seas as well as long-crested.
+    let mut kinds = std::collections::BTreeMap::new();
+    for i in 0..200 {
+        let f = preset_case("field", 9, i).unwrap();
+        let n = preset_case("realistic", 9, i).unwrap();
+        let (_, hs, tp, ..) = seastate::simulate::case::build_sea(&f).unwrap();
+        let (_, hs_n, tp_n, ..) = seastate::simulate::case::build_sea(&n).unwrap();
+        assert!(
+            (hs / hs_n - 1.0).abs() < 1e-12 && tp == tp_n,
+            "case {i}: {hs} {tp} vs {hs_n} {tp_n}"
+        );
+        assert!((f.sea.direction_deg() - n.sea.direction_deg()).abs() < 1e-12);
+        let kind = match f.sea {
+            SeaConfig::Irregular { .. } => "long-crested",
+            SeaConfig::ShortCrested { .. } => "short-crested",
+            SeaConfig::TwoPeaked { .. } => "two-peaked",
+            _ => "other",
+        };
+        *kinds.entry(kind).or_insert(0) += 1;
+        assert!(f.vessel_perturbation.is_some());
+    }
+    // Probabilities 0.15 / 0.55 / 0.3 (seas::field_sea): each count within 4σ of 200·p.
+    for (kind, p) in [
+        ("long-crested", 0.15f64),
+        ("short-crested", 0.55),
+        ("two-peaked", 0.3),
+    ] {
+        let n = *kinds.get(kind).unwrap_or(&0) as f64;
+        let sd = (200.0 * p * (1.0 - p)).sqrt();
+        assert!((n - 200.0 * p).abs() < 4.0 * sd, "{kinds:?}");
+    }
     // A campaign file can widen the spread beyond the training ranges (a test set outside them).
     let spec: CampaignSpec = serde_json::from_str(
         r#"{"preset": "robust", "seed": 9, "count": 20,
