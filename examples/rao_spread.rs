@@ -188,12 +188,12 @@ fn main() {
     let legend_y = 3 * ch + 10;
     canvas.fill(20, legend_y, 50, legend_y + 12, [198, 219, 239]);
     canvas.text(56, legend_y, &format!("5-95 % of {DRAWS} robust draws"), BLACK);
-    canvas.fill(360, legend_y + 5, 390, legend_y + 8, PALETTE[0]);
-    canvas.text(396, legend_y, "median", BLACK);
-    canvas.fill(500, legend_y + 5, 530, legend_y + 8, PALETTE[1]);
-    canvas.text(536, legend_y, "nominal model", BLACK);
-    canvas.fill(720, legend_y + 2, 726, legend_y + 8, BLACK);
-    canvas.text(734, legend_y, "vessel data's RAO", BLACK);
+    canvas.fill(420, legend_y + 5, 450, legend_y + 8, PALETTE[0]);
+    canvas.text(456, legend_y, "median", BLACK);
+    canvas.fill(560, legend_y + 5, 590, legend_y + 8, PALETTE[1]);
+    canvas.text(596, legend_y, "nominal model", BLACK);
+    canvas.fill(780, legend_y + 2, 786, legend_y + 8, BLACK);
+    canvas.text(794, legend_y, "vessel data's RAO", BLACK);
     std::fs::write(&out, canvas.png()).expect("writing the PNG");
     eprintln!("wrote {out}");
     print_effects(&model, &omega);
@@ -207,8 +207,8 @@ fn print_effects(model: &VesselModel, omega: &[f64]) {
         ("excitation amplitude (all DOF)", -0.1, 0.1, |p, x| {
             p.excitation_amplitude = [x; 6]
         }),
-        ("excitation phase [deg] (all DOF)", -10.0, 10.0, |p, x| {
-            p.excitation_phase_deg = [x; 6]
+        ("excitation phase [deg], heave force alone", -10.0, 10.0, |p, x| {
+            p.excitation_phase_deg[2] = x
         }),
         ("added mass A∞ (all DOF)", -0.1, 0.1, |p, x| {
             p.added_mass = [x; 6]

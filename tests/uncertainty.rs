@@ -429,10 +429,11 @@ fn sample_timing_errors_have_their_statistics() {
 
 #[test]
 fn gaps_arrive_at_their_rate_and_last_at_most_their_length() {
-    // 20 gaps per minute over 10 minutes: Poisson(200) gaps (σ ≈ 14); each gap loses between one
-    // sample and 0.3 s (30 samples at 100 Hz), uniform: 15.5 on average, so ≈ 3 100 samples.
-    // A run of missing timestamps is one gap (at most 31 samples) unless a gap starts on the
-    // sample right after another ends (probability 1/300 per gap: about one pair in 200).
+    // 20 gaps per minute over 10 minutes: Poisson(200) gaps (σ ≈ 14). A gap, the time between
+    // the samples either side of it, is uniform on [0.02, 0.3] s at 100 Hz: it loses gap/0.01 − 1
+    // samples, 1 to 29 and 15 on average, so ≈ 3 000 in all. A run of missing samples is one gap
+    // unless a gap starts on the sample right after another ends (probability 1/300 per gap:
+    // about one pair in 200).
     let (samples, _) = timed_imu(SensorErrors {
         gaps_per_minute: 20.0,
         max_gap_s: 0.3,
@@ -446,14 +447,14 @@ fn gaps_arrive_at_their_rate_and_last_at_most_their_length() {
         .collect();
     // Gaps that touch merge, so count runs against 200 ± 4σ with room for merging below.
     assert!((120..=260).contains(&runs.len()), "{} gaps", runs.len());
-    let longer = runs.iter().filter(|&&r| r > 31).count();
+    let longer = runs.iter().filter(|&&r| r > 29).count();
     assert!(
-        longer <= 5 && runs.iter().all(|&r| r <= 62),
-        "{longer} runs over 31 samples, longest {:?}",
+        longer <= 5 && runs.iter().all(|&r| r <= 59),
+        "{longer} runs over 29 samples, longest {:?}",
         runs.iter().max()
     );
     let lost: u64 = runs.iter().sum();
-    assert!((2200..=4000).contains(&lost), "{lost}");
+    assert!((2100..=3900).contains(&lost), "{lost}");
 }
 
 #[test]

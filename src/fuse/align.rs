@@ -8,8 +8,10 @@
 //!   rate over the span they share, and the largest skew (distance from a clock instant to the
 //!   nearest real sample of an IMU) is reported.
 //!
-//! A gap (no sample for more than 1.5 nominal intervals) up to `max_gap_s` long is bridged by
-//! linear interpolation and the samples in it are flagged; a longer gap ends a segment, and
+//! A gap (no sample for more than 1.5 nominal intervals) up to `max_gap_s` long, give or take
+//! half a nominal interval of timestamp jitter, is bridged by linear interpolation and the
+//! samples in it are flagged (so one lost sample of a 20 Hz logger, a 0.1 s gap whose stamps
+//! jitter by a few ms, is bridged at the default 0.1 s); a longer gap ends a segment, and
 //! nothing is produced inside it. Nothing is dropped silently: every change is in the report.
 
 use std::ops::Range;
@@ -233,13 +235,19 @@ pub fn align(series: &[ImuSeries], max_gap_s: f64) -> Result<Aligned, AlignError
     Ok(out)
 }
 
+/// Whether a gap of `gap` between two samples is bridged: up to `max_gap` with half a nominal
+/// interval `dt` of tolerance for jittering timestamps.
+fn bridgeable(gap: i64, dt_ns: i64, max_gap_ns: i64) -> bool {
+    gap <= max_gap_ns + dt_ns / 2
+}
+
 /// The shared timestamps, with instants at the nominal interval added inside bridgeable gaps.
 fn clock_from_shared(t: &[i64], dt_ns: i64, max_gap_ns: i64) -> Vec<i64> {
     let mut clock = Vec::with_capacity(t.len());
     for w in t.windows(2) {
         clock.push(w[0]);
         let gap = w[1] - w[0];
-        if gap * 2 > dt_ns * 3 && gap <= max_gap_ns {
+        if gap * 2 > dt_ns * 3 && bridgeable(gap, dt_ns, max_gap_ns) {
             let steps = (gap as f64 / dt_ns as f64).round() as i64;
             for k in 1..steps {
                 clock.push(w[0] + gap * k / steps);
@@ -277,7 +285,7 @@ fn resample(
         }
         let gap = t1 - t0;
         if gap * 2 > c.dt_ns * 3 {
-            if gap > max_gap_ns {
+            if !bridgeable(gap, c.dt_ns, max_gap_ns) {
                 usable[k] = false;
             } else if t != t0 && t != t1 {
                 filled[k] = true;
@@ -293,7 +301,7 @@ fn resample(
         let gap = w[1] - w[0];
         if gap * 2 > c.dt_ns * 3 {
             c.timing.longest_gap_s = c.timing.longest_gap_s.max(gap as f64 * 1e-9);
-            if gap > max_gap_ns {
+            if !bridgeable(gap, c.dt_ns, max_gap_ns) {
                 c.timing.gaps_split += 1;
             } else {
                 c.timing.gaps_bridged += 1;

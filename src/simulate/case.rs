@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use super::dp::{DpConfig, DpOutput, DpSystem, ThrusterLayout};
 use super::dynamics::{Hull, HullError, Rk4, ETA, NU};
 use super::excitation::{Coverage, WaveLoads};
-use super::imu::{co_acceleration, ImuModel, Rig};
+use super::imu::{co_acceleration, ImuModel, Rig, StepMotion};
 use super::memory::{fit_radiation, FitOptions, FitReport, FluidMemory, Retardation};
 use super::seas::{self, WaveSystem};
 use super::uncertainty::{congruence, pair_factor, DpGains, RaoInterpolation, VesselPerturbation};
@@ -722,6 +722,7 @@ pub fn run_case<E>(
         })
         .collect();
     let mut timing_rng = stream(case.seed, STREAM_SENSOR_TIMING);
+    let end_ns = case.epoch_ns + messages::seconds_to_nanos(steps as f64 * dt);
     let earth = case
         .earth_rate_latitude_deg
         .map(|lat| super::imu::earth_rate_ned(lat.to_radians()));
@@ -865,14 +866,19 @@ pub fn run_case<E>(
                 problem: format!("the motion became non-finite at t = {t:.2} s"),
             });
         }
+        let sampled = r.imu && imu_steps.iter().any(|&e| k % e == 0);
+        let motion = sampled.then(|| StepMotion::new(&eta, &nu, &nu_dot, g));
         for (i, imu) in imus.iter_mut().enumerate() {
-            if r.imu && k % imu_steps[i] == 0 {
+            if let Some(m) = motion.as_ref().filter(|_| k % imu_steps[i] == 0) {
                 let period = imu_steps[i] as f64 * dt;
-                let s = imu.sample(&eta, &nu, &nu_dot, g, earth.as_ref(), period, &mut imu_rng);
+                let s = imu.sample_at(m, earth.as_ref(), period, &mut imu_rng);
                 let stamp_ns = match timing[i].as_mut() {
                     None => t_ns,
                     Some(tm) => match tm.next(t, &mut timing_rng) {
-                        Some(offset) => t_ns.saturating_add_signed((offset * 1e9).round() as i64),
+                        // Within the record: the label's validity covers every stamp.
+                        Some(offset) => t_ns
+                            .saturating_add_signed((offset * 1e9).round() as i64)
+                            .clamp(case.epoch_ns, end_ns),
                         None => continue,
                     },
                 };
@@ -1014,7 +1020,8 @@ fn scale_dp_gains(config: &mut DpConfig, g: DpGains) {
 }
 
 /// The arrival of one IMU's samples: timestamp jitter, dropped samples and short gaps (a
-/// Poisson process of gaps, each uniform in length between one sample period and the longest).
+/// Poisson process of gaps; each gap, the time between the samples either side of it, uniform
+/// between two sample periods and the longest).
 #[derive(Debug, Clone)]
 struct SampleTiming {
     errors: super::imu::SensorErrors,
@@ -1022,6 +1029,8 @@ struct SampleTiming {
     /// The current gap ends at this time [s].
     gap_until: f64,
     lost: u64,
+    /// Whether the first sample has been taken.
+    started: bool,
 }
 
 impl SampleTiming {
@@ -1031,20 +1040,31 @@ impl SampleTiming {
             period,
             gap_until: f64::NEG_INFINITY,
             lost: 0,
+            started: false,
         }
     }
 
     /// The timestamp error [s] of the sample taken at `t`, or None when it is lost. Draws the
     /// same numbers for every sample, lost or not, so one error's setting never moves another's.
+    /// The first sample arrives on time: it starts the record, which the label's validity and
+    /// every later stage's windows start from.
     fn next<R: rand::Rng>(&mut self, t: f64, rng: &mut R) -> Option<f64> {
         let e = &self.errors;
         let jitter: f64 = rng.sample(rand_distr::StandardNormal);
         let (drop, gap_start, gap_len): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
+        if !self.started {
+            self.started = true;
+            return Some(0.0);
+        }
         let limit = 0.4 * self.period;
         let offset = (e.timestamp_jitter_s * jitter).clamp(-limit, limit);
         if t >= self.gap_until && gap_start < e.gaps_per_minute / 60.0 * self.period {
-            let longest = e.max_gap_s.max(self.period);
-            self.gap_until = t + self.period + gap_len * (longest - self.period);
+            // Samples lost over (gap − one period), at least one.
+            let longest = e.max_gap_s.max(2.0 * self.period);
+            let gap = 2.0 * self.period + gap_len * (longest - 2.0 * self.period);
+            // The sample before this one arrived; the next to arrive is one gap after it (half a
+            // period of margin for rounding).
+            self.gap_until = t - self.period + gap - 0.5 * self.period;
         }
         if t < self.gap_until || drop < e.dropout {
             self.lost += 1;

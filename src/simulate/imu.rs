@@ -98,7 +98,8 @@ pub struct SensorErrors {
     pub dropout: f64,
     /// Mean number of short gaps per minute (a Poisson process).
     pub gaps_per_minute: f64,
-    /// Longest gap [s]; each gap's length is uniform between one sample period and this.
+    /// Longest gap [s]: the time between the samples either side of it, uniform between two
+    /// sample periods (one sample lost) and this.
     pub max_gap_s: f64,
 }
 
@@ -296,13 +297,43 @@ pub fn specific_force_body(
     lever: &Vector3<f64>,
     g: f64,
 ) -> Vector3<f64> {
+    specific_force_at(&StepMotion::new(eta, nu, nu_dot, g), lever)
+}
+
+/// The motion of one instant with the attitude terms every IMU shares, computed once.
+#[derive(Debug, Clone, Copy)]
+pub struct StepMotion {
+    pub eta: [f64; 6],
+    pub nu: [f64; 6],
+    pub nu_dot: [f64; 6],
+    /// R_n^b: rotation from NED to {b} (the transpose of eq. 4's R(Θ)).
+    pub r_nb: Matrix3<f64>,
+    /// Gravity in {b}, R_n^b g^n with g^n = (0, 0, g).
+    pub gravity_b: Vector3<f64>,
+}
+
+impl StepMotion {
+    pub fn new(eta: &[f64; 6], nu: &[f64; 6], nu_dot: &[f64; 6], g: f64) -> Self {
+        let r_nb = rotation(eta[3], eta[4], eta[5]).transpose();
+        Self {
+            eta: *eta,
+            nu: *nu,
+            nu_dot: *nu_dot,
+            r_nb,
+            gravity_b: r_nb * Vector3::new(0.0, 0.0, g),
+        }
+    }
+}
+
+/// [`specific_force_body`] for a motion whose attitude terms are already computed.
+pub fn specific_force_at(m: &StepMotion, lever: &Vector3<f64>) -> Vector3<f64> {
+    let (nu, nu_dot) = (&m.nu, &m.nu_dot);
     let v = Vector3::new(nu[0], nu[1], nu[2]);
     let w = Vector3::new(nu[3], nu[4], nu[5]);
     let v_dot = Vector3::new(nu_dot[0], nu_dot[1], nu_dot[2]);
     let w_dot = Vector3::new(nu_dot[3], nu_dot[4], nu_dot[5]);
-    let r_nb = rotation(eta[3], eta[4], eta[5]).transpose();
     let a_co = v_dot + w.cross(&v); // eq. 32
-    a_co + w.cross(&w.cross(lever)) + skew(&w_dot) * lever - r_nb * Vector3::new(0.0, 0.0, g)
+    a_co + w.cross(&w.cross(lever)) + skew(&w_dot) * lever - m.gravity_b
 }
 
 /// Acceleration of CO in {b} with gravity removed, a = v̇ + ω×v (eq. 32): what fusion estimates.
@@ -370,10 +401,16 @@ impl ImuModel {
         g: f64,
         earth: Option<&Vector3<f64>>,
     ) -> ImuSample {
-        let mut f_b = specific_force_body(eta, nu, nu_dot, &self.lever, g);
+        self.ideal_at(&StepMotion::new(eta, nu, nu_dot, g), earth)
+    }
+
+    /// [`Self::ideal`] for a motion whose attitude terms are computed once for every IMU.
+    pub fn ideal_at(&self, m: &StepMotion, earth: Option<&Vector3<f64>>) -> ImuSample {
+        let nu = &m.nu;
+        let mut f_b = specific_force_at(m, &self.lever);
         let mut w_b = Vector3::new(nu[3], nu[4], nu[5]);
         if let Some(w_ie) = earth {
-            let w_ie_b = rotation(eta[3], eta[4], eta[5]).transpose() * w_ie;
+            let w_ie_b = m.r_nb * w_ie;
             let v_s = Vector3::new(nu[0], nu[1], nu[2]) + w_b.cross(&self.lever);
             f_b += 2.0 * w_ie_b.cross(&v_s);
             w_b += w_ie_b;
@@ -405,7 +442,18 @@ impl ImuModel {
         dt: f64,
         rng: &mut R,
     ) -> ImuSample {
-        let mut s = self.ideal(eta, nu, nu_dot, g, earth);
+        self.sample_at(&StepMotion::new(eta, nu, nu_dot, g), earth, dt, rng)
+    }
+
+    /// [`Self::sample`] for a motion whose attitude terms are computed once for every IMU.
+    pub fn sample_at<R: Rng>(
+        &mut self,
+        m: &StepMotion,
+        earth: Option<&Vector3<f64>>,
+        dt: f64,
+        rng: &mut R,
+    ) -> ImuSample {
+        let mut s = self.ideal_at(m, earth);
         let n = self.spec.noise;
         if n.is_silent() {
             return s;

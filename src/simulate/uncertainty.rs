@@ -408,7 +408,7 @@ impl SensorSpread {
             timestamp_jitter_s: [0.0, 0.002],
             dropout: [0.0, 0.01],
             gaps_per_minute: [0.0, 1.0],
-            max_gap_s: 0.3,
+            max_gap_s: 0.08,
         }
     }
 
