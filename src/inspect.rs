@@ -378,6 +378,11 @@ pub fn inspect_recording(rec: &Recording, validate: bool) -> Result<FileReport, 
             }
         }
     }
+    let prefix = format!("{}: ", rec.path().display());
+    for e in rec.check_crcs() {
+        let text = e.to_string();
+        problems.push(text.strip_prefix(&prefix).map_or(text.clone(), str::to_string));
+    }
     let mut topics = Vec::new();
     for ch in rec.channels() {
         let st = &states[&ch.id];

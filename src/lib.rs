@@ -5,6 +5,7 @@
 //! MCAP layer they share, [`schema`] and [`messages`] the channel contract.
 
 pub mod annotate;
+pub mod batch;
 pub mod convert;
 pub mod dataset;
 pub mod evaluate;

@@ -101,6 +101,10 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
             bar.inc(1);
             r
         },
+        |k, p| {
+            bar.inc(1);
+            Err(format!("{}: internal error: {p}", work[k].0.display()))
+        },
         |e| bar.suspend(|| eprintln!("seastate: error: {e}")),
     );
     bar.finish_and_clear();

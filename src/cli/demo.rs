@@ -92,6 +92,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         first,
         (&bytes, &name),
         |model, k| one_case(a, k, &dirs, model, &model_vessel, &writer, &|| bar.inc(1)),
+        |_, p| Err(anyhow::anyhow!("internal error: {p}")),
         |e| bar.suspend(|| eprintln!("seastate: error: {e}")),
     );
     bar.finish_and_clear();

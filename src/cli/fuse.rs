@@ -173,7 +173,9 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             scope.spawn(|| loop {
                 let k = next.fetch_add(1, Ordering::Relaxed);
                 let Some((input, output)) = work.get(k) else { break };
-                let r = fuse_file(input, output, &opts).map_err(|e| format!("{e}"));
+                let r =
+                    seastate::batch::isolated(|| fuse_file(input, output, &opts).map_err(|e| format!("{e}")))
+                        .unwrap_or_else(|p| Err(format!("{}: internal error: {p}", input.display())));
                 if let Ok(s) = &r {
                     bar.suspend(|| report(input, s));
                 }

@@ -103,12 +103,14 @@ pub fn batch_exit(failed: &[String], total: usize, what: &str) -> std::process::
 /// session: `first` (loaded up front, so a bad model is one line before any work) goes to one
 /// worker, the others load `bytes`. A worker whose model does not load reports it through
 /// `load_failed` and leaves its items to the others; items no worker reached stay `None`.
+/// An item whose work panics gets `panicked(k, message)` as its result and the worker goes on.
 pub fn with_models<T: Send>(
     n: usize,
     jobs: usize,
     first: seastate::annotate::onnx::OnnxModel,
     (bytes, name): (&[u8], &str),
     work: impl Fn(&mut seastate::annotate::onnx::OnnxModel, usize) -> T + Sync,
+    panicked: impl Fn(usize, String) -> T + Sync,
     load_failed: impl Fn(&seastate::annotate::AnnotateError) + Sync,
 ) -> Vec<Option<T>> {
     use std::sync::atomic::{AtomicUsize, Ordering};
@@ -132,7 +134,8 @@ pub fn with_models<T: Send>(
                     if k >= n {
                         break;
                     }
-                    let r = work(&mut model, k);
+                    let r =
+                        seastate::batch::isolated(|| work(&mut model, k)).unwrap_or_else(|p| panicked(k, p));
                     results.lock().expect("no poisoned lock")[k] = Some(r);
                 }
             });

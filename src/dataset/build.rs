@@ -24,11 +24,13 @@ use super::{
 };
 
 /// Runs `work` on every input on `jobs` threads, one file at a time each; `done` is called as
-/// each finishes (from its worker). Results come back in input order.
+/// each finishes (from its worker). An input whose work panics gets `panicked(input, message)`
+/// as its result and the others go on. Results come back in input order.
 pub fn for_each_file<R: Send>(
     inputs: &[PathBuf],
     jobs: usize,
     work: impl Fn(&Path) -> R + Sync,
+    panicked: impl Fn(&Path, String) -> R + Sync,
     done: impl Fn(&Path, &R) + Sync,
 ) -> Vec<R> {
     let next = AtomicUsize::new(0);
@@ -38,7 +40,7 @@ pub fn for_each_file<R: Send>(
             scope.spawn(|| loop {
                 let k = next.fetch_add(1, Ordering::Relaxed);
                 let Some(path) = inputs.get(k) else { break };
-                let r = work(path);
+                let r = crate::batch::isolated(|| work(path)).unwrap_or_else(|p| panicked(path, p));
                 done(path, &r);
                 results.lock().expect("no panics while holding the lock")[k] = Some(r);
             });
@@ -73,6 +75,14 @@ impl FileOutcome {
             skip: None,
             fused: false,
             warnings: Vec::new(),
+        }
+    }
+
+    /// An input whose reading panicked: skipped as unreadable, with the panic's message.
+    fn panicked(path: &Path, message: String) -> Self {
+        Self {
+            skip: Some(Skip::Unreadable(format!("internal error: {message}"))),
+            ..Self::new(path)
         }
     }
 }
@@ -382,6 +392,7 @@ pub fn build_dataset(
         inputs,
         opts.jobs,
         |p| windows_of_file(p, opts),
+        |p, message| (Vec::new(), FileOutcome::panicked(p, message)),
         |_, r| on_file(&r.1),
     );
     let mut windows = Vec::new();
@@ -484,6 +495,7 @@ pub fn curate(
         inputs,
         opts.build.jobs,
         |p| picks_of_file(p, opts),
+        |p, message| (Vec::new(), 0, FileOutcome::panicked(p, message)),
         |_, r| on_file(&r.2),
     );
     let mut windows = Vec::new();

@@ -9,6 +9,7 @@
 //!   written to a temporary file beside the target and renamed on success.
 //! - [`copy_recording`] passes an input through into an output unchanged.
 
+mod chunk;
 mod copy;
 mod error;
 mod reader;

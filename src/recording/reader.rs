@@ -9,6 +9,7 @@ use std::sync::Arc;
 
 use mcap::records::{op, ChunkIndex, Record};
 
+use super::chunk::chunk_records;
 use super::error::{RecordingError, Result};
 use crate::messages::MessageType;
 
@@ -121,6 +122,8 @@ struct Catalogue {
     channels: BTreeMap<u16, Arc<ChannelInfo>>,
     attachments: Vec<AttachmentInfo>,
     metadata: Vec<(String, BTreeMap<String, String>)>,
+    /// Where the Data End record is and the data-section CRC it stores.
+    data_end: Option<(u64, u32)>,
     message_count: u64,
     channel_counts: BTreeMap<u16, u64>,
     time_span: Option<(u64, u64)>,
@@ -314,6 +317,47 @@ impl Recording {
                 detail: "the attachment index does not point at an attachment".into(),
             }),
         }
+    }
+
+    /// Checks the CRCs that reading messages does not: every attachment's, and the data
+    /// section's (stored in the Data End record; 0 means the writer did not compute it). Returns
+    /// one error per mismatch or unreadable record, empty when all agree.
+    pub fn check_crcs(&self) -> Vec<RecordingError> {
+        let mut errors = Vec::new();
+        for info in &self.catalogue.attachments {
+            if let Err(e) = self.attachment_data(info) {
+                errors.push(e);
+            }
+        }
+        if let Some((offset, saved)) = self.catalogue.data_end.filter(|&(_, crc)| crc != 0) {
+            match self.data_crc(offset) {
+                Ok(calculated) if calculated != saved => errors.push(RecordingError::Crc {
+                    path: self.path.clone(),
+                    what: "data section",
+                    offset: 0,
+                    saved,
+                    calculated,
+                }),
+                Ok(_) => {}
+                Err(e) => errors.push(e),
+            }
+        }
+        errors
+    }
+
+    /// CRC-32 of the bytes before `end`, read in pieces.
+    fn data_crc(&self, end: u64) -> Result<u32> {
+        let mut src = self.source()?;
+        let mut hasher = crc32fast::Hasher::new();
+        let mut buf = vec![0u8; 1 << 16];
+        let mut at = 0u64;
+        while at < end {
+            let n = (end - at).min(buf.len() as u64) as usize;
+            src.read_exact_at(at, &mut buf[..n])?;
+            hasher.update(&buf[..n]);
+            at += n as u64;
+        }
+        Ok(hasher.finalize())
     }
 
     /// The first attachment called `name`, parsed as JSON.
@@ -688,22 +732,94 @@ impl Source {
 }
 
 fn parse<'b>(path: &Path, offset: u64, opcode: u8, body: &'b [u8]) -> Result<Record<'b>> {
+    parse_checked(path, offset, opcode, body)
+}
+
+/// `mcap::parse_record`, after the checks it lacks (see [`check_layout`]).
+pub(crate) fn parse_checked<'b>(path: &Path, offset: u64, opcode: u8, body: &'b [u8]) -> Result<Record<'b>> {
+    if let Err(detail) = check_layout(opcode, body) {
+        return Err(RecordingError::Corrupt {
+            path: path.to_path_buf(),
+            offset,
+            detail,
+        });
+    }
     mcap::parse_record(opcode, body).map_err(|e| RecordingError::from_mcap(path, offset, e))
 }
 
 /// Parses a top-level record and, for a chunk, decompresses it into its records. The chunk's
-/// CRC is checked before any of its records is used, so a damaged chunk yields nothing.
+/// sizes and CRC are checked before any of its records is used, so a damaged chunk yields
+/// nothing (see [`super::chunk`]).
 fn expand<'b>(path: &Path, offset: u64, opcode: u8, body: &'b [u8], out: &mut Vec<Record<'b>>) -> Result<()> {
     match parse(path, offset, opcode, body)? {
-        Record::Chunk { header, data } => {
-            let reader = mcap::read::ChunkReader::new(header, &data)
-                .map_err(|e| RecordingError::from_mcap(path, offset, e))?;
-            for rec in reader {
-                let rec = rec.map_err(|e| RecordingError::from_mcap(path, offset, e))?;
-                out.push(rec.into_owned());
-            }
-        }
+        Record::Chunk { header, data } => out.extend(chunk_records(path, offset, &header, &data)?),
         other => out.push(other),
+    }
+    Ok(())
+}
+
+/// One field of a record, as far as its length matters.
+#[derive(Clone, Copy)]
+enum Field {
+    Fixed(usize),
+    /// u32 length, then that many bytes (the crate reserves the length before reading).
+    Str,
+    /// u32 byte length, then key-value pairs of strings.
+    StrMap,
+    /// u32 byte length, then fixed-size entries.
+    IntMap,
+}
+
+/// Checks that every string and map a record declares fits in its body. The `mcap` crate
+/// reserves a string's declared length (up to 4 GiB) before it reads it, and slices an
+/// attachment's body at `len - 4` without checking that its CRC is there, so a damaged record
+/// can make it allocate gigabytes or panic; a record that passes this cannot.
+fn check_layout(opcode: u8, body: &[u8]) -> std::result::Result<(), String> {
+    use Field::{Fixed, IntMap, Str, StrMap};
+    let fields: &[Field] = match opcode {
+        op::HEADER => &[Str, Str],
+        op::SCHEMA => &[Fixed(2), Str, Str],
+        op::CHANNEL => &[Fixed(4), Str, Str, StrMap],
+        op::CHUNK => &[Fixed(28), Str],
+        op::CHUNK_INDEX => &[Fixed(32), IntMap, Fixed(8), Str],
+        // Data length and CRC follow the strings.
+        op::ATTACHMENT => &[Fixed(16), Str, Str, Fixed(12)],
+        op::ATTACHMENT_INDEX => &[Fixed(40), Str, Str],
+        op::METADATA => &[Str, StrMap],
+        op::METADATA_INDEX => &[Fixed(16), Str],
+        _ => &[],
+    };
+    let too_short = |at: usize| {
+        format!(
+            "a field at byte {at} of the record runs past its end ({} bytes)",
+            body.len()
+        )
+    };
+    let u32_at = |at: usize| -> std::result::Result<usize, String> {
+        let b = body.get(at..at + 4).ok_or_else(|| too_short(at))?;
+        Ok(u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize)
+    };
+    let skip = |at: usize, n: usize| -> std::result::Result<usize, String> {
+        at.checked_add(n)
+            .filter(|&end| end <= body.len())
+            .ok_or_else(|| too_short(at))
+    };
+    let string = |at: usize| skip(at + 4, u32_at(at)?);
+    let mut at = 0usize;
+    for &field in fields {
+        at = match field {
+            Fixed(n) => skip(at, n)?,
+            Str => string(at)?,
+            IntMap => skip(at + 4, u32_at(at)?)?,
+            StrMap => {
+                let end = skip(at + 4, u32_at(at)?)?;
+                let mut p = at + 4;
+                while p < end {
+                    p = string(string(p)?)?;
+                }
+                p
+            }
+        };
     }
     Ok(())
 }
@@ -829,6 +945,7 @@ fn read_summary(src: &mut Source) -> Result<Option<SummaryContents>> {
         }
     }
     let mut cat = Catalogue::default();
+    cat.data_end = data_end_before(src, summary_start)?;
     let mut chunk_indexes = Vec::new();
     let mut metadata_indexes = Vec::new();
     let mut statistics = None;
@@ -899,6 +1016,24 @@ fn read_summary(src: &mut Source) -> Result<Option<SummaryContents>> {
     }))
 }
 
+/// The Data End record that ends right before `at` (the summary), with its CRC, if there is one.
+fn data_end_before(src: &mut Source, at: u64) -> Result<Option<(u64, u32)>> {
+    const DATA_END_LEN: u64 = RECORD_PREFIX + 4;
+    if at < mcap::MAGIC.len() as u64 + DATA_END_LEN {
+        return Ok(None);
+    }
+    let offset = at - DATA_END_LEN;
+    let mut rec = [0u8; DATA_END_LEN as usize];
+    src.read_exact_at(offset, &mut rec)?;
+    let len = u64::from_le_bytes(rec[1..9].try_into().expect("8 bytes"));
+    Ok((rec[0] == op::DATA_END && len == 4).then(|| {
+        (
+            offset,
+            u32::from_le_bytes(rec[9..13].try_into().expect("4 bytes")),
+        )
+    }))
+}
+
 /// Scans the whole file front to back, collecting what it declares and counting messages.
 /// Returns the catalogue, the byte where the scan stopped and whether that was a truncation.
 fn scan_catalogue(src: &mut Source) -> Result<(Catalogue, u64, bool)> {
@@ -945,6 +1080,7 @@ fn scan_catalogue(src: &mut Source) -> Result<(Catalogue, u64, bool)> {
                             data_size: data.len() as u64,
                         }),
                         Record::Metadata(m) => cat.metadata.push((m.name, m.metadata)),
+                        Record::DataEnd(d) => cat.data_end = Some((offset, d.data_section_crc)),
                         _ => {}
                     }
                 }
