@@ -537,3 +537,38 @@ pub fn curate(
     };
     finish(windows, outcomes, output, &build, Some(info))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_panicking_input_is_that_input_s_result_and_the_others_go_on() {
+        let inputs: Vec<PathBuf> = ["a.mcap", "bad.mcap", "c.mcap"]
+            .iter()
+            .map(PathBuf::from)
+            .collect();
+        let done = Mutex::new(Vec::new());
+        let results = for_each_file(
+            &inputs,
+            2,
+            |p| {
+                if p.ends_with("bad.mcap") {
+                    panic!("broken reader");
+                }
+                Ok(p.display().to_string())
+            },
+            |p, message| Err(format!("{}: {message}", p.display())),
+            |p, _| done.lock().unwrap().push(p.to_path_buf()),
+        );
+        assert_eq!(
+            results,
+            vec![
+                Ok("a.mcap".to_string()),
+                Err("bad.mcap: broken reader".to_string()),
+                Ok("c.mcap".to_string())
+            ]
+        );
+        assert_eq!(done.into_inner().unwrap().len(), 3);
+    }
+}

@@ -944,8 +944,10 @@ fn read_summary(src: &mut Source) -> Result<Option<SummaryContents>> {
             });
         }
     }
-    let mut cat = Catalogue::default();
-    cat.data_end = data_end_before(src, summary_start)?;
+    let mut cat = Catalogue {
+        data_end: data_end_before(src, summary_start)?,
+        ..Catalogue::default()
+    };
     let mut chunk_indexes = Vec::new();
     let mut metadata_indexes = Vec::new();
     let mut statistics = None;
