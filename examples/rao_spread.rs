@@ -207,9 +207,12 @@ fn print_effects(model: &VesselModel, omega: &[f64]) {
         ("excitation amplitude (all DOF)", -0.1, 0.1, |p, x| {
             p.excitation_amplitude = [x; 6]
         }),
-        ("excitation phase [deg], heave force alone", -10.0, 10.0, |p, x| {
-            p.excitation_phase_deg[2] = x
-        }),
+        (
+            "excitation phase [deg], heave force alone",
+            -10.0,
+            10.0,
+            |p, x| p.excitation_phase_deg[2] = x,
+        ),
         ("added mass A∞ (all DOF)", -0.1, 0.1, |p, x| {
             p.added_mass = [x; 6]
         }),

@@ -368,24 +368,6 @@ impl WaveLoads {
         }
         tau
     }
-
-    /// The same force by the direct formula, one sine and cosine per component.
-    #[cfg(test)]
-    fn force_direct(&mut self, t: f64, eta: &[f64; 6]) -> [f64; 6] {
-        let beta = self.direction - eta[5];
-        let hp = self.vessel.heading_point(beta);
-        self.refresh(hp.index());
-        let w = hp.weight();
-        let along = eta[0] * self.direction.cos() + eta[1] * self.direction.sin();
-        let mut tau = [0.0; 6];
-        for c in &self.components {
-            let e = Complex::from_polar(c.amplitude, c.omega * t - c.wave_number * along + c.phase);
-            for (t, (lo, hi)) in tau.iter_mut().zip(c.lower.iter().zip(&c.upper)) {
-                *t += ((lo * (1.0 - w) + hi * w) * e).re;
-            }
-        }
-        tau
-    }
 }
 
 #[cfg(test)]
@@ -462,30 +444,8 @@ mod tests {
         let v = Arc::new(Vessel::csad());
         let spectrum = crate::simulate::waves::Spectrum::Ittc { hs: 0.05, tp: 1.1 };
         let sea = Sea::irregular(&spectrum, crate::simulate::waves::Realisation::REALISTIC, 2.0, 3).unwrap();
-        let mut fast = WaveLoads::new(v.clone(), &sea, false);
-        let mut slow = WaveLoads::new(v, &sea, false);
-        let h = 0.01;
-        let mut worst = 0.0f64;
-        let scale = 1e4 * 0.05;
-        for k in 0..20_000 {
-            let t = k as f64 * h;
-            let eta = |s: f64| {
-                [
-                    0.5 * (s / 200.0),
-                    0.01 * (0.3 * s).sin(),
-                    0.0,
-                    0.0,
-                    0.0,
-                    0.05 * (0.1 * s).sin(),
-                ]
-            };
-            for s in [t, t + 0.5 * h, t + 0.5 * h, t + h] {
-                let (a, b) = (fast.force(s, &eta(s)), slow.force_direct(s, &eta(s)));
-                for j in 0..6 {
-                    worst = worst.max((a[j] - b[j]).abs() / scale);
-                }
-            }
-        }
+        let mut loads = WaveLoads::new(v, &sea, false);
+        let worst = worst_against_reference(&mut loads, 20_000, 1e4 * 0.05);
         assert!(worst < 1e-9, "{worst}");
     }
 
