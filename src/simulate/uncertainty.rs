@@ -199,6 +199,11 @@ impl Spread {
         }
     }
 
+    /// `N` independent draws, in order.
+    pub fn draw_each<const N: usize, R: Rng>(&self, rng: &mut R) -> [f64; N] {
+        std::array::from_fn(|_| self.draw(rng))
+    }
+
     /// The widest change this spread can draw.
     pub fn widest(&self) -> f64 {
         match *self {
@@ -308,12 +313,11 @@ impl VesselSpread {
 
     /// One vessel: each DOF of a per-DOF quantity is drawn independently.
     pub fn draw<R: Rng>(&self, rng: &mut R) -> (VesselPerturbation, RaoInterpolation) {
-        let mut six = |s: &Spread| -> [f64; 6] { std::array::from_fn(|_| s.draw(rng)) };
-        let excitation_amplitude = six(&self.excitation_amplitude);
-        let excitation_phase_deg = six(&self.excitation_phase_deg);
-        let added_mass = six(&self.added_mass);
-        let potential_damping = six(&self.potential_damping);
-        let viscous_damping = six(&self.viscous_damping);
+        let excitation_amplitude = self.excitation_amplitude.draw_each(rng);
+        let excitation_phase_deg = self.excitation_phase_deg.draw_each(rng);
+        let added_mass = self.added_mass.draw_each(rng);
+        let potential_damping = self.potential_damping.draw_each(rng);
+        let viscous_damping = self.viscous_damping.draw_each(rng);
         let p = VesselPerturbation {
             excitation_amplitude,
             excitation_phase_deg,
@@ -325,7 +329,7 @@ impl VesselSpread {
             gm_transverse: self.gm_transverse.draw(rng),
             gm_longitudinal: self.gm_longitudinal.draw(rng),
             mass: self.mass.draw(rng),
-            inertia: std::array::from_fn(|_| self.inertia.draw(rng)),
+            inertia: self.inertia.draw_each(rng),
         };
         let scheme = if self.interpolation.len() == 1 {
             self.interpolation[0]
@@ -452,20 +456,12 @@ impl SensorSpread {
         Ok(())
     }
 
-    fn uniform<R: Rng>(rng: &mut R, r: [f64; 2]) -> f64 {
-        if r[0] == r[1] {
-            r[0]
-        } else {
-            rng.random_range(r[0]..=r[1])
-        }
-    }
-
     /// The noise of one IMU: the thesis' white noise scaled, a normal constant bias and a bias
     /// walk.
     pub fn draw_noise<R: Rng>(&self, rng: &mut R) -> ImuNoise {
         let mut n = match self.noise_scale {
             Some(r) => {
-                let s = Self::uniform(rng, r);
+                let s = Spread::Range(r).draw(rng);
                 let t = ImuNoise::thesis();
                 ImuNoise {
                     gyro_std_rad_s: t.gyro_std_rad_s.map(|v| v * s),
@@ -496,14 +492,12 @@ impl SensorSpread {
 
     /// The deterministic and timing errors of one IMU; None when all are zero.
     pub fn draw_errors<R: Rng>(&self, rng: &mut R) -> Option<SensorErrors> {
-        let mut three = |s: &Spread| -> [f64; 3] { std::array::from_fn(|_| s.draw(rng)) };
-        let lever_m = three(&self.lever_arm_m);
-        let misalignment_deg = three(&self.misalignment_deg);
-        let accel_scale = three(&self.scale_factor);
-        let gyro_scale = three(&self.scale_factor);
-        let mut six = |s: &Spread| -> [f64; 6] { std::array::from_fn(|_| s.draw(rng)) };
-        let accel_cross_axis = six(&self.cross_axis);
-        let gyro_cross_axis = six(&self.cross_axis);
+        let lever_m = self.lever_arm_m.draw_each(rng);
+        let misalignment_deg = self.misalignment_deg.draw_each(rng);
+        let accel_scale = self.scale_factor.draw_each(rng);
+        let gyro_scale = self.scale_factor.draw_each(rng);
+        let accel_cross_axis = self.cross_axis.draw_each(rng);
+        let gyro_cross_axis = self.cross_axis.draw_each(rng);
         let e = SensorErrors {
             lever_m,
             misalignment_deg,
@@ -511,9 +505,9 @@ impl SensorSpread {
             gyro_scale,
             accel_cross_axis,
             gyro_cross_axis,
-            timestamp_jitter_s: Self::uniform(rng, self.timestamp_jitter_s),
-            dropout: Self::uniform(rng, self.dropout),
-            gaps_per_minute: Self::uniform(rng, self.gaps_per_minute),
+            timestamp_jitter_s: Spread::Range(self.timestamp_jitter_s).draw(rng),
+            dropout: Spread::Range(self.dropout).draw(rng),
+            gaps_per_minute: Spread::Range(self.gaps_per_minute).draw(rng),
             max_gap_s: self.max_gap_s,
         };
         (!e.is_zero()).then_some(e)
@@ -561,8 +555,8 @@ impl UncertaintySpec {
     /// The DP gains of one case.
     pub fn draw_dp<R: Rng>(&self, rng: &mut R) -> Option<DpGains> {
         self.dp_gains.map(|r| DpGains {
-            controller: SensorSpread::uniform(rng, r),
-            observer: SensorSpread::uniform(rng, r),
+            controller: Spread::Range(r).draw(rng),
+            observer: Spread::Range(r).draw(rng),
         })
     }
 }
