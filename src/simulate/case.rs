@@ -299,7 +299,7 @@ impl VesselModel {
     }
 
     /// The model of a vessel that differs from this one by `p`, its force RAOs read by `scheme`
-    /// (a few microseconds: nothing is refitted). Added mass scales A∞ and potential damping
+    /// (nothing is refitted: a copy of the tables and a 6×6 inverse). Added mass scales A∞ and potential damping
     /// the fluid-memory kernel K, both by congruence; the tabulated A(ω), B(ω) follow, as
     /// A'(ω) = A'∞ + K-scaled (A(ω) − A∞) and B'(ω) = K-scaled B(ω), so the frequency-domain
     /// checks (natural periods, RAOs) see the same hull as the time-domain model.
