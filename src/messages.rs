@@ -508,6 +508,23 @@ pub struct SeaStateEstimate {
     pub direction_deg: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub horizon_s: Option<f64>,
+    /// Standard deviation of ln Hs (≈ relative standard deviation of Hs), when the model gives one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hs_log_std: Option<f64>,
+    /// Central 90 % interval of Hs [m]: hs · exp(±1.645 hs_log_std).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hs_interval_90: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tp_log_std: Option<f64>,
+    /// Central 90 % interval of Tp [s].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tp_interval_90: Option<[f64; 2]>,
+    /// Whether the window lies in the model's domain; absent when the model has none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub in_domain: Option<bool>,
+    /// Why it does not (docs/annotate.md, "The domain flag").
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub flags: Vec<String>,
     pub model: ModelId,
 }
 impl MessageType for SeaStateEstimate {
@@ -718,6 +735,12 @@ mod tests {
             sector_probabilities: p,
             direction_deg: None,
             horizon_s: Some(1200.0),
+            hs_log_std: Some(0.06),
+            hs_interval_90: Some([0.045, 0.055]),
+            tp_log_std: Some(0.02),
+            tp_interval_90: Some([1.06, 1.14]),
+            in_domain: Some(false),
+            flags: vec!["looks-regular".into()],
             model: ModelId {
                 name: "m".into(),
                 sha256: "00".into(),

@@ -411,6 +411,12 @@ fn estimate(start_s: f64, length_s: f64, hs: f64, tp: f64, sector: u8, p: f64) -
         sector_probabilities: probs,
         direction_deg: None,
         horizon_s: None,
+        hs_log_std: None,
+        hs_interval_90: None,
+        tp_log_std: None,
+        tp_interval_90: None,
+        in_domain: None,
+        flags: Vec::new(),
         model: ModelId {
             name: "cnn-test".into(),
             sha256: "0123".into(),

@@ -6,6 +6,7 @@
 //! over about 20 minutes). [`onnx`] runs the model with ONNX Runtime; [`output`] is the MCAP
 //! adapter.
 
+pub mod domain;
 pub mod model;
 pub mod onnx;
 pub mod output;
@@ -15,6 +16,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use crate::fuse::filter::Butterworth;
+pub use domain::{Domain, Flag};
 
 #[derive(Debug, thiserror::Error)]
 pub enum AnnotateError {
@@ -52,6 +54,23 @@ pub struct ModelCard {
     pub dataset_sha256: Option<String>,
     pub code_version: Option<String>,
     pub test_metrics: Option<serde_json::Value>,
+    /// `irregular` or `regular` (`seastate.kind`); irregular for models that do not say.
+    pub kind: String,
+    /// How its standard deviations were calibrated (`seastate.uncertainty`), when it has them.
+    pub uncertainty: Option<UncertaintyCard>,
+    /// What its training windows looked like (`seastate.domain`), when it says.
+    pub domain: Option<Domain>,
+}
+
+/// The part of a model's `seastate.uncertainty` metadata that smoothing needs.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct UncertaintyCard {
+    /// Share of the variance of ln Hs's error that windows of one recording have in common
+    /// (the vessel's and the sea state's bias): averaging windows does not remove it.
+    pub hs_persistent_share: f64,
+    pub tp_persistent_share: f64,
+    #[serde(default)]
+    pub method: Option<String>,
 }
 
 impl ModelCard {
@@ -107,7 +126,40 @@ impl ModelCard {
                     .ok_or_else(|| err(format!("channel {c:?} is not one of {}", CHANNELS.join(", "))))
             })
             .collect::<Result<Vec<_>, _>>()?;
+        let kind = meta
+            .get("seastate.kind")
+            .map_or("irregular", |k| k.trim())
+            .to_string();
+        if kind != "irregular" && kind != "regular" {
+            return Err(err(format!(
+                "seastate.kind {kind:?} is neither irregular nor regular"
+            )));
+        }
+        let uncertainty = meta
+            .get("seastate.uncertainty")
+            .map(|u| {
+                serde_json::from_str::<UncertaintyCard>(u)
+                    .map_err(|e| err(format!("seastate.uncertainty: {e}")))
+            })
+            .transpose()?;
+        if let Some(u) = &uncertainty {
+            if ![u.hs_persistent_share, u.tp_persistent_share]
+                .iter()
+                .all(|v| (0.0..=1.0).contains(v))
+            {
+                return Err(err(
+                    "seastate.uncertainty: the persistent shares must lie in [0, 1]".into(),
+                ));
+            }
+        }
+        let domain = meta
+            .get("seastate.domain")
+            .map(|d| Domain::parse(d, channels.len()).map_err(err))
+            .transpose()?;
         Ok(Self {
+            kind,
+            uncertainty,
+            domain,
             name: name.to_string(),
             sha256: sha256.to_string(),
             window_s,
@@ -236,6 +288,9 @@ pub struct RawOutput {
     pub probabilities: [f64; 12],
     /// (sin β, cos β) of a continuous direction head, when the model has one.
     pub direction_sincos: Option<[f64; 2]>,
+    /// Standard deviations of ln Hs and ln Tp, when the model gives them.
+    pub hs_log_std: Option<f64>,
+    pub tp_log_std: Option<f64>,
 }
 
 /// An estimate of one window (or smoothed over a horizon).
@@ -249,6 +304,19 @@ pub struct Estimate {
     pub probabilities: [f64; 12],
     pub direction_deg: Option<f64>,
     pub horizon_s: Option<f64>,
+    /// Standard deviation of ln Hs (≈ the relative standard deviation of Hs).
+    pub hs_log_std: Option<f64>,
+    pub tp_log_std: Option<f64>,
+    /// Why the window is outside the model's domain; empty inside it.
+    pub flags: Vec<Flag>,
+}
+
+/// The standard normal's 95th percentile: a central 90 % interval is ±Z90 σ.
+pub const Z90: f64 = 1.644_853_626_951_472_2;
+
+/// The central 90 % interval x·exp(±Z90 σ) of a log-normal estimate with median x.
+pub fn interval_90(x: f64, log_std: f64) -> [f64; 2] {
+    [x * (-Z90 * log_std).exp(), x * (Z90 * log_std).exp()]
 }
 
 /// The most probable sector (1–12).
@@ -274,15 +342,52 @@ impl Estimate {
             probabilities: o.probabilities,
             direction_deg: o.direction_sincos.map(direction_of),
             horizon_s: None,
+            hs_log_std: o.hs_log_std,
+            tp_log_std: o.tp_log_std,
+            flags: Vec::new(),
         }
     }
+
+    pub fn in_domain(&self) -> bool {
+        self.flags.is_empty()
+    }
+}
+
+/// Standard deviation of the mean of windows' log estimates (Bendat & Piersol, the variance of
+/// an average of correlated estimates): a share `persistent` of each window's variance is
+/// common to every window of the recording (the vessel's and the sea state's bias) and does
+/// not average out; the rest is the sampling variability of the window's stretch of sea,
+/// independent between windows that do not overlap, so it falls with the number of
+/// independent windows, the time the windows cover over one window's length.
+pub fn smoothed_log_std(log_std: &[f64], persistent: f64, covered_s: f64, window_s: f64) -> f64 {
+    let n = log_std.len() as f64;
+    let mean_var = log_std.iter().map(|s| s * s).sum::<f64>() / n;
+    let independent = (covered_s / window_s).clamp(1.0, n);
+    (mean_var * (persistent + (1.0 - persistent) / independent)).sqrt()
+}
+
+/// The time covered by windows sorted by start: the length of the union of their intervals [s].
+fn covered_s(span: &[Estimate]) -> f64 {
+    let mut total = 0i64;
+    let mut end = i64::MIN;
+    for e in span {
+        let start = e.window_start_ns.max(end);
+        if e.window_end_ns > start {
+            total += e.window_end_ns - start;
+        }
+        end = end.max(e.window_end_ns);
+    }
+    total as f64 * 1e-9
 }
 
 /// Estimates smoothed over the `horizon_s` before each window's end: Hs and Tp averaged, the
 /// sector probabilities averaged (then the most probable sector), the direction as the
 /// circular mean. One smoothed estimate per window, from the windows whose end lies within
-/// (end − horizon, end]; its start is the earliest such window's start.
-pub fn smooth(estimates: &[Estimate], horizon_s: f64) -> Vec<Estimate> {
+/// (end − horizon, end]; its start is the earliest such window's start. Its standard deviations
+/// follow [`smoothed_log_std`] with the model's persistent shares (`persistent`: Hs, Tp; none:
+/// every window independent); it carries the flags that at least half of its windows carry.
+pub fn smooth(estimates: &[Estimate], horizon_s: f64, persistent: Option<[f64; 2]>) -> Vec<Estimate> {
+    let [rho_hs, rho_tp] = persistent.unwrap_or([0.0, 0.0]);
     let h = (horizon_s * 1e9) as i64;
     let mut out = Vec::with_capacity(estimates.len());
     let mut lo = 0;
@@ -305,6 +410,16 @@ pub fn smooth(estimates: &[Estimate], horizon_s: f64) -> Vec<Estimate> {
             });
             direction_of([sn, cs])
         });
+        let window_s = (e.window_end_ns - e.window_start_ns) as f64 * 1e-9;
+        let covered = covered_s(span);
+        let combined = |get: fn(&Estimate) -> Option<f64>, rho: f64| {
+            let s: Option<Vec<f64>> = span.iter().map(get).collect();
+            s.map(|s| smoothed_log_std(&s, rho, covered, window_s.max(1e-9)))
+        };
+        let mut counts: BTreeMap<Flag, usize> = BTreeMap::new();
+        for f in span.iter().flat_map(|s| &s.flags) {
+            *counts.entry(*f).or_default() += 1;
+        }
         out.push(Estimate {
             window_start_ns: span[0].window_start_ns,
             window_end_ns: e.window_end_ns,
@@ -314,6 +429,13 @@ pub fn smooth(estimates: &[Estimate], horizon_s: f64) -> Vec<Estimate> {
             probabilities: p,
             direction_deg: direction,
             horizon_s: Some(horizon_s),
+            hs_log_std: combined(|s| s.hs_log_std, rho_hs),
+            tp_log_std: combined(|s| s.tp_log_std, rho_tp),
+            flags: counts
+                .into_iter()
+                .filter(|(_, c)| 2 * c >= span.len())
+                .map(|(f, _)| f)
+                .collect(),
         });
     }
     out
@@ -409,10 +531,13 @@ mod tests {
                 probabilities: p,
                 direction_deg: Some(if sector == 1 { 350.0 } else { 10.0 }),
                 horizon_s: None,
+                hs_log_std: None,
+                tp_log_std: None,
+                flags: Vec::new(),
             }
         };
         let raw = vec![e(40, 1.0, 1), e(50, 2.0, 2), e(60, 3.0, 2), e(200, 5.0, 1)];
-        let s = smooth(&raw, 30.0);
+        let s = smooth(&raw, 30.0, None);
         assert_eq!(s[2].hs, 2.0); // 40, 50, 60 s all within (30, 60]
         assert_eq!(s[2].sector, 2);
         assert_eq!(s[2].window_start_ns, 0);
@@ -420,5 +545,72 @@ mod tests {
                                   // Circular mean of 350° and 10° is 0°, not 180°.
         let d = s[1].direction_deg.unwrap();
         assert!(d < 1e-9 || (360.0 - d) < 1e-9, "{d}");
+    }
+
+    fn window(start_s: f64, log_std: f64, flags: Vec<Flag>) -> Estimate {
+        Estimate {
+            window_start_ns: (start_s * 1e9) as i64,
+            window_end_ns: ((start_s + 40.0) * 1e9) as i64,
+            hs: 0.05,
+            tp: 1.0,
+            sector: 1,
+            probabilities: [1.0 / 12.0; 12],
+            direction_deg: None,
+            horizon_s: None,
+            hs_log_std: Some(log_std),
+            tp_log_std: Some(log_std),
+            flags,
+        }
+    }
+
+    #[test]
+    fn the_smoothed_interval_shrinks_only_with_independent_windows() {
+        // 30 windows of 40 s end to end: independent, σ/√30 without a persistent part.
+        let apart: Vec<Estimate> = (0..30).map(|k| window(40.0 * k as f64, 0.1, vec![])).collect();
+        let s = smooth(&apart, 1200.0, Some([0.0, 0.0]));
+        assert!((s[29].hs_log_std.unwrap() - 0.1 / 30f64.sqrt()).abs() < 1e-12);
+        // The same 1 200 s cut every 10 s: 117 windows, four times as many, no more independent.
+        let dense: Vec<Estimate> = (0..117).map(|k| window(10.0 * k as f64, 0.1, vec![])).collect();
+        let d = smooth(&dense, 1200.0, Some([0.0, 0.0]));
+        assert!((d[116].hs_log_std.unwrap() - 0.1 / 30f64.sqrt()).abs() < 1e-12);
+        // A persistent share ρ is a floor: σ √(ρ + (1 − ρ)/30) ≥ σ √ρ.
+        let p = smooth(&apart, 1200.0, Some([0.25, 0.0]));
+        let want = 0.1 * (0.25f64 + 0.75 / 30.0).sqrt();
+        assert!((p[29].hs_log_std.unwrap() - want).abs() < 1e-12);
+        assert!((p[29].tp_log_std.unwrap() - 0.1 / 30f64.sqrt()).abs() < 1e-12);
+        // One window alone keeps its own σ.
+        assert!((s[0].hs_log_std.unwrap() - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_smoothed_estimate_carries_the_flags_of_half_its_windows() {
+        let w: Vec<Estimate> = (0..4)
+            .map(|k| {
+                window(
+                    40.0 * k as f64,
+                    0.1,
+                    if k < 2 { vec![Flag::LooksRegular] } else { vec![] },
+                )
+            })
+            .collect();
+        let s = smooth(&w, 1200.0, None);
+        assert_eq!(s[0].flags, vec![Flag::LooksRegular]); // 1 of 1
+        assert_eq!(s[3].flags, vec![Flag::LooksRegular]); // 2 of 4
+        let w: Vec<Estimate> = (0..3)
+            .map(|k| {
+                window(
+                    40.0 * k as f64,
+                    0.1,
+                    if k == 0 { vec![Flag::CalmWater] } else { vec![] },
+                )
+            })
+            .collect();
+        assert!(smooth(&w, 1200.0, None)[2].flags.is_empty()); // 1 of 3
+    }
+
+    #[test]
+    fn a_log_normal_interval_is_symmetric_in_the_log() {
+        let [lo, hi] = interval_90(2.0, 0.1);
+        assert!(((hi / 2.0).ln() - Z90 * 0.1).abs() < 1e-12 && ((2.0 / lo).ln() - Z90 * 0.1).abs() < 1e-12);
     }
 }

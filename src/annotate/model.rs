@@ -17,15 +17,43 @@ pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../models/default.onnx");
 /// The name annotate reports for the default model.
 pub const DEFAULT_MODEL_NAME: &str = "default (models/default.onnx, built in)";
 
-/// The bytes and display name of `path`, or of the built-in default when `path` is `None`.
+/// The models built into the binary, by the name `--model` takes: (name, bytes, display name).
+pub const BUILT_IN: &[(&str, &[u8], &str)] = &[("default", DEFAULT_MODEL, DEFAULT_MODEL_NAME)];
+
+/// The built-in model a `--model` value names: a bare name (no path separator, no extension)
+/// in [`BUILT_IN`].
+pub fn built_in(path: &Path) -> Option<(&'static [u8], &'static str)> {
+    let s = path.to_str()?;
+    if s.contains(['/', '\\', '.']) {
+        return None;
+    }
+    BUILT_IN
+        .iter()
+        .find(|(n, _, _)| *n == s)
+        .map(|(_, b, d)| (*b, *d))
+}
+
+/// The bytes and display name of `path` (a file, or a built-in model's name), or of the
+/// built-in default when `path` is `None`.
 pub fn model_bytes(path: Option<&Path>) -> Result<(Cow<'static, [u8]>, String), AnnotateError> {
     match path {
         None => Ok((Cow::Borrowed(DEFAULT_MODEL), DEFAULT_MODEL_NAME.to_string())),
+        Some(p) if built_in(p).is_some() => {
+            let (b, d) = built_in(p).expect("checked");
+            Ok((Cow::Borrowed(b), d.to_string()))
+        }
         Some(p) => {
             let name = p.display().to_string();
             let bytes = std::fs::read(p).map_err(|e| AnnotateError::Model {
                 model: name.clone(),
-                problem: format!("cannot read it: {e}"),
+                problem: if p.to_str().is_some_and(|s| !s.contains(['/', '\\', '.'])) {
+                    format!(
+                        "cannot read it ({e}), and it is not a built-in model ({})",
+                        BUILT_IN.iter().map(|b| b.0).collect::<Vec<_>>().join(", ")
+                    )
+                } else {
+                    format!("cannot read it: {e}")
+                },
             })?;
             Ok((Cow::Owned(bytes), name))
         }
@@ -43,6 +71,17 @@ pub struct ParityFile {
     pub input_shape: Vec<usize>,
     pub input: Vec<f64>,
     pub outputs: ParityOutputs,
+    /// The domain features of the same windows as the recipe computed them.
+    #[serde(default)]
+    pub domain_features: Option<ParityFeatures>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct ParityFeatures {
+    pub band_hz: [f64; 2],
+    pub sample_rate_hz: f64,
+    /// [window][feature]
+    pub values: Vec<Vec<f64>>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -52,6 +91,10 @@ pub struct ParityOutputs {
     pub sector_probabilities: ParityTensor,
     #[serde(default)]
     pub direction_sincos: Option<ParityTensor>,
+    #[serde(default)]
+    pub hs_log_std: Option<ParityTensor>,
+    #[serde(default)]
+    pub tp_log_std: Option<ParityTensor>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -154,6 +197,55 @@ pub fn check_parity(model: &mut OnnxModel, parity: &ParityFile) -> Result<Parity
         compare("direction_sincos", d, 2, &|b, k| {
             got[b].direction_sincos.expect("checked above")[k]
         })?;
+    }
+    for (key, want, pick) in [
+        (
+            "hs_log_std",
+            &o.hs_log_std,
+            (|g: &super::RawOutput| g.hs_log_std) as fn(&super::RawOutput) -> Option<f64>,
+        ),
+        ("tp_log_std", &o.tp_log_std, |g: &super::RawOutput| g.tp_log_std),
+    ] {
+        if let Some(want) = want {
+            if got.iter().any(|g| pick(g).is_none()) {
+                return Err(bad(format!("the parity file has {key}; the model does not")));
+            }
+            compare(key, want, 1, &|b, _| pick(&got[b]).expect("checked above"))?;
+        }
+    }
+    if let Some(f) = &parity.domain_features {
+        if f.values.len() != batch {
+            return Err(bad(format!(
+                "parity domain_features has {} windows, the input {batch}",
+                f.values.len()
+            )));
+        }
+        let mut worst = 0.0f64;
+        for (b, want) in f.values.iter().enumerate() {
+            let w: Vec<Vec<f64>> = (0..c)
+                .map(|ch| {
+                    parity.input[(b * c + ch) * n..(b * c + ch + 1) * n]
+                        .iter()
+                        .map(|&v| f64::from(v as f32))
+                        .collect()
+                })
+                .collect();
+            let refs: Vec<&[f64]> = w.iter().map(Vec::as_slice).collect();
+            let mine = super::domain::features(&refs, f.sample_rate_hz, f.band_hz);
+            if mine.len() != want.len() {
+                return Err(bad(format!(
+                    "parity domain_features has {} features per window, this build computes {}",
+                    want.len(),
+                    mine.len()
+                )));
+            }
+            worst = mine
+                .iter()
+                .zip(want)
+                .map(|(a, b)| (a - b).abs())
+                .fold(worst, f64::max);
+        }
+        diffs.push(("domain_features", worst));
     }
     Ok(ParityReport {
         windows: batch,

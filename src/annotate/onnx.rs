@@ -74,11 +74,14 @@ pub struct OnnxModel {
     session: Session,
     pub card: ModelCard,
     has_direction: bool,
+    has_log_std: bool,
 }
 
 const INPUT: &str = "acceleration";
 const OUTPUTS: [&str; 3] = ["hs", "tp", "sector_probabilities"];
 const DIRECTION: &str = "direction_sincos";
+/// The standard deviations of ln Hs and ln Tp: optional, both or neither.
+const LOG_STD: [&str; 2] = ["hs_log_std", "tp_log_std"];
 
 impl OnnxModel {
     /// Loads a model from its bytes; checks its interface and metadata against what annotate
@@ -134,10 +137,21 @@ impl OnnxModel {
             }
         }
         let has_direction = names.contains(&DIRECTION);
+        let has_log_std = match LOG_STD.map(|o| names.contains(&o)) {
+            [true, true] => true,
+            [false, false] => false,
+            _ => {
+                return Err(err(format!(
+                    "it has one of {} but not the other",
+                    LOG_STD.join(" and ")
+                )))
+            }
+        };
         Ok(Self {
             session,
             card,
             has_direction,
+            has_log_std,
         })
     }
 
@@ -173,12 +187,19 @@ impl OnnxModel {
         } else {
             None
         };
+        let sd = if self.has_log_std {
+            Some((take(LOG_STD[0], 1)?, take(LOG_STD[1], 1)?))
+        } else {
+            None
+        };
         Ok((0..batch)
             .map(|b| RawOutput {
                 hs: f64::from(hs[b]),
                 tp: f64::from(tp[b]),
                 probabilities: std::array::from_fn(|k| f64::from(p[b * 12 + k])),
                 direction_sincos: d.as_ref().map(|d| [f64::from(d[2 * b]), f64::from(d[2 * b + 1])]),
+                hs_log_std: sd.as_ref().map(|s| f64::from(s.0[b])),
+                tp_log_std: sd.as_ref().map(|s| f64::from(s.1[b])),
             })
             .collect())
     }

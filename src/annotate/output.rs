@@ -5,8 +5,9 @@
 
 use std::path::{Path, PathBuf};
 
+use super::domain::{features, Flag};
 use super::onnx::OnnxModel;
-use super::{resample, smooth, window_starts, AnnotateError, Estimate, CHANNELS};
+use super::{interval_90, resample, smooth, window_starts, AnnotateError, Estimate, CHANNELS};
 use crate::fuse::output::{fuse_file, FuseFileError, FuseFileOptions};
 use crate::messages::{BodyAcceleration, ModelId, SeaState, SeaStateEstimate, Time};
 use crate::recording::{copy_recording_with, Recording, RecordingError, RecordingWriter, WriterOptions};
@@ -63,6 +64,42 @@ pub struct AnnotateSummary {
     pub smoothed: Vec<Estimate>,
     /// The recording's label, if it has one (for printing truth against estimate).
     pub truth: Option<SeaState>,
+    /// Whether the model describes its domain (else no window is flagged, for want of one).
+    pub has_domain: bool,
+}
+
+impl AnnotateSummary {
+    /// Windows outside the model's domain.
+    pub fn flagged(&self) -> usize {
+        self.estimates.iter().filter(|e| !e.in_domain()).count()
+    }
+
+    /// How many windows carry each flag, most frequent first.
+    pub fn flag_counts(&self) -> Vec<(Flag, usize)> {
+        let mut counts = std::collections::BTreeMap::new();
+        for f in self.estimates.iter().flat_map(|e| &e.flags) {
+            *counts.entry(*f).or_insert(0usize) += 1;
+        }
+        let mut v: Vec<(Flag, usize)> = counts.into_iter().collect();
+        v.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+        v
+    }
+}
+
+/// IMUs that fusion flagged as failed or mis-mounted, from the recording's `fusion.json`.
+fn flagged_imus(rec: &Recording) -> Vec<String> {
+    let Ok(Some(report)) = rec.attachment_json("fusion.json") else {
+        return Vec::new();
+    };
+    report["imus"]
+        .as_array()
+        .map(|imus| {
+            imus.iter()
+                .filter(|i| i["flagged"].as_bool() == Some(true))
+                .filter_map(|i| i["id"].as_str().map(String::from))
+                .collect()
+        })
+        .unwrap_or_default()
 }
 
 /// The model's channels from `/co/acceleration`: times and [channel][sample].
@@ -172,6 +209,7 @@ fn annotate_fused(
             card.window_s
         ))));
     }
+    let sensor_fault = !flagged_imus(&rec).is_empty();
     let mut estimates = Vec::with_capacity(windows.len());
     for chunk in windows.chunks(opts.batch.max(1)) {
         let mut batch = Vec::with_capacity(chunk.len() * card.channels.len() * n);
@@ -183,10 +221,22 @@ fn annotate_fused(
         let raw = model.infer(batch, chunk.len()).map_err(fail)?;
         for (o, &(s, k)) in raw.iter().zip(chunk) {
             let seg = &segments[s];
-            estimates.push(Estimate::from_raw(o, seg.time(k), seg.time(k + n - 1)));
+            let mut e = Estimate::from_raw(o, seg.time(k), seg.time(k + n - 1));
+            if let Some(d) = &card.domain {
+                let x: Vec<&[f64]> = seg.x.iter().map(|c| &c[k..k + n]).collect();
+                e.flags = d.check(&features(&x, card.sample_rate_hz, d.band_hz), e.hs, e.tp);
+                if sensor_fault {
+                    e.flags.push(Flag::SensorFault);
+                }
+            }
+            estimates.push(e);
         }
     }
-    let smoothed = smooth(&estimates, opts.horizon_s);
+    let persistent = card
+        .uncertainty
+        .as_ref()
+        .map(|u| [u.hs_persistent_share, u.tp_persistent_share]);
+    let smoothed = smooth(&estimates, opts.horizon_s, persistent);
     let truth = if rec.has_topic("/sea_state/truth") {
         rec.read_typed::<SeaState>("/sea_state/truth", (None, None))?
             .into_iter()
@@ -212,6 +262,12 @@ fn annotate_fused(
         sector_probabilities: e.probabilities,
         direction_deg: e.direction_deg,
         horizon_s: e.horizon_s,
+        hs_log_std: e.hs_log_std,
+        hs_interval_90: e.hs_log_std.map(|s| interval_90(e.hs, s)),
+        tp_log_std: e.tp_log_std,
+        tp_interval_90: e.tp_log_std.map(|s| interval_90(e.tp, s)),
+        in_domain: card.domain.is_some().then(|| e.in_domain()),
+        flags: e.flags.iter().map(|f| f.code().to_string()).collect(),
         model: id.clone(),
     };
     let mut next = 0usize;
@@ -232,5 +288,6 @@ fn annotate_fused(
         estimates,
         smoothed,
         truth,
+        has_domain: card.domain.is_some(),
     })
 }

@@ -15,9 +15,9 @@ pub struct Args {
     /// Output: a .mcap file for one input, else a folder (one file per input, same name).
     #[arg(short, long)]
     output: PathBuf,
-    /// The ONNX model (exported by training/train.py); default: the built-in model
-    /// (docs/model-card.md).
-    #[arg(long, value_name = "FILE")]
+    /// The model: a built-in one by name (default: irregular seas; regular: regular waves), or an
+    /// ONNX file exported by training/train.py (docs/model-card.md).
+    #[arg(long, value_name = "NAME|FILE")]
     model: Option<PathBuf>,
     /// Window stride [s].
     #[arg(long, default_value_t = 10.0)]
@@ -63,6 +63,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     let (bytes, name) = model_bytes(a.model.as_deref())?;
     // Load once up front so a bad model or a missing runtime is one clear line before any work.
     let first = OnnxModel::from_bytes(&bytes, &name, 1)?;
+    let kind = first.card.kind.clone();
     let work = targets(a)?;
     for (i, o) in &work {
         if i.canonicalize()
@@ -96,7 +97,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
             let (input, output) = &work[k];
             let r = annotate_file(input, output, model, &opts).map_err(|e| e.to_string());
             if let Ok(s) = &r {
-                bar.suspend(|| report(input, s));
+                bar.suspend(|| report(input, s, &kind));
             }
             bar.inc(1);
             r
@@ -120,8 +121,45 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     Ok(super::batch_exit(&failed, work.len(), "files"))
 }
 
+/// " (90 %: lo–hi)" of an estimate with a standard deviation of its log.
+fn interval(x: f64, log_std: Option<f64>, digits: usize) -> String {
+    log_std.map_or_else(String::new, |s| {
+        let [lo, hi] = seastate::annotate::interval_90(x, s);
+        format!(" (90 %: {lo:.digits$}–{hi:.digits$})")
+    })
+}
+
+/// "; N windows outside the model's domain (flag count, ...)", with a hint when the windows
+/// look regular to an irregular-sea model; empty when every window is inside (or the model
+/// describes no domain).
+fn domain_note(s: &AnnotateSummary, kind: &str) -> String {
+    if !s.has_domain {
+        return "; the model describes no domain (no window checked)".into();
+    }
+    let flagged = s.flagged();
+    if flagged == 0 {
+        return "; every window in the model's domain".into();
+    }
+    let counts = s.flag_counts();
+    let list: Vec<String> = counts.iter().map(|(f, n)| format!("{f} {n}")).collect();
+    let hint = if kind != "regular"
+        && counts
+            .first()
+            .is_some_and(|(f, _)| *f == seastate::annotate::Flag::LooksRegular)
+    {
+        "; it looks like a regular wave: try --model regular"
+    } else {
+        ""
+    };
+    format!(
+        "; {flagged} of {} windows outside the model's domain ({}){hint}",
+        s.estimates.len(),
+        list.join(", ")
+    )
+}
+
 /// One line per file: the last smoothed estimate against the label.
-fn report(input: &Path, s: &AnnotateSummary) {
+fn report(input: &Path, s: &AnnotateSummary, kind: &str) {
     let last = s.smoothed.last().expect("at least one window");
     let truth = s.truth.as_ref().map_or_else(
         || "no label".to_string(),
@@ -133,14 +171,17 @@ fn report(input: &Path, s: &AnnotateSummary) {
         },
     );
     println!(
-        "{} -> {}: {} windows; estimate Hs {:.4} m, Tp {:.3} s, sector {}{}; {truth}",
+        "{} -> {}: {} windows; estimate Hs {:.4} m{}, Tp {:.3} s{}, sector {}{}; {truth}{}",
         input.display(),
         s.output.display(),
         s.estimates.len(),
         last.hs,
+        interval(last.hs, last.hs_log_std, 4),
         last.tp,
+        interval(last.tp, last.tp_log_std, 3),
         last.sector,
         last.direction_deg
             .map_or_else(String::new, |d| format!(" ({d:.0}°)")),
+        domain_note(s, kind),
     );
 }

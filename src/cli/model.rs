@@ -62,6 +62,28 @@ fn show(path: Option<&PathBuf>, json: bool) -> anyhow::Result<ExitCode> {
     println!("vessel     {}", or_none(&c.vessel));
     println!("dataset    {}", or_none(&c.dataset_sha256));
     println!("code       {}", or_none(&c.code_version));
+    println!("seas       {}", c.kind);
+    match &c.uncertainty {
+        Some(u) => println!(
+            "uncertainty per-window standard deviations of ln Hs and ln Tp; shares that do not average out: Hs {:.2}, Tp {:.2}",
+            u.hs_persistent_share, u.tp_persistent_share
+        ),
+        None => println!("uncertainty (none: the model gives no standard deviations)"),
+    }
+    match &c.domain {
+        Some(d) => println!(
+            "domain     {} features of {} training windows, band {:.2}–{:.2} Hz; Hs {:.4}–{:.4} m, Tp {:.3}–{:.3} s",
+            d.features.len(),
+            d.windows,
+            d.band_hz[0],
+            d.band_hz[1],
+            d.hs_m[0],
+            d.hs_m[1],
+            d.tp_s[0],
+            d.tp_s[1]
+        ),
+        None => println!("domain     (none: no window can be flagged)"),
+    }
     if let Some(m) = &c.test_metrics {
         println!("test       {m}");
     }
@@ -89,7 +111,11 @@ fn check(path: Option<&PathBuf>, parity: Option<&PathBuf>) -> anyhow::Result<Exi
     let mut model = OnnxModel::from_bytes(&bytes, &name, 1)?;
     let report = check_parity(&mut model, &parity)?;
     for (key, d) in &report.max_abs_diff {
-        println!("{key:<22} max |onnxruntime - framework| = {d:.3e}");
+        if *key == "domain_features" {
+            println!("{key:<22} max |seastate - recipe|      = {d:.3e}");
+        } else {
+            println!("{key:<22} max |onnxruntime - framework| = {d:.3e}");
+        }
     }
     let verdict = if report.passed() { "passed" } else { "FAILED" };
     println!(

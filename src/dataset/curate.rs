@@ -142,6 +142,12 @@ mod tests {
             sector_probabilities: p,
             direction_deg: None,
             horizon_s: None,
+            hs_log_std: None,
+            hs_interval_90: None,
+            tp_log_std: None,
+            tp_interval_90: None,
+            in_domain: None,
+            flags: Vec::new(),
             model: ModelId {
                 name: "cnn".into(),
                 sha256: "ab".into(),

@@ -77,6 +77,10 @@ pub fn dataset_pairs(
                 hs: e.hs,
                 tp: e.tp,
                 sector: e.sector,
+                hs_log_std: e.hs_log_std,
+                tp_log_std: e.tp_log_std,
+                confidence: Some(e.probabilities[usize::from(e.sector) - 1]),
+                in_domain: None,
             });
         }
     }

@@ -24,6 +24,138 @@ pub struct Pair {
     pub hs: f64,
     pub tp: f64,
     pub sector: u8,
+    /// The estimate's standard deviations of ln Hs and ln Tp, when it has them.
+    pub hs_log_std: Option<f64>,
+    pub tp_log_std: Option<f64>,
+    /// The probability the estimate gave its sector.
+    pub confidence: Option<f64>,
+    /// Whether the estimate said its window was in the model's domain.
+    pub in_domain: Option<bool>,
+}
+
+impl Pair {
+    /// The pair as a bare estimate: no uncertainty, no confidence, no domain.
+    pub fn bare(self) -> Self {
+        Self {
+            hs_log_std: None,
+            tp_log_std: None,
+            confidence: None,
+            in_domain: None,
+            ..self
+        }
+    }
+}
+
+/// How honest the stated uncertainty is: the share of truths inside the central 50 % and 90 %
+/// intervals (a calibrated model covers 50 % and 90 %), and the sectors' expected calibration
+/// error with its reliability bins.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Calibration {
+    pub n: usize,
+    pub hs_coverage_50: f64,
+    pub hs_coverage_90: f64,
+    pub tp_coverage_50: f64,
+    pub tp_coverage_90: f64,
+    /// Mean stated standard deviation of ln Hs and ln Tp.
+    pub hs_mean_log_std: f64,
+    pub tp_mean_log_std: f64,
+}
+
+/// The standard normal's 75th percentile: a central 50 % interval is ±Z50 σ.
+pub const Z50: f64 = 0.674_489_750_196_081_7;
+
+/// Coverage of the pairs that state standard deviations; `None` when none does.
+pub fn calibration(pairs: &[Pair]) -> Option<Calibration> {
+    let with: Vec<(&Pair, f64, f64)> = pairs
+        .iter()
+        .filter_map(|p| Some((p, p.hs_log_std?, p.tp_log_std?)))
+        .collect();
+    if with.is_empty() {
+        return None;
+    }
+    let n = with.len() as f64;
+    let z = |est: f64, truth: f64, s: f64| (truth / est).ln().abs() / s.max(1e-12);
+    let cover = |k: f64, hs: bool| {
+        with.iter()
+            .filter(|(p, sh, st)| {
+                if hs {
+                    z(p.hs, p.hs_true, *sh) <= k
+                } else {
+                    z(p.tp, p.tp_true, *st) <= k
+                }
+            })
+            .count() as f64
+            / n
+    };
+    let z90 = crate::annotate::Z90;
+    Some(Calibration {
+        n: with.len(),
+        hs_coverage_50: cover(Z50, true),
+        hs_coverage_90: cover(z90, true),
+        tp_coverage_50: cover(Z50, false),
+        tp_coverage_90: cover(z90, false),
+        hs_mean_log_std: with.iter().map(|w| w.1).sum::<f64>() / n,
+        tp_mean_log_std: with.iter().map(|w| w.2).sum::<f64>() / n,
+    })
+}
+
+/// One confidence bin of the reliability diagram.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReliabilityBin {
+    pub lo: f64,
+    pub hi: f64,
+    pub n: usize,
+    /// Mean stated probability of the chosen sector.
+    pub confidence: f64,
+    /// Share of those sectors that were right.
+    pub accuracy: f64,
+}
+
+/// The sectors' calibration: expected calibration error over ten equal-width confidence bins
+/// (Guo et al. 2017, "On calibration of modern neural networks": Σ_b n_b/n |acc_b − conf_b|).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SectorCalibration {
+    pub n: usize,
+    pub ece: f64,
+    pub bins: Vec<ReliabilityBin>,
+}
+
+pub fn sector_calibration(pairs: &[Pair]) -> Option<SectorCalibration> {
+    let with: Vec<(f64, bool)> = pairs
+        .iter()
+        .filter_map(|p| Some((p.confidence?, p.sector == p.sector_true)))
+        .collect();
+    if with.is_empty() {
+        return None;
+    }
+    let mut bins = Vec::new();
+    let mut ece = 0.0;
+    for b in 0..10 {
+        let (lo, hi) = (b as f64 / 10.0, (b + 1) as f64 / 10.0);
+        let inside: Vec<&(f64, bool)> = with
+            .iter()
+            .filter(|(c, _)| (*c > lo || b == 0) && *c <= hi)
+            .collect();
+        if inside.is_empty() {
+            continue;
+        }
+        let m = inside.len() as f64;
+        let confidence = inside.iter().map(|x| x.0).sum::<f64>() / m;
+        let accuracy = inside.iter().filter(|x| x.1).count() as f64 / m;
+        ece += m / with.len() as f64 * (accuracy - confidence).abs();
+        bins.push(ReliabilityBin {
+            lo,
+            hi,
+            n: inside.len(),
+            confidence,
+            accuracy,
+        });
+    }
+    Some(SectorCalibration {
+        n: with.len(),
+        ece,
+        bins,
+    })
 }
 
 /// Statistics of percentage errors 100·(estimate − truth)/truth.
@@ -118,13 +250,21 @@ pub struct Scores {
     pub hs: Option<ErrorStats>,
     pub tp: Option<ErrorStats>,
     pub sector: Option<SectorStats>,
+    pub calibration: Option<Calibration>,
+    pub sector_calibration: Option<SectorCalibration>,
+    /// Share of the estimates flagged outside their model's domain, where they say.
+    pub flagged: Option<f64>,
 }
 
 pub fn scores(pairs: &[Pair]) -> Scores {
+    let said: Vec<bool> = pairs.iter().filter_map(|p| p.in_domain).collect();
     Scores {
         hs: error_stats(&pairs.iter().map(|p| pct(p.hs, p.hs_true)).collect::<Vec<_>>()),
         tp: error_stats(&pairs.iter().map(|p| pct(p.tp, p.tp_true)).collect::<Vec<_>>()),
         sector: sector_stats(pairs),
+        calibration: calibration(pairs),
+        sector_calibration: sector_calibration(pairs),
+        flagged: (!said.is_empty()).then(|| said.iter().filter(|d| !**d).count() as f64 / said.len() as f64),
     }
 }
 
@@ -174,7 +314,23 @@ pub fn summary_line(s: &Scores) -> String {
             )
         },
     );
-    format!("Hs {}; Tp {}; sector {}", e(&s.hs), e(&s.tp), sec)
+    let mut line = format!("Hs {}; Tp {}; sector {}", e(&s.hs), e(&s.tp), sec);
+    if let Some(c) = &s.calibration {
+        line += &format!(
+            "; 50/90 % intervals cover Hs {:.1}/{:.1} %, Tp {:.1}/{:.1} %",
+            100.0 * c.hs_coverage_50,
+            100.0 * c.hs_coverage_90,
+            100.0 * c.tp_coverage_50,
+            100.0 * c.tp_coverage_90
+        );
+    }
+    if let Some(c) = &s.sector_calibration {
+        line += &format!("; sector ECE {:.3}", c.ece);
+    }
+    if let Some(f) = s.flagged {
+        line += &format!("; {:.1} % flagged", 100.0 * f);
+    }
+    line
 }
 
 /// Least-squares line y = a + b x (for the estimate-against-truth plots).
@@ -207,7 +363,51 @@ mod tests {
             hs,
             tp: 1.0,
             sector,
+            hs_log_std: None,
+            tp_log_std: None,
+            confidence: None,
+            in_domain: None,
         }
+    }
+
+    #[test]
+    fn coverage_counts_truths_inside_the_log_intervals() {
+        // σ = 0.1 in ln Hs: the 90 % interval is ±16.4 % in the log, the 50 % one ±6.7 %.
+        let mut p: Vec<Pair> = [0.0, 0.05, 0.1, 0.2]
+            .iter()
+            .map(|d: &f64| Pair {
+                hs_log_std: Some(0.1),
+                tp_log_std: Some(0.1),
+                ..pair(1.0, d.exp(), 1, 1)
+            })
+            .collect();
+        p.push(pair(1.0, 1.0, 1, 1)); // no σ: not counted
+        let c = calibration(&p).unwrap();
+        assert_eq!(c.n, 4);
+        assert!((c.hs_coverage_50 - 0.5).abs() < 1e-12); // 0 and 0.05 inside ±0.067
+        assert!((c.hs_coverage_90 - 0.75).abs() < 1e-12); // 0.2 outside ±0.164
+        assert!((c.tp_coverage_90 - 1.0).abs() < 1e-12); // Tp exact
+        assert!(calibration(&[pair(1.0, 1.0, 1, 1)]).is_none());
+    }
+
+    #[test]
+    fn a_calibrated_sector_head_has_no_calibration_error() {
+        // Confidence 0.75, right 3 times in 4: ECE 0; always right at 0.5: ECE 0.5.
+        let p: Vec<Pair> = (0..4)
+            .map(|k| Pair {
+                confidence: Some(0.75),
+                ..pair(1.0, 1.0, 1, if k == 0 { 2 } else { 1 })
+            })
+            .collect();
+        let c = sector_calibration(&p).unwrap();
+        assert!(c.ece.abs() < 1e-12 && c.bins.len() == 1 && c.bins[0].n == 4);
+        let q: Vec<Pair> = (0..4)
+            .map(|_| Pair {
+                confidence: Some(0.5),
+                ..pair(1.0, 1.0, 1, 1)
+            })
+            .collect();
+        assert!((sector_calibration(&q).unwrap().ece - 0.5).abs() < 1e-12);
     }
 
     #[test]

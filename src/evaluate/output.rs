@@ -63,13 +63,20 @@ pub fn recording_pairs(
                     hs: e.hs,
                     tp: e.tp,
                     sector: e.sector,
+                    hs_log_std: e.hs_log_std,
+                    tp_log_std: e.tp_log_std,
+                    confidence: e
+                        .sector_probabilities
+                        .get(usize::from(e.sector.clamp(1, 12)) - 1)
+                        .copied(),
+                    in_domain: e.in_domain,
                 };
                 if let Some((hs, tp)) = elevation_estimate(&elevation, from, to) {
                     floor.push(Pair {
                         hs,
                         tp,
                         sector: l.sector,
-                        ..pair.clone()
+                        ..pair.clone().bare()
                     });
                 }
                 out.push(pair);

@@ -142,6 +142,19 @@ pub fn confusion(matrix: &[[usize; 12]; 12]) -> Canvas {
     c
 }
 
+/// The reliability diagram: per confidence bin, the share of right sectors against the stated
+/// probability (on the diagonal when calibrated).
+pub fn reliability(c: &super::SectorCalibration) -> Canvas {
+    let points: Vec<(f64, f64)> = c.bins.iter().map(|b| (b.confidence, b.accuracy)).collect();
+    scatter(
+        &format!("Sector reliability (ECE {:.3}, {} windows)", c.ece, c.n),
+        "stated probability of the sector",
+        "share right",
+        &points,
+        true,
+    )
+}
+
 /// Every picture of an evaluation, as (file name, PNG bytes).
 pub fn all(pairs: &[Pair], matrix: &[[usize; 12]; 12]) -> Vec<(&'static str, Vec<u8>)> {
     let pct = |e: f64, t: f64| 100.0 * (e - t) / t;
@@ -156,7 +169,7 @@ pub fn all(pairs: &[Pair], matrix: &[[usize; 12]; 12]) -> Vec<(&'static str, Vec
         .iter()
         .map(|p| (p.direction_true, pct(p.tp, p.tp_true)))
         .collect();
-    vec![
+    let mut out = vec![
         (
             "hs.png",
             scatter(
@@ -213,5 +226,9 @@ pub fn all(pairs: &[Pair], matrix: &[[usize; 12]; 12]) -> Vec<(&'static str, Vec
             )
             .png(),
         ),
-    ]
+    ];
+    if let Some(c) = super::sector_calibration(pairs) {
+        out.push(("reliability.png", reliability(&c).png()));
+    }
+    out
 }

@@ -21,6 +21,9 @@ VESSEL = "CSAD 1:90"
 # (section 7.3) for separate trunks; four blocks of two for a shared one.
 DEFAULT_DEPTH = {"separate": ((4, 3, 2), (3, 5, 3)), "shared": ((4,), (2,))}
 REPO = Path(__file__).resolve().parents[2]
+# Fine-tuning on fewer validation windows than this keeps the starting model's calibration: a
+# 90 % quantile of fewer than about 100 residuals is itself uncertain by more than ±20 %.
+MIN_CALIBRATION_WINDOWS = 100
 
 
 def ints(text: str) -> tuple[int, ...]:
@@ -58,6 +61,17 @@ def parser() -> argparse.ArgumentParser:
                    help="weights of the four loss terms (default 1 1 1 1)")
     g.add_argument("--validation-fraction", type=float, default=0.2,
                    help="share of training cases held out when the table has no validation rows (default 0.2)")
+    g.add_argument("--loss", choices=("beta-nll", "mse"), default="beta-nll",
+                   help="Hs and Tp loss: beta-weighted Gaussian likelihood with a predicted standard deviation (default), or MSE of the means alone")
+    g.add_argument("--beta", type=float, default=0.5, help="beta of the beta-NLL loss, 0..1 (default 0.5)")
+    g.add_argument("--kind", choices=("irregular", "regular"), default=None,
+                   help="the seas the model is for, in its metadata and domain (default: from the table's labels, else irregular)")
+    f = p.add_argument_group("fine-tuning")
+    f.add_argument("--init", type=Path, default=None, metavar="CHECKPOINT",
+                   help="start from a model's checkpoint (MODEL.onnx.pt, e.g. models/default.onnx.pt): its architecture, "
+                        "normalisation, target scale and domain are kept, its weights trained further on --data")
+    f.add_argument("--adapt", choices=("heads", "last", "all"), default="all",
+                   help="with --init: train only the linear heads, the heads and each trunk's last block, or everything (default all)")
     m = p.add_argument_group("model")
     m.add_argument("--filters", type=int, default=16, help="filters per convolution (default 16; the thesis used 254)")
     m.add_argument("--kernel", type=int, default=9, help="kernel size, odd (default 9)")
@@ -109,6 +123,12 @@ def run(args: argparse.Namespace):
     from .export import (OUTPUTS, FORMAT_VERSION, INPUT, OPSET, ParityError, check_parity, code_version,
                          parity_inputs, save, set_metadata, to_onnx, write_parity)
     from .fit import FitConfig, fit, pick_device, seed_everything
+    import torch
+
+    from .checkpoint import check_compatible, freeze, load_checkpoint, save_checkpoint
+    from .domain import features as domain_features
+    from .domain import fit as fit_domain
+    from .fit import calibrate, persistence
     from .metrics import evaluate, summary
     from .model import SeaStateModel, TargetScale, parameter_count
 
@@ -128,22 +148,35 @@ def run(args: argparse.Namespace):
     log(f"dataset {args.data}: {rows['train']} train, {rows['validation']} validation, {rows['test']} test windows of "
         f"{len(ds.channels)} x {ds.window_samples} samples at {ds.sample_rate_hz:g} Hz")
 
-    norm = ds.normalisation()
-    mean = [norm[c]["mean"] for c in ds.channels]
-    std = [norm[c]["std"] for c in ds.channels]
     train = ds.splits["train"]
-    log_hs, log_tp = np.log(train.hs), np.log(train.tp)
-    scale = TargetScale(float(log_hs.mean()), float(log_hs.std()) or 1.0, float(log_tp.mean()), float(log_tp.std()) or 1.0)
-
-    cfg = model_config(args, len(ds.channels))
-    model = SeaStateModel(cfg, mean, std, scale)
+    kind = args.kind or ds.kind() or "irregular"
+    init = None
+    if args.init is not None:
+        init = load_checkpoint(args.init)
+        check_compatible(init, ds, args.init)
+        cfg, norm, scale = init["model"], init["normalisation"], init["target_scale"]
+        mean = [norm[c]["mean"] for c in ds.channels]
+        std = [norm[c]["std"] for c in ds.channels]
+        model = SeaStateModel(cfg, mean, std, scale)
+        model.load_state_dict(init["state_dict"])
+        frozen = freeze(model, args.adapt)
+        log(f"fine-tuning {args.init}: adapting {args.adapt} ({frozen} of {parameter_count(model)} parameters frozen)")
+    else:
+        norm = ds.normalisation()
+        mean = [norm[c]["mean"] for c in ds.channels]
+        std = [norm[c]["std"] for c in ds.channels]
+        log_hs, log_tp = np.log(train.hs), np.log(train.tp)
+        scale = TargetScale(float(log_hs.mean()), float(log_hs.std()) or 1.0, float(log_tp.mean()), float(log_tp.std()) or 1.0)
+        cfg = model_config(args, len(ds.channels))
+        model = SeaStateModel(cfg, mean, std, scale)
     if model.net.min_length() > ds.window_samples:
         raise ValueError(f"{max(cfg.blocks)} blocks pool a window to nothing: {ds.window_samples} samples < {model.net.min_length()}")
     n_params = parameter_count(model)
     fcfg = FitConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, patience=args.patience, seed=args.seed,
                      lr_decay=args.lr_decay, lr_patience=args.lr_patience, min_lr=args.min_lr,
                      w_hs=args.loss_weights[0], w_tp=args.loss_weights[1], w_sector=args.loss_weights[2],
-                     w_direction=args.loss_weights[3], threads=args.threads, device=args.device)
+                     w_direction=args.loss_weights[3], loss=args.loss, beta=args.beta, threads=args.threads,
+                     device=args.device)
     log(f"model: {cfg.trunk} trunk, {cfg.filters} filters, kernel {cfg.kernel}, blocks {list(cfg.blocks)}, "
         f"layers {list(cfg.layers)}: {n_params} parameters; device {pick_device(args.device)}")
 
@@ -153,6 +186,20 @@ def run(args: argparse.Namespace):
         f"at epoch {result.best_epoch}; {result.seconds_per_epoch:.1f} s per epoch")
 
     model.cpu().eval()
+    validation_split = ds.splits["validation"]
+    if init is not None and len(validation_split) < MIN_CALIBRATION_WINDOWS:
+        calibration = {**init["uncertainty"], "note": f"kept from {args.init.name}: {len(validation_split)} validation windows "
+                       f"are too few to calibrate on (< {MIN_CALIBRATION_WINDOWS})"}
+        model.sigma_scale.copy_(torch.tensor([calibration["hs_sigma_scale"], calibration["tp_sigma_scale"]]))
+        model.temperature.copy_(torch.tensor(calibration["temperature"]))
+    else:
+        calibration = calibrate(model, validation_split)
+        calibration.update(persistence(model, validation_split, ds.window_s))
+    log(f"calibration on {len(validation_split)} validation windows: sigma x {calibration['hs_sigma_scale']:.3f} (Hs), "
+        f"x {calibration['tp_sigma_scale']:.3f} (Tp); sector temperature {calibration['temperature']:.3f}")
+    calibration["method"] = ("heteroscedastic Gaussian on ln Hs and ln Tp (beta-NLL), standard deviations scaled to cover 90 % "
+                             "of the validation windows; sector softmax temperature-scaled on the validation windows")
+    domain = init["domain"] if init is not None else fit_domain(train.x, ds.sample_rate_hz, ds.channels, train.hs, train.tp, kind)
     test = evaluate(model, ds.splits["test"])
     validation = evaluate(model, ds.splits["validation"])
     if test is not None:
@@ -188,7 +235,13 @@ def run(args: argparse.Namespace):
             "recipe_version": RECIPE_VERSION, "seed": args.seed, "epochs_run": len(result.history),
             "best_epoch": result.best_epoch, "stopped": result.stopped, "device": result.device,
             "dataset_seastate_version": ds.metadata.get("seastate_version"),
+            "loss": args.loss, "beta": args.beta,
+            "init": None if init is None else {"checkpoint": str(args.init), "model_sha256": init.get("model_sha256"),
+                                               "adapt": args.adapt},
         }),
+        "seastate.kind": kind,
+        "seastate.uncertainty": json.dumps(calibration),
+        "seastate.domain": json.dumps(domain),
     }
 
     out: Path = args.out
@@ -203,13 +256,16 @@ def run(args: argparse.Namespace):
     set_metadata(proto, meta)
     sha = save(proto, tmp_model)
     x_par, source = parity_inputs(ds.splits["test"].x, len(ds.channels), ds.window_samples, args.seed, np.array(std))
-    parity = write_parity(parity_path, model, x_par, source, sha)
+    parity = write_parity(parity_path, model, x_par, source, sha,
+                          {"band_hz": domain["band_hz"], "sample_rate_hz": ds.sample_rate_hz,
+                           "values": domain_features(x_par, ds.sample_rate_hz, tuple(domain["band_hz"])).tolist()})
     try:
         worst = check_parity(tmp_model, parity)
     except ParityError:
         tmp_model.unlink(missing_ok=True)
         raise
     os.replace(tmp_model, out)
+    save_checkpoint(Path(str(out) + ".pt"), model, cfg, norm, scale, domain, calibration, kind, ds, sha)
     log(f"onnxruntime agrees with torch to {worst:.2g} (tolerance {parity['tolerance']:g})")
 
     report = {
@@ -232,7 +288,7 @@ def run(args: argparse.Namespace):
         "seconds_total": time.perf_counter() - started,
     }
     report_path.write_text(json.dumps(report, indent=1, allow_nan=True))
-    log(f"wrote {out} ({report['model']['bytes']} bytes), {parity_path.name}, {report_path.name}")
+    log(f"wrote {out} ({report['model']['bytes']} bytes), {out.name}.pt, {parity_path.name}, {report_path.name}")
     return report, model
 
 
@@ -249,7 +305,7 @@ def main(argv=None) -> int:
     except ParityError as e:
         print(f"train.py: parity check failed: {e}", file=sys.stderr)
         return 1
-    except (DatasetError, ValueError, OSError) as e:
+    except (DatasetError, ValueError, OSError, KeyError) as e:
         print(f"train.py: {e}", file=sys.stderr)
         return 1
     return 0

@@ -39,6 +39,8 @@ class Split:
     onehot: np.ndarray  # [rows, 12] float32
     window_id: list[str] = field(default_factory=list)
     case_id: list[str] = field(default_factory=list)
+    start_s: np.ndarray | None = None  # [rows] window start in its recording [s], when the table has it
+    sea_state: np.ndarray | None = None  # [rows] Table 3 code (0 where the table has none)
 
     def __len__(self) -> int:
         return int(self.x.shape[0])
@@ -53,6 +55,8 @@ class Split:
             onehot=self.onehot[idx],
             window_id=[self.window_id[i] for i in idx],
             case_id=[self.case_id[i] for i in idx],
+            start_s=None if self.start_s is None else self.start_s[idx],
+            sea_state=None if self.sea_state is None else self.sea_state[idx],
         )
 
 
@@ -67,6 +71,10 @@ class Dataset:
     splits: dict[str, Split]
     sha256: str
     notes: list[str] = field(default_factory=list)
+
+    def kind(self) -> str | None:
+        """"regular" or "irregular" when the table's labels say so (its `kind` column)."""
+        return self.metadata.get("_kind")
 
     def normalisation(self) -> dict[str, dict[str, float]]:
         """Per-channel mean and std of the training split: from the metadata, else computed."""
@@ -194,6 +202,11 @@ def load(path: str | Path) -> Dataset:
     ]
     case_id = [str(s) for s in table.column("case_id").to_pylist()] if "case_id" in table.column_names else list(window_id)
 
+    start_s = _scalar(table, "window_start_s", path, np.float64) if "window_start_s" in table.column_names else None
+    sea_state = None
+    if "sea_state" in table.column_names:
+        sea_state = np.array([0 if v is None else int(v) for v in table.column("sea_state").to_pylist()], dtype=np.int64)
+
     if ((sector < 1) | (sector > SECTORS)).any():
         raise DatasetError(f"{path}: column 'sector' holds values outside 1..12")
     if (onehot.argmax(axis=1) + 1 != sector).any() or not np.allclose(onehot.sum(axis=1), 1.0):
@@ -204,8 +217,12 @@ def load(path: str | Path) -> Dataset:
     if unknown:
         raise DatasetError(f"{path}: column 'split' holds {unknown}, expected train|validation|test")
 
+    if "kind" in table.column_names:
+        kinds = {str(k) for k in table.column("kind").to_pylist() if k is not None}
+        if len(kinds) == 1:
+            meta["_kind"] = kinds.pop()
     split_arr = np.array(split)
-    full = Split(x, hs, tp, direction, sector, onehot, window_id, case_id)
+    full = Split(x, hs, tp, direction, sector, onehot, window_id, case_id, start_s, sea_state)
     splits = {s: full.take(np.nonzero(split_arr == s)[0]) for s in SPLITS}
     sha = str(meta.get("dataset_sha256") or "")
     notes = []

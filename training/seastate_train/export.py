@@ -2,7 +2,9 @@
 
 The graph: input `acceleration` [batch, C, N] float32 (raw SI units: normalisation is inside),
 outputs `hs` [batch] m, `tp` [batch] s, `sector_probabilities` [batch, 12] (softmax inside),
-`direction_sincos` [batch, 2] (unit vector: sin b, cos b).
+`direction_sincos` [batch, 2] (unit vector: sin b, cos b), `hs_log_std` and `tp_log_std` [batch]
+(the standard deviation of ln Hs and ln Tp: Hs lies in hs · exp(±1.645 hs_log_std) with 90 %
+probability).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from .metrics import predict
 from .model import SeaStateModel
 
 INPUT = "acceleration"
-OUTPUTS = ("hs", "tp", "sector_probabilities", "direction_sincos")
+OUTPUTS = ("hs", "tp", "sector_probabilities", "direction_sincos", "hs_log_std", "tp_log_std")
 OPSET = 18
 PARITY_WINDOWS = 16
 PARITY_TOLERANCE = 1e-4
@@ -114,7 +116,8 @@ def parity_inputs(x_test: np.ndarray, channels: int, samples: int, seed: int, sc
     return x.astype(np.float32), f"seeded random normal windows at the channels' std (seed {seed})"
 
 
-def write_parity(path: Path, model: SeaStateModel, x: np.ndarray, source: str, model_sha256: str) -> dict:
+def write_parity(path: Path, model: SeaStateModel, x: np.ndarray, source: str, model_sha256: str,
+                 domain_features: dict | None = None) -> dict:
     out = predict(model.cpu(), x)
     doc = {
         "format_version": FORMAT_VERSION,
@@ -128,6 +131,10 @@ def write_parity(path: Path, model: SeaStateModel, x: np.ndarray, source: str, m
         "input": [float(v) for v in x.reshape(-1)],
         "outputs": {k: {"shape": list(out[k].shape), "values": [float(v) for v in out[k].reshape(-1)]} for k in OUTPUTS},
     }
+    if domain_features is not None:
+        # The domain features of the same windows (training/seastate_train/domain.py), which
+        # `seastate` computes again in its own code.
+        doc["domain_features"] = domain_features
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(doc))
     os.replace(tmp, path)

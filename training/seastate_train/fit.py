@@ -2,13 +2,20 @@
 
 Loss (every term is O(1) at the start, so the weights default to 1):
 
-    L = w_hs  * MSE(z_hs,  (log Hs - mu) / sigma)          regression of Hs (section 7.3.1)
-      + w_tp  * MSE(z_tp,  (log Tp - mu) / sigma)          regression of Tp (section 7.3.2)
-      + w_sec * CE(softmax(logits), one-hot sector)         categorical cross-entropy (7.3.3)
-      + w_dir * MSE(raw sin/cos, (sin b, cos b))            continuous direction, an extra head
+    L = w_hs  * NLL_beta(z_hs, s_hs; (log Hs - mu) / sigma)   regression of Hs (section 7.3.1)
+      + w_tp  * NLL_beta(z_tp, s_tp; (log Tp - mu) / sigma)   regression of Tp (section 7.3.2)
+      + w_sec * CE(softmax(logits), one-hot sector)            categorical cross-entropy (7.3.3)
+      + w_dir * MSE(raw sin/cos, (sin b, cos b))               continuous direction, an extra head
 
 Regressing the standardised logarithms makes the squared error a squared *relative* error
 (Hs spans a decade and more), which is what the percentage metrics of section 9 measure.
+
+NLL_beta is the Gaussian negative log-likelihood with a predicted standard deviation e^s,
+each window's term weighted by stop-gradient(e^{2 beta s}) (beta-NLL, Seitzer et al. 2022, "On
+the pitfalls of heteroscedastic uncertainty estimation"): beta = 0 is the plain likelihood,
+which lets the network give up on hard windows by widening them; beta = 1 gives the mean the
+gradient of MSE. `--loss mse` trains the means alone (the standard deviations then stay at
+their initial value and mean nothing).
 """
 
 from __future__ import annotations
@@ -44,6 +51,8 @@ class FitConfig:
     w_tp: float = 1.0
     w_sector: float = 1.0
     w_direction: float = 1.0
+    loss: str = "beta-nll"  # "beta-nll" | "mse"
+    beta: float = 0.5
     threads: int = 1  # 0: torch's default (one per core)
     device: str = "auto"
 
@@ -94,12 +103,26 @@ class Targets:
         return tuple(t[idx].to(self.device, non_blocking=True) for t in (self.x, self.z_hs, self.z_tp, self.onehot, self.sincos))
 
 
+def gaussian_nll(mean: torch.Tensor, log_std: torch.Tensor, target: torch.Tensor, beta: float) -> torch.Tensor:
+    """Mean beta-weighted Gaussian negative log-likelihood (without the constant ½ ln 2π)."""
+    nll = 0.5 * ((target - mean) * torch.exp(-log_std)) ** 2 + log_std
+    if beta > 0.0:
+        nll = nll * torch.exp(2.0 * beta * log_std).detach()
+    return nll.mean()
+
+
+def regression_loss(mean, log_std, target, cfg: FitConfig) -> torch.Tensor:
+    if cfg.loss == "mse":
+        return F.mse_loss(mean, target)
+    return gaussian_nll(mean, log_std, target, cfg.beta)
+
+
 def losses(model: SeaStateModel, batch, cfg: FitConfig) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     x, z_hs, z_tp, onehot, sincos = batch
-    p_hs, p_tp, logits, p_sc = model.raw(x)
+    p_hs, s_hs, p_tp, s_tp, logits, p_sc = model.raw(x)
     parts = {
-        "hs": F.mse_loss(p_hs, z_hs),
-        "tp": F.mse_loss(p_tp, z_tp),
+        "hs": regression_loss(p_hs, s_hs, z_hs, cfg),
+        "tp": regression_loss(p_tp, s_tp, z_tp, cfg),
         "sector": F.cross_entropy(logits, onehot),
         "direction": F.mse_loss(p_sc, sincos),
     }
@@ -145,7 +168,7 @@ def fit(model: SeaStateModel, train: Split, validation: Split, cfg: FitConfig, l
     va = Targets(validation, model, device)
     if va.rows == 0:
         raise ValueError("early stopping needs validation rows")
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr)
     gen = torch.Generator().manual_seed(cfg.seed)
     lr = cfg.lr
     since_decay = 0
@@ -202,3 +225,109 @@ def fit(model: SeaStateModel, train: Split, validation: Split, cfg: FitConfig, l
     cpu = time.process_time() - c0
     return FitResult(history, best_epoch, best, stopped, seconds, seconds / max(epochs_done, 1),
                      cpu / max(epochs_done, 1), str(device), torch.get_num_threads())
+
+
+# --- calibration -------------------------------------------------------------------------------
+
+Z90 = 1.6448536269514722  # the standard normal's 95th percentile: a central 90 % interval is ±Z90 σ
+
+
+@torch.no_grad()
+def raw_outputs(model: SeaStateModel, x: np.ndarray, batch: int = 512) -> dict[str, np.ndarray]:
+    """The network's standardised outputs (before calibration) for [rows, C, N] inputs."""
+    model.eval()
+    keys = ("z_hs", "s_hs", "z_tp", "s_tp", "logits", "sincos")
+    out = {k: [] for k in keys}
+    for start in range(0, x.shape[0], batch):
+        xb = torch.from_numpy(np.ascontiguousarray(x[start : start + batch]))
+        for k, v in zip(keys, model.raw(xb)):
+            out[k].append(v.double().numpy())
+    return {k: np.concatenate(v) if v else np.zeros(0) for k, v in out.items()}
+
+
+def interval_scale(residual: np.ndarray, sigma: np.ndarray) -> float:
+    """The factor c that makes ±Z90 · c · σ cover 90 % of the residuals (split-conformal
+    calibration of the predicted standard deviations, on held-out windows)."""
+    u = np.abs(residual) / np.maximum(sigma, 1e-12)
+    return float(np.quantile(u, 0.9) / Z90) if u.size else 1.0
+
+
+def fit_temperature(logits: np.ndarray, sector: np.ndarray) -> float:
+    """The softmax temperature T that minimises the cross-entropy of the held-out sectors
+    (temperature scaling, Guo et al. 2017); a golden-section search on ln T in [-3, 3]."""
+    if logits.size == 0:
+        return 1.0
+    idx = sector - 1
+
+    def nll(log_t: float) -> float:
+        z = logits / math.exp(log_t)
+        z = z - z.max(axis=1, keepdims=True)
+        return float((np.log(np.exp(z).sum(axis=1)) - z[np.arange(len(idx)), idx]).mean())
+
+    a, b = -3.0, 3.0
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    c, d = b - g * (b - a), a + g * (b - a)
+    for _ in range(60):
+        if nll(c) < nll(d):
+            b = d
+        else:
+            a = c
+        c, d = b - g * (b - a), a + g * (b - a)
+    return math.exp(0.5 * (a + b))
+
+
+def calibrate(model: SeaStateModel, validation: Split) -> dict:
+    """Sets the model's sigma_scale and temperature from the validation split; returns them."""
+    raw = raw_outputs(model.cpu(), validation.x)
+    mean = model.target_mean.double().numpy()
+    std = model.target_std.double().numpy()
+    r_hs = np.log(validation.hs) - (mean[0] + std[0] * raw["z_hs"])
+    r_tp = np.log(validation.tp) - (mean[1] + std[1] * raw["z_tp"])
+    c_hs = interval_scale(r_hs, std[0] * np.exp(raw["s_hs"]))
+    c_tp = interval_scale(r_tp, std[1] * np.exp(raw["s_tp"]))
+    t = fit_temperature(raw["logits"], validation.sector)
+    model.sigma_scale.copy_(torch.tensor([c_hs, c_tp], dtype=torch.float32))
+    model.temperature.copy_(torch.tensor(t, dtype=torch.float32))
+    return {"hs_sigma_scale": c_hs, "tp_sigma_scale": c_tp, "temperature": t, "windows": len(validation)}
+
+
+def persistent_share(residual: np.ndarray, case_id: list[str], window_id: list[str], starts_s: np.ndarray,
+                     window_s: float) -> float | None:
+    """The share of the error variance that windows of one recording have in common (the
+    vessel's and the sea state's bias, which averaging windows does not remove): the
+    correlation of the residuals of non-overlapping windows of the same case, clipped to
+    [0, 1]. None when no case has two non-overlapping windows."""
+    by_case: dict[str, list[int]] = {}
+    for i, c in enumerate(case_id):
+        by_case.setdefault(c, []).append(i)
+    r = residual - residual.mean()
+    var = float((r ** 2).mean())
+    if var <= 0:
+        return None
+    prods = []
+    for rows in by_case.values():
+        for a in range(len(rows)):
+            for b in range(a + 1, len(rows)):
+                i, j = rows[a], rows[b]
+                if abs(starts_s[i] - starts_s[j]) >= window_s:
+                    prods.append(r[i] * r[j])
+    if not prods:
+        return None
+    return float(min(1.0, max(0.0, np.mean(prods) / var)))
+
+
+def persistence(model: SeaStateModel, validation: Split, window_s: float) -> dict:
+    """The persistent shares of the Hs and Tp errors on the validation split (see
+    persistent_share); 0 (every window independent) where they cannot be measured."""
+    if validation.start_s is None or len(validation) == 0:
+        return {"hs_persistent_share": 0.0, "tp_persistent_share": 0.0,
+                "persistence_note": "no window_start_s column: windows taken as independent"}
+    raw = raw_outputs(model.cpu(), validation.x)
+    mean = model.target_mean.double().numpy()
+    std = model.target_std.double().numpy()
+    out = {}
+    for q, truth, z in (("hs", validation.hs, raw["z_hs"]), ("tp", validation.tp, raw["z_tp"])):
+        r = np.log(truth) - (mean[0 if q == "hs" else 1] + std[0 if q == "hs" else 1] * z)
+        share = persistent_share(r, validation.case_id, validation.window_id, validation.start_s, window_s)
+        out[f"{q}_persistent_share"] = 0.0 if share is None else share
+    return out

@@ -16,14 +16,15 @@ def predict(model: SeaStateModel, x: np.ndarray, batch: int = 256, device: str |
     """The exported outputs for [rows, C, N] inputs, in float32 as the graph computes them."""
     model.eval()
     device = torch.device(device)
-    out = {"hs": [], "tp": [], "sector_probabilities": [], "direction_sincos": []}
+    out = {"hs": [], "tp": [], "sector_probabilities": [], "direction_sincos": [], "hs_log_std": [], "tp_log_std": []}
     for start in range(0, x.shape[0], batch):
         xb = torch.from_numpy(np.ascontiguousarray(x[start : start + batch])).to(device)
         for k, v in zip(out, model(xb)):
             out[k].append(v.cpu().numpy())
     if x.shape[0] == 0:
         return {"hs": np.zeros(0, np.float32), "tp": np.zeros(0, np.float32),
-                "sector_probabilities": np.zeros((0, SECTORS), np.float32), "direction_sincos": np.zeros((0, 2), np.float32)}
+                "sector_probabilities": np.zeros((0, SECTORS), np.float32), "direction_sincos": np.zeros((0, 2), np.float32),
+                "hs_log_std": np.zeros(0, np.float32), "tp_log_std": np.zeros(0, np.float32)}
     return {k: np.concatenate(v) for k, v in out.items()}
 
 
@@ -39,6 +40,33 @@ def percentage_errors(pred: np.ndarray, true: np.ndarray) -> dict:
         "mae": float(np.abs(pred - true).mean()),
         "rmse": float(math.sqrt(np.mean((pred.astype(np.float64) - true) ** 2))),
     }
+
+
+Z50 = 0.6744897501960817  # a central 50 % interval of a normal is ±Z50 σ
+Z90 = 1.6448536269514722  # and a 90 % one ±Z90 σ
+
+
+def coverage(pred: np.ndarray, log_std: np.ndarray, true: np.ndarray) -> dict:
+    """Share of the truths inside the central 50 % and 90 % intervals exp(ln pred ± z σ)."""
+    u = np.abs(np.log(true) - np.log(pred.astype(np.float64))) / np.maximum(log_std.astype(np.float64), 1e-12)
+    return {"coverage_50": float((u <= Z50).mean()), "coverage_90": float((u <= Z90).mean()),
+            "mean_log_std": float(np.mean(log_std))}
+
+
+def expected_calibration_error(probabilities: np.ndarray, sector: np.ndarray, bins: int = 10) -> dict:
+    """ECE of the most probable sector (Guo et al. 2017): |accuracy − confidence| averaged over
+    equal-width confidence bins, weighted by their counts; with the bins for a reliability plot."""
+    conf = probabilities.max(axis=1).astype(np.float64)
+    hit = (probabilities.argmax(axis=1) + 1 == sector).astype(np.float64)
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    rows, ece = [], 0.0
+    for k in range(bins):
+        m = (conf > edges[k]) & (conf <= edges[k + 1]) if k else (conf >= 0) & (conf <= edges[1])
+        if m.any():
+            ece += m.mean() * abs(hit[m].mean() - conf[m].mean())
+            rows.append({"lo": float(edges[k]), "hi": float(edges[k + 1]), "windows": int(m.sum()),
+                         "confidence": float(conf[m].mean()), "accuracy": float(hit[m].mean())})
+    return {"ece": float(ece), "bins": rows}
 
 
 def sector_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -63,10 +91,11 @@ def evaluate(model: SeaStateModel, split: Split, device="cpu") -> dict | None:
     np.add.at(confusion, (split.sector - 1, pred_sector - 1), 1)
     deg, sc_sector = sector_from_sincos(p["direction_sincos"])
     ang = np.abs((deg - split.direction_deg + 180.0) % 360.0 - 180.0)
-    return {
+    out = {
         "windows": len(split),
-        "hs": percentage_errors(p["hs"], split.hs),
-        "tp": percentage_errors(p["tp"], split.tp),
+        "hs": {**percentage_errors(p["hs"], split.hs), **coverage(p["hs"], p["hs_log_std"], split.hs)},
+        "tp": {**percentage_errors(p["tp"], split.tp), **coverage(p["tp"], p["tp_log_std"], split.tp)},
+        "sector_calibration": expected_calibration_error(p["sector_probabilities"], split.sector),
         "sector": {
             "accuracy": float((dist == 0).mean()),
             "within_one_accuracy": float((dist <= 1).mean()),
@@ -78,6 +107,18 @@ def evaluate(model: SeaStateModel, split: Split, device="cpu") -> dict | None:
             "sector_accuracy": float((sc_sector == split.sector).mean()),
         },
     }
+    if split.sea_state is not None:
+        per = {}
+        for code in sorted(set(split.sea_state.tolist()) - {0}):
+            m = split.sea_state == code
+            per[str(code)] = {
+                "windows": int(m.sum()),
+                "hs": {**percentage_errors(p["hs"][m], split.hs[m]), **coverage(p["hs"][m], p["hs_log_std"][m], split.hs[m])},
+                "tp": {**percentage_errors(p["tp"][m], split.tp[m]), **coverage(p["tp"][m], p["tp_log_std"][m], split.tp[m])},
+                "sector_accuracy": float((pred_sector[m] == split.sector[m]).mean()),
+            }
+        out["per_sea_state"] = per
+    return out
 
 
 def summary(m: dict | None) -> dict | None:
@@ -97,4 +138,7 @@ def summary(m: dict | None) -> dict | None:
         "sector_accuracy": m["sector"]["accuracy"],
         "sector_within_one_accuracy": m["sector"]["within_one_accuracy"],
         "direction_mean_abs_error_deg": m["direction_sincos"]["mean_abs_error_deg"],
+        "hs_coverage_90": m["hs"]["coverage_90"],
+        "tp_coverage_90": m["tp"]["coverage_90"],
+        "sector_ece": m["sector_calibration"]["ece"],
     }

@@ -5,10 +5,16 @@
       -> trunk(s): blocks of `layers` x (Conv1d(kernel, stride 1, 'same') + ReLU),
                    MaxPool1d(3) between blocks, global average pooling after the last
       -> Dropout -> linear heads:
-           hs  = exp(mu_logHs + sigma_logHs * z)      [B]      m
+           hs  = exp(mu_logHs + sigma_logHs * z)      [B]      m   (the median of a log-normal)
            tp  = exp(mu_logTp + sigma_logTp * z)      [B]      s
-           sector_probabilities = softmax(logits)     [B, 12]
+           hs_log_std = c_hs * sigma_logHs * s_hs     [B]      std of ln Hs (≈ relative std)
+           tp_log_std = c_tp * sigma_logTp * s_tp     [B]      std of ln Tp
+           sector_probabilities = softmax(logits / T) [B, 12]
            direction_sincos = (sin b, cos b) / |.|    [B, 2]
+
+The Hs and Tp heads each give a mean z and a log standard deviation (heteroscedastic Gaussian
+on the standardised logarithm, Nix & Weigend 1994); c_hs, c_tp and the temperature T are fitted
+on the validation split after training (fit.calibrate) and kept as buffers in the graph.
 
 `trunk="shared"` puts every head on one trunk; `trunk="separate"` gives Hs, Tp and direction
 (sector and sin/cos) a trunk each, as the thesis' three parallel networks.
@@ -109,15 +115,18 @@ class SeaStateNet(nn.Module):
         })
         self.dropout = nn.Dropout(cfg.dropout)
         f = cfg.filters
-        self.hs = nn.Linear(f, 1)
-        self.tp = nn.Linear(f, 1)
+        # (mean, log std) of the standardised log Hs and log Tp.
+        self.hs = nn.Linear(f, 2)
+        self.tp = nn.Linear(f, 2)
         self.sector = nn.Linear(f, SECTORS)
         self.sincos = nn.Linear(f, 2)
 
     def min_length(self) -> int:
         return max(t.min_length for t in self.trunks.values())
 
-    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    def forward(self, x: torch.Tensor):
+        """(z_hs, s_hs, z_tp, s_tp, sector logits, raw sin/cos): z the standardised log mean,
+        s the log of its standard deviation in the same units."""
         if self.cfg.trunk == "shared":
             f = self.dropout(self.trunks["shared"](x))
             fh = ft = fd = f
@@ -125,7 +134,17 @@ class SeaStateNet(nn.Module):
             fh = self.dropout(self.trunks["hs"](x))
             ft = self.dropout(self.trunks["tp"](x))
             fd = self.dropout(self.trunks["direction"](x))
-        return self.hs(fh).squeeze(-1), self.tp(ft).squeeze(-1), self.sector(fd), self.sincos(fd)
+        hs, tp = self.hs(fh), self.tp(ft)
+        return hs[:, 0], log_std(hs[:, 1]), tp[:, 0], log_std(tp[:, 1]), self.sector(fd), self.sincos(fd)
+
+
+LOG_STD_MIN = -7.0  # a standard deviation of e^-7 ≈ 0.1 % of the log's spread: never binding
+
+
+def log_std(raw: torch.Tensor) -> torch.Tensor:
+    """A smooth lower bound on the log standard deviation, so the likelihood cannot collapse
+    onto one training window."""
+    return LOG_STD_MIN + F.softplus(raw - LOG_STD_MIN)
 
 
 @dataclass
@@ -148,17 +167,23 @@ class SeaStateModel(nn.Module):
         self.net = SeaStateNet(cfg)
         self.register_buffer("target_mean", torch.tensor([scale.log_hs_mean, scale.log_tp_mean], dtype=torch.float32))
         self.register_buffer("target_std", torch.tensor([scale.log_hs_std, scale.log_tp_std], dtype=torch.float32))
+        # Calibration (fit.calibrate): factors on the Hs and Tp standard deviations, and the
+        # temperature of the sector softmax.
+        self.register_buffer("sigma_scale", torch.ones(2, dtype=torch.float32))
+        self.register_buffer("temperature", torch.ones((), dtype=torch.float32))
 
     def raw(self, acceleration: torch.Tensor):
         return self.net(self.normalise(acceleration))
 
     def forward(self, acceleration: torch.Tensor):
-        z_hs, z_tp, logits, sincos = self.raw(acceleration)
+        z_hs, s_hs, z_tp, s_tp, logits, sincos = self.raw(acceleration)
         hs = torch.exp(self.target_mean[0] + self.target_std[0] * z_hs)
         tp = torch.exp(self.target_mean[1] + self.target_std[1] * z_tp)
-        probabilities = torch.softmax(logits, dim=-1)
+        probabilities = torch.softmax(logits / self.temperature, dim=-1)
         direction = F.normalize(sincos, dim=-1, eps=1e-12)
-        return hs, tp, probabilities, direction
+        hs_log_std = self.sigma_scale[0] * self.target_std[0] * torch.exp(s_hs)
+        tp_log_std = self.sigma_scale[1] * self.target_std[1] * torch.exp(s_tp)
+        return hs, tp, probabilities, direction, hs_log_std, tp_log_std
 
 
 def parameter_count(model: nn.Module) -> int:

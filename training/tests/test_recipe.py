@@ -28,6 +28,7 @@ META_KEYS = {
     "seastate.format_version", "seastate.window_s", "seastate.sample_rate_hz", "seastate.window_samples",
     "seastate.channels", "seastate.units", "seastate.vessel", "seastate.dataset_sha256",
     "seastate.code_version", "seastate.test_metrics", "seastate.normalisation",
+    "seastate.kind", "seastate.uncertainty", "seastate.domain",
 }
 
 
@@ -148,7 +149,8 @@ def test_onnx_interface_and_metadata(trained, table):
     assert [(i.name, dims(i)) for i in m.graph.input] == [(INPUT, ["batch", 3, N])]
     assert m.graph.input[0].type.tensor_type.elem_type == onnx.TensorProto.FLOAT
     assert [(o.name, dims(o)) for o in m.graph.output] == [
-        ("hs", ["batch"]), ("tp", ["batch"]), ("sector_probabilities", ["batch", 12]), ("direction_sincos", ["batch", 2])]
+        ("hs", ["batch"]), ("tp", ["batch"]), ("sector_probabilities", ["batch", 12]), ("direction_sincos", ["batch", 2]),
+        ("hs_log_std", ["batch"]), ("tp_log_std", ["batch"])]
     props = {p.key: p.value for p in m.metadata_props}
     assert META_KEYS <= set(props)
     assert props["seastate.format_version"] == "1"
@@ -224,7 +226,8 @@ def test_parity_file_and_onnxruntime_agree(trained, table):
     x = np.array(parity["input"], np.float64).reshape(16, 3, N)
     assert np.array_equal(x.astype(np.float32), test_x[:16])  # exact float32 round trip
     assert {k: v["shape"] for k, v in parity["outputs"].items()} == {
-        "hs": [16], "tp": [16], "sector_probabilities": [16, 12], "direction_sincos": [16, 2]}
+        "hs": [16], "tp": [16], "sector_probabilities": [16, 12], "direction_sincos": [16, 2],
+        "hs_log_std": [16], "tp_log_std": [16]}
     got = run_onnx(out, x.astype(np.float32))
     for k in OUTPUTS:
         want = np.array(parity["outputs"][k]["values"]).reshape(parity["outputs"][k]["shape"])

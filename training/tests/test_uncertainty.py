@@ -1,0 +1,162 @@
+"""Uncertainty, calibration, the domain and fine-tuning: the properties each method promises."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import onnx
+import pytest
+import torch
+
+from seastate_train import checkpoint, cli, domain, synthetic
+from seastate_train.fit import Z90, fit_temperature, gaussian_nll, interval_scale, persistent_share
+
+N = 200
+TINY = ["--filters", "8", "--blocks", "3", "--layers", "1", "--batch", "32", "--threads", "1"]
+FS = 20.0
+
+
+def test_the_likelihood_is_least_where_sigma_is_the_rms_residual():
+    # d/ds [½ r² e^{-2s} + s] = 0  <=>  e^{2s} = r²: for a batch, σ² = mean r² (β = 0).
+    r = torch.tensor([0.3, -0.1, 0.25, -0.4])
+    s_best = 0.5 * math.log(float((r ** 2).mean()))
+    f = lambda s: float(gaussian_nll(torch.zeros(4), torch.full((4,), s), r, beta=0.0))
+    assert f(s_best) < f(s_best - 0.05) and f(s_best) < f(s_best + 0.05)
+    # β reweights windows by a detached factor: for one window the gradient's zero stays at |r|.
+    s = torch.tensor([math.log(0.3)], requires_grad=True)
+    gaussian_nll(torch.zeros(1), s, r[:1], beta=0.5).backward()
+    assert abs(float(s.grad)) < 1e-6
+
+
+def test_interval_scale_recovers_an_underestimated_sigma():
+    # Residuals N(0, (2σ)²) against a predicted σ: the 90 % factor is 2; its sampling error for
+    # 20 000 draws is about √(0.09/20000)/φ(1.645) / 1.645 ≈ 1 % of it.
+    rng = np.random.default_rng(1)
+    sigma = rng.uniform(0.05, 0.2, 20000)
+    r = rng.normal(0.0, 2.0 * sigma)
+    c = interval_scale(r, sigma)
+    assert abs(c - 2.0) < 0.05
+    assert abs(np.mean(np.abs(r) <= Z90 * c * sigma) - 0.9) < 1e-3
+
+
+def test_temperature_scaling_undoes_overconfidence():
+    # Sectors drawn from softmax(l); the model reports 3 l (over-confident): T = 3 restores it.
+    rng = np.random.default_rng(2)
+    logits = rng.normal(0.0, 1.5, (20000, 12))
+    p = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
+    sector = np.array([rng.choice(12, p=row) + 1 for row in p])
+    t = fit_temperature(3.0 * logits, sector)
+    assert abs(t - 3.0) < 0.15
+
+
+def test_persistent_share_is_the_common_part_of_the_variance():
+    # r = b (per case, variance 1) + e (per window, variance 1): windows 40 s apart share half.
+    rng = np.random.default_rng(3)
+    cases, per = 4000, 3
+    b = np.repeat(rng.normal(size=cases), per)
+    r = b + rng.normal(size=cases * per)
+    case_id = [str(i) for i in np.repeat(np.arange(cases), per)]
+    starts = np.tile(np.arange(per) * 40.0, cases)
+    share = persistent_share(r, case_id, [str(i) for i in range(len(r))], starts, 40.0)
+    assert abs(share - 0.5) < 0.04
+    # Overlapping windows only: nothing to measure.
+    assert persistent_share(r, case_id, case_id, np.tile(np.arange(per) * 20.0, cases) * 0, 40.0) is None
+
+
+def irregular(rng, rows, hs_lo=0.5, hs_hi=2.0):
+    """Windows of three channels, each a sum of 60 components over 0.5–1.5 Hz (random phases)."""
+    t = np.arange(N) / FS
+    out = np.empty((rows, 3, N))
+    for i in range(rows):
+        scale = rng.uniform(hs_lo, hs_hi)
+        for c in range(3):
+            f = rng.uniform(0.5, 1.5, 60)
+            a = rng.uniform(0.5, 1.0, 60) * scale / math.sqrt(60)
+            out[i, c] = (a[:, None] * np.sin(2 * np.pi * f[:, None] * t + rng.uniform(0, 2 * np.pi, 60)[:, None])).sum(0)
+    return out
+
+
+def test_the_domain_flags_calm_water_regular_waves_and_twice_the_energy():
+    rng = np.random.default_rng(4)
+    train = irregular(rng, 3000)
+    hs = rng.uniform(0.5, 2.0, 3000)
+    tp = rng.uniform(0.8, 1.6, 3000)
+    d = domain.fit(train, FS, ["linear_z", "angular_x", "angular_y"], hs, tp, "irregular")
+    assert d["features"][-1] == "regularity" and len(d["features"]) == 7
+    band = tuple(d["band_hz"])
+    inside = domain.outside(d, domain.features(irregular(rng, 1000), FS, band))
+    # limits at the 0.1/99.9 % quantiles of 7 features plus the distance: a few in a thousand
+    assert inside.mean() < 0.02
+    t = np.arange(N) / FS
+    regular = np.stack([np.stack([np.sin(2 * np.pi * 0.9 * t + c) for c in range(3)])] * 5)
+    calm = 1e-4 * rng.normal(size=(5, 3, N))
+    loud = 2.0 * irregular(rng, 50, 2.0, 2.0)  # twice the largest training sea
+    for name, x in (("regular", regular), ("calm", calm), ("loud", loud)):
+        assert domain.outside(d, domain.features(x, FS, band)).all(), name
+    f = domain.features(regular, FS, band)
+    assert (f[:, -1] > 0.9).all()  # the regularity of one sine: its Hann main lobe holds it all
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("uncertainty")
+    table = tmp / "syn.parquet"
+    synthetic.write(table, cases=150, windows_per_case=2, window_samples=N, seed=3)
+    out = tmp / "base.onnx"
+    args = cli.parser().parse_args(["--data", str(table), "--out", str(out), "--quiet", "--epochs", "4", *TINY])
+    report, _ = cli.run(args)
+    return tmp, table, out, report
+
+
+def test_the_model_ships_its_uncertainty_domain_and_checkpoint(base):
+    tmp, table, out, report = base
+    props = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    u = json.loads(props["seastate.uncertainty"])
+    assert u["hs_sigma_scale"] > 0 and u["temperature"] > 0 and 0 <= u["hs_persistent_share"] <= 1
+    d = json.loads(props["seastate.domain"])
+    assert len(d["lo"]) == len(d["features"]) == 7 and d["kind"] == props["seastate.kind"]
+    ck = checkpoint.load_checkpoint(Path(str(out) + ".pt"))
+    assert ck["model_sha256"] == report["model"]["sha256"] and ck["domain"] == d
+    # the parity file carries the domain features of its windows, as domain.features gives them
+    parity = json.loads(Path(str(out) + ".parity.json").read_text())
+    x = np.array(parity["input"], np.float32).reshape(parity["input_shape"])
+    want = domain.features(x, FS, tuple(parity["domain_features"]["band_hz"]))
+    assert np.allclose(np.array(parity["domain_features"]["values"]), want)
+    # the test metrics include the intervals' coverage and the sectors' calibration
+    t = report["metrics"]["test"]
+    assert 0 <= t["hs"]["coverage_90"] <= 1 and 0 <= t["sector_calibration"]["ece"] <= 1
+
+
+def test_fine_tuning_the_heads_leaves_the_trunks_alone(base):
+    tmp, table, out, _ = base
+    ft = tmp / "ft.onnx"
+    args = cli.parser().parse_args(["--data", str(table), "--out", str(ft), "--quiet", "--epochs", "2",
+                                    "--init", str(out) + ".pt", "--adapt", "heads", "--threads", "1"])
+    report, model = cli.run(args)
+    before = checkpoint.load_checkpoint(Path(str(out) + ".pt"))["state_dict"]
+    after = model.state_dict()
+    for k, v in after.items():
+        same = torch.equal(v, before[k])
+        if k.startswith("net.trunks."):
+            assert same, k
+        elif k.startswith("net.hs.") or k.startswith("net.sector."):
+            assert not same, k
+    training = json.loads(report["metadata"]["seastate.training"])
+    assert training["init"]["adapt"] == "heads"
+    # the starting model's domain and input constants travel on
+    start = checkpoint.load_checkpoint(Path(str(out) + ".pt"))
+    assert json.loads(report["metadata"]["seastate.domain"]) == start["domain"]
+    assert json.loads(report["metadata"]["seastate.normalisation"]) == start["normalisation"]
+
+
+def test_a_checkpoint_for_other_channels_is_one_line(base, capsys):
+    tmp, _, out, _ = base
+    other = tmp / "two.parquet"
+    synthetic.write(other, cases=20, window_samples=N * 2, seed=5)
+    code = cli.main(["--data", str(other), "--out", str(tmp / "x.onnx"), "--init", str(out) + ".pt", "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 1 and len(err.splitlines()) == 1 and "--init" in err and "samples" in err
+    assert not (tmp / "x.onnx").exists()
