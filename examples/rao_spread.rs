@@ -197,6 +197,62 @@ fn main() {
     std::fs::write(&out, canvas.png()).expect("writing the PNG");
     eprintln!("wrote {out}");
     print_effects(&model, &omega);
+    print_regular_floor(&model, &drawn);
+}
+
+/// The height error of regular waves that the vessel's uncertainty alone leaves: an estimator
+/// that knows the nominal hull exactly and reads H from the measured motion amplitude,
+/// H_est / H = |X_drawn| / |X_nominal|, per DOF and averaged over the DOFs that respond (|X|
+/// above a tenth of the DOF's largest nominal response), over Table 3's periods (0.84–1.44 s),
+/// twelve headings and the drawn hulls.
+fn print_regular_floor(model: &VesselModel, drawn: &[VesselModel]) {
+    let periods: Vec<f64> = (0..13).map(|k| 0.84 + 0.05 * k as f64).collect();
+    let headings: Vec<f64> = (0..12).map(|k| 30.0 * k as f64).collect();
+    let mut nominal = Vec::new();
+    for &t in &periods {
+        for &b in &headings {
+            let x = model
+                .response(std::f64::consts::TAU / t, b.to_radians(), AMPLITUDE)
+                .expect("nominal response");
+            nominal.push(DOFS.map(|(d, _, _)| x[d].norm()));
+        }
+    }
+    let largest: Vec<f64> = (0..3)
+        .map(|i| nominal.iter().map(|n| n[i]).fold(0.0, f64::max))
+        .collect();
+    let mut per_dof = [Vec::new(), Vec::new(), Vec::new()];
+    let mut combined = Vec::new();
+    for m in drawn {
+        let mut k = 0;
+        for &t in &periods {
+            for &b in &headings {
+                let x = m
+                    .response(std::f64::consts::TAU / t, b.to_radians(), AMPLITUDE)
+                    .expect("drawn response");
+                let mut ratios = Vec::new();
+                for (i, (d, _, _)) in DOFS.iter().enumerate() {
+                    if nominal[k][i] > 0.1 * largest[i] {
+                        let r = x[*d].norm() / nominal[k][i];
+                        per_dof[i].push((r - 1.0).abs());
+                        ratios.push(r);
+                    }
+                }
+                if !ratios.is_empty() {
+                    let r = ratios.iter().sum::<f64>() / ratios.len() as f64;
+                    combined.push((r - 1.0).abs());
+                }
+                k += 1;
+            }
+        }
+    }
+    let mean = |v: &[f64]| 100.0 * v.iter().sum::<f64>() / v.len().max(1) as f64;
+    println!();
+    println!("| regular-wave height from | mean absolute error under the robust hulls |");
+    println!("|---|---|");
+    for (i, (_, name, _)) in DOFS.iter().enumerate() {
+        println!("| {name} alone | {:.1} % |", mean(&per_dof[i]));
+    }
+    println!("| the mean of the responding DOFs | {:.1} % |", mean(&combined));
 }
 
 /// One perturbation alone at each end of its `robust` range: the largest change of |X| over the

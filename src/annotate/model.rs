@@ -17,8 +17,18 @@ pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../models/default.onnx");
 /// The name annotate reports for the default model.
 pub const DEFAULT_MODEL_NAME: &str = "default (models/default.onnx, built in)";
 
+/// The regular-wave model: trained on the `basin-regular` campaign (labels H and T).
+pub const REGULAR_MODEL: &[u8] = include_bytes!("../../models/regular.onnx");
+
 /// The models built into the binary, by the name `--model` takes: (name, bytes, display name).
-pub const BUILT_IN: &[(&str, &[u8], &str)] = &[("default", DEFAULT_MODEL, DEFAULT_MODEL_NAME)];
+pub const BUILT_IN: &[(&str, &[u8], &str)] = &[
+    ("default", DEFAULT_MODEL, DEFAULT_MODEL_NAME),
+    (
+        "regular",
+        REGULAR_MODEL,
+        "regular (models/regular.onnx, built in)",
+    ),
+];
 
 /// The built-in model a `--model` value names: a bare name (no path separator, no extension)
 /// in [`BUILT_IN`].

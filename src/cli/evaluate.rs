@@ -31,6 +31,10 @@ pub struct Args {
     /// Score the smoothed estimates (`/sea_state/estimate_smoothed`) instead of the per-window ones.
     #[arg(long, conflicts_with = "dataset")]
     smoothed: bool,
+    /// Score only estimates spanning at least this long [s] (with --smoothed: those whose
+    /// horizon was full, e.g. 1200 for 20-minute estimates).
+    #[arg(long, value_name = "SECONDS", conflicts_with = "dataset")]
+    min_span: Option<f64>,
     /// Replace an existing report.
     #[arg(long)]
     force: bool,
@@ -52,7 +56,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     let mut failed = 0usize;
     let bar = super::progress(a.inputs.len() as u64, "evaluate");
     for input in &a.inputs {
-        match recording_pairs(input, a.smoothed, &mut skipped) {
+        match recording_pairs(input, a.smoothed, a.min_span, &mut skipped) {
             Ok((p, f)) => {
                 pairs.extend(p);
                 floor.extend(f);

@@ -93,6 +93,10 @@ fn show(path: Option<&PathBuf>, json: bool) -> anyhow::Result<ExitCode> {
 fn check(path: Option<&PathBuf>, parity: Option<&PathBuf>) -> anyhow::Result<ExitCode> {
     let parity_path = match (parity, path) {
         (Some(p), _) => p.clone(),
+        (None, Some(m)) if seastate::annotate::model::built_in(m).is_some() => bail!(
+            "--parity FILE is needed to check a built-in model (models/{}.onnx.parity.json in the source)",
+            m.display()
+        ),
         (None, Some(m)) => PathBuf::from(format!("{}.parity.json", m.display())),
         (None, None) => bail!("--parity FILE is needed to check the built-in model (models/default.onnx.parity.json in the source)"),
     };

@@ -11,14 +11,19 @@ use crate::recording::{Recording, RecordingError};
 pub struct Skipped {
     pub no_label: usize,
     pub label_changes_in_window: usize,
+    /// Estimates spanning less than the asked minimum (a smoothed one before its horizon filled).
+    pub shorter_than_min_span: usize,
 }
 
 /// The pairs of one annotated recording: each estimate (per window, or smoothed) with the label
 /// whose validity covers its window; and, where the recording has `/truth/wave_elevation`, the
 /// floor: Hs and Tp from the elevation over the same window with the same label.
+/// With `min_span_s`, only estimates whose window (for a smoothed one: the windows it averages)
+/// spans at least that long are scored.
 pub fn recording_pairs(
     path: &Path,
     smoothed: bool,
+    min_span_s: Option<f64>,
     skipped: &mut Skipped,
 ) -> Result<(Vec<Pair>, Vec<Pair>), RecordingError> {
     let rec = Recording::open(path)?;
@@ -49,6 +54,10 @@ pub fn recording_pairs(
     for e in estimates {
         let e = e.message;
         let (from, to) = (e.window_start.nanos(), e.window_end.nanos());
+        if min_span_s.is_some_and(|m| ((to - from) as f64) < m * 1e9 - 1e6) {
+            skipped.shorter_than_min_span += 1;
+            continue;
+        }
         let covering = labels
             .iter()
             .find(|l| l.valid_from.nanos() <= from && to <= l.valid_to.nanos());
