@@ -94,6 +94,7 @@ fn the_report_recomputes_from_the_messages() {
         "confusion.png",
         "hs-error-vs-tp.png",
         "hs-error-vs-direction.png",
+        "reliability.png",
     ] {
         let bytes = std::fs::read(report_dir.join(name)).unwrap();
         assert!(
@@ -101,9 +102,24 @@ fn the_report_recomputes_from_the_messages() {
             "{name}"
         );
     }
+    // The sectors' calibration is reported (the closed-form model states no σ: no coverage).
+    assert!(report["report"]["overall"]["sector_calibration"]["ece"].is_number());
+    assert!(report["report"]["overall"]["calibration"].is_null());
     // Not overwritten without --force.
     let o = seastate(&args);
     assert!(!o.status.success() && stderr(&o).contains("--force"));
+
+    // Smoothed estimates whose windows span at least 60 s: of the six per 90-s file (windows
+    // every 10 s, the smoothed ones reaching back to 0 s, spans 39.95 … 89.95 s), three.
+    let smooth_dir = dir.path().join("smoothed");
+    let mut args = vec!["evaluate", "--smoothed", "--min-span", "60", "-o", s(&smooth_dir)];
+    args.extend(annotated.iter().map(|p| s(p)));
+    let o = seastate(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(smooth_dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(r["report"]["overall"]["hs"]["n"], 6, "{}", r["skipped"]);
+    assert_eq!(r["skipped"]["shorter_than_min_span"], 6);
 }
 
 #[test]

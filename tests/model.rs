@@ -8,7 +8,7 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use common::{seastate, stderr};
-use seastate::annotate::model::{check_parity, ParityFile, DEFAULT_MODEL, DEFAULT_MODEL_NAME};
+use seastate::annotate::model::{check_parity, ParityFile, BUILT_IN, DEFAULT_MODEL};
 use seastate::annotate::onnx::{sha256_hex, OnnxModel};
 use seastate::fuse::output::{fuse_file, FuseFileOptions};
 use seastate::messages::SeaStateEstimate;
@@ -27,27 +27,50 @@ fn s(p: &Path) -> &str {
 }
 
 #[test]
-fn the_built_in_model_gives_the_frameworks_outputs_within_1e_4() {
-    let text = std::fs::read_to_string(parity_path()).unwrap();
-    let parity = ParityFile::parse(&text).unwrap();
-    assert_eq!(
-        parity.model_sha256,
-        sha256_hex(DEFAULT_MODEL),
-        "parity file of another model"
-    );
-    assert_eq!(parity.tolerance, 1e-4);
-    let mut model = OnnxModel::from_bytes(DEFAULT_MODEL, DEFAULT_MODEL_NAME, 1).unwrap();
-    let report = check_parity(&mut model, &parity).unwrap();
-    assert_eq!(report.windows, 16);
-    let keys: Vec<&str> = report.max_abs_diff.iter().map(|(k, _)| *k).collect();
-    assert_eq!(keys, ["hs", "tp", "sector_probabilities", "direction_sincos"]);
-    assert!(report.worst() <= 1e-4, "{report:?}");
+fn the_built_in_models_give_the_frameworks_outputs_within_1e_4() {
+    for (name, bytes, display) in BUILT_IN {
+        let path = repo(&format!("models/{name}.onnx.parity.json"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        let parity = ParityFile::parse(&text).unwrap();
+        assert_eq!(
+            parity.model_sha256,
+            sha256_hex(bytes),
+            "{name}: parity file of another model"
+        );
+        assert_eq!(parity.tolerance, 1e-4);
+        let mut model = OnnxModel::from_bytes(bytes, display, 1).unwrap();
+        // Both built-in models state their uncertainty and their domain.
+        assert!(
+            model.card.uncertainty.is_some() && model.card.domain.is_some(),
+            "{name}"
+        );
+        let report = check_parity(&mut model, &parity).unwrap();
+        assert_eq!(report.windows, 16);
+        let keys: Vec<&str> = report.max_abs_diff.iter().map(|(k, _)| *k).collect();
+        assert_eq!(
+            keys,
+            [
+                "hs",
+                "tp",
+                "sector_probabilities",
+                "direction_sincos",
+                "hs_log_std",
+                "tp_log_std",
+                "domain_features"
+            ],
+            "{name}"
+        );
+        assert!(report.worst() <= 1e-4, "{name}: {report:?}");
 
-    // And through the binary.
-    let o = seastate(&["model", "check", "--parity", s(&parity_path())]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let out = String::from_utf8_lossy(&o.stdout);
-    assert!(out.contains("parity passed on 16 windows"), "{out}");
+        // And through the binary, the model chosen by its name.
+        let o = seastate(&["model", "check", name, "--parity", s(&path)]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(out.contains("parity passed on 16 windows"), "{out}");
+    }
+    assert_eq!(BUILT_IN[1].0, "regular");
+    let o = seastate(&["model", "show", "regular"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("seas       regular"));
 }
 
 #[test]
@@ -88,10 +111,17 @@ fn the_built_in_models_card_is_the_recipes_metadata() {
     assert_eq!(card["window_samples"], 800);
     assert_eq!(card["sha256"], sha256_hex(DEFAULT_MODEL));
     assert_eq!(card["vessel"], "CSAD 1:90");
-    // The dataset it was trained on is the realistic campaign's table (docs/model-card.md).
+    // The dataset it was trained on is the robust campaign's table (docs/model-card.md).
     assert!(card["dataset_sha256"].as_str().is_some_and(|h| h.len() == 64));
+    assert_eq!(card["kind"], "irregular");
     let m = &card["test_metrics"];
-    for k in ["hs_mean_abs_pct", "tp_mean_abs_pct", "sector_accuracy"] {
+    for k in [
+        "hs_mean_abs_pct",
+        "tp_mean_abs_pct",
+        "sector_accuracy",
+        "hs_coverage_90",
+        "sector_ece",
+    ] {
         assert!(m[k].is_number(), "test metric {k} missing: {m}");
     }
 }

@@ -1,8 +1,16 @@
 #!/usr/bin/env bash
 # Reproduces the figures of docs/results.md: campaign -> fusion -> dataset -> training ->
-# evaluation, for the `realistic` and `thesis-irregular` protocols.
+# evaluation, for the `realistic`, `thesis-irregular`, `robust`, `regular` and `finetune`
+# protocols.
 #
-#   bash tools/reproduce-results.sh realistic|thesis-irregular WORKDIR [COUNT]
+#   bash tools/reproduce-results.sh realistic|thesis-irregular|robust|regular|finetune WORKDIR [COUNT]
+#
+# robust: the built-in model's recipe (the robust campaign, seed 1), then the held-out test sets
+# of campaigns/ (robust-heldout, robust-outside, realistic-heldout, field-heldout, robust-long),
+# annotated and evaluated with the floor. regular: the regular-wave model on basin-regular (seed
+# 1), tested on campaigns/basin-regular-heldout.json and thesis-regular (seed 7). finetune: the
+# shipped model (models/default.onnx.pt) fine-tuned on 20 recordings of campaigns/one-vessel.json
+# and tested on its other 200, against a model trained from scratch on the same 20.
 #
 # COUNT: cases of the campaign (default: the preset's, 6000 / 24000). Needs about 7 GB
 # (realistic, fused copies kept for the elevation floor) or 29 GB (thesis-irregular) of disk;
@@ -21,6 +29,53 @@ bash training/setup.sh
 BIN="$REPO/target/release/seastate"
 PY="$REPO/target/training-venv/bin/python"
 mkdir -p "$work"
+
+heldout() { # heldout SET MODEL: a campaign file's recordings annotated (20-s stride) and scored
+  "$BIN" simulate --campaign "campaigns/$1.json" -o "$work/$1"
+  "$BIN" annotate --fuse --model "$2" --stride 20 "$work/$1"/*.mcap -o "$work/annotated-$1" >/dev/null
+  "$BIN" evaluate "$work/annotated-$1"/*.mcap -o "$work/eval-$1"
+}
+case "$protocol" in
+  robust)
+    "$BIN" simulate --campaign robust --seed 1 "${count[@]}" -o "$work/sim"
+    "$BIN" dataset build "$work/sim" --fuse --stride 20 -o "$work/data.parquet"
+    "$PY" training/train.py --data "$work/data.parquet" --out "$work/model.onnx" --time-limit 55
+    for set in robust-heldout robust-outside realistic-heldout field-heldout; do heldout "$set" "$work/model.onnx"; done
+    "$BIN" simulate --campaign campaigns/robust-long.json -o "$work/robust-long"
+    "$BIN" annotate --fuse --model "$work/model.onnx" "$work/robust-long"/*.mcap -o "$work/annotated-robust-long" >/dev/null
+    "$BIN" evaluate --smoothed --min-span 1190 "$work/annotated-robust-long"/*.mcap -o "$work/eval-robust-long-smoothed"
+    exit 0
+    ;;
+  regular)
+    "$BIN" simulate --campaign basin-regular --seed 1 "${count[@]}" -o "$work/sim"
+    "$BIN" dataset build "$work/sim" --fuse --stride 20 -o "$work/data.parquet"
+    "$PY" training/train.py --data "$work/data.parquet" --out "$work/model.onnx" --kind regular --time-limit 40
+    "$BIN" simulate --campaign campaigns/basin-regular-heldout.json -o "$work/heldout"
+    "$BIN" dataset build "$work/heldout" --fuse --stride 20 --split 0,0,1 -o "$work/heldout.parquet"
+    "$BIN" evaluate --dataset "$work/heldout.parquet" --model "$work/model.onnx" -o "$work/eval-heldout"
+    "$BIN" simulate --campaign thesis-regular --seed 7 -o "$work/thesis-regular"
+    "$BIN" dataset build "$work/thesis-regular" --fuse --split 0,0,1 -o "$work/thesis-regular.parquet"
+    "$BIN" evaluate --dataset "$work/thesis-regular.parquet" --model "$work/model.onnx" -o "$work/eval-thesis-regular"
+    exit 0
+    ;;
+  finetune)
+    "$BIN" simulate --campaign campaigns/one-vessel.json -o "$work/sim"
+    ls "$work"/sim/*.mcap | head -20 > "$work/train.txt"
+    ls "$work"/sim/*.mcap | tail -n +21 > "$work/test.txt"
+    xargs "$BIN" dataset build --fuse --stride 20 --split 1,0,0 -o "$work/train.parquet" < "$work/train.txt"
+    xargs "$BIN" dataset build --fuse --stride 20 --split 0,0,1 -o "$work/test.parquet" < "$work/test.txt"
+    "$PY" training/train.py --data "$work/train.parquet" --out "$work/scratch.onnx" --epochs 200 --patience 20
+    for adapt in heads last all; do
+      "$PY" training/train.py --data "$work/train.parquet" --out "$work/ft-$adapt.onnx" \
+        --init models/default.onnx.pt --adapt "$adapt" --epochs 100 --patience 15
+    done
+    "$BIN" evaluate --dataset "$work/test.parquet" -o "$work/eval-before"
+    for m in scratch ft-heads ft-last ft-all; do
+      "$BIN" evaluate --dataset "$work/test.parquet" --model "$work/$m.onnx" -o "$work/eval-$m"
+    done
+    exit 0
+    ;;
+esac
 
 "$BIN" simulate --campaign "$protocol" "${count[@]}" -o "$work/sim"
 case "$protocol" in

@@ -7,14 +7,65 @@
 //!   the IMU clock (cubic Hermite through the pose samples, Catmull-Rom tangents);
 //! - the gyros: Θ̇ = T_Θ(Θ) ω (Fossen 2011 eq. 2.41) integrated by the trapezoidal rule, then
 //!   its mean and linear trend removed (the integration constant and what is left of the gyro
-//!   bias). The mean attitude (a static heel) is then unknown; its constant share of gravity is
-//!   taken out by the accelerometer bias removal, which is exact to first order in the heel.
+//!   bias), and its slow part: a gyro bias that wanders (a random walk of the rate) integrates
+//!   into an attitude error growing as t^{3/2}, so over a 20-minute record the detrended angle
+//!   drifts by degrees and gravity leaks into every acceleration. The angle's centred moving
+//!   mean over [`DRIFT_WINDOW_S`], taken twice (a triangular window; gain sinc²(f W), 2·10⁻⁴ at
+//!   0.35 Hz, the low end of model-scale waves), is subtracted. The mean attitude (a static heel)
+//!   is then unknown; its constant share of gravity is taken out by the accelerometer bias
+//!   removal, which is exact to first order in the heel.
 //!
 //! The causal path uses a complementary filter instead (see [`Complementary`]).
 
 use nalgebra::Vector3;
 
 use super::filter::detrend;
+
+/// Width [s] of the moving mean taken out of the gyro-integrated attitude: 60 s is 40 to 70
+/// periods of model-scale waves (0.84–1.44 s); at full scale (periods × √90) it would take 10
+/// minutes.
+pub const DRIFT_WINDOW_S: f64 = 60.0;
+
+/// Subtracts from `x` (sampled every `h` s) its slow part: a local straight line fitted over
+/// [`DRIFT_WINDOW_S`] centred on each sample (clipped at the ends, where a centred mean would
+/// be pulled off by the slope), taken twice. In the interior the line's value is the window's
+/// mean, so the gain is sinc²(f W).
+fn remove_drift(x: &mut [f64], h: f64) {
+    let half = ((DRIFT_WINDOW_S / h / 2.0).round() as usize).max(1);
+    let slow = local_line(&local_line(x, half), half);
+    for (v, s) in x.iter_mut().zip(slow) {
+        *v -= s;
+    }
+}
+
+/// At each k, the least-squares line through x[k − half ..= k + half] (clipped) evaluated at
+/// k, from running sums of x and j·x.
+fn local_line(x: &[f64], half: usize) -> Vec<f64> {
+    let n = x.len();
+    let (mut sx, mut sjx) = (vec![0.0; n + 1], vec![0.0; n + 1]);
+    for (j, v) in x.iter().enumerate() {
+        sx[j + 1] = sx[j] + v;
+        sjx[j + 1] = sjx[j] + j as f64 * v;
+    }
+    (0..n)
+        .map(|k| {
+            let (lo, hi) = (k.saturating_sub(half), (k + half + 1).min(n));
+            let m = (hi - lo) as f64;
+            // Σ u and Σ u² of u = j − k over lo..hi, in closed form.
+            let (a, b) = (lo as f64 - k as f64, (hi - 1) as f64 - k as f64);
+            let su = (a + b) * m / 2.0;
+            let suu = (b * (b + 1.0) * (2.0 * b + 1.0) - (a - 1.0) * a * (2.0 * a - 1.0)) / 6.0;
+            let s_x = sx[hi] - sx[lo];
+            let s_ux = sjx[hi] - sjx[lo] - k as f64 * s_x;
+            let det = m * suu - su * su;
+            if det.abs() < 1e-9 {
+                s_x / m
+            } else {
+                (suu * s_x - su * s_ux) / det
+            }
+        })
+        .collect()
+}
 use crate::simulate::kinematics::euler_rate_matrix;
 
 /// Roll and pitch [rad] at the instants `clock` from poses at `t_ns` with zyx angles
@@ -62,7 +113,7 @@ pub fn from_pose(t_ns: &[i64], angles: &[(f64, f64)], clock: &[i64]) -> Vec<(f64
 }
 
 /// Roll and pitch from the body angular velocity sampled every `h` seconds (trapezoidal
-/// integration of Θ̇ = T_Θ(Θ) ω), detrended.
+/// integration of Θ̇ = T_Θ(Θ) ω), detrended and its slow drift removed.
 pub fn from_gyros(omega: &[Vector3<f64>], h: f64) -> Vec<(f64, f64)> {
     let n = omega.len();
     let mut phi = vec![0.0; n];
@@ -79,8 +130,10 @@ pub fn from_gyros(omega: &[Vector3<f64>], h: f64) -> Vec<(f64, f64)> {
         phi[k] = phi[k - 1] + 0.5 * h * (dp0 + dp1);
         theta[k] = theta[k - 1] + 0.5 * h * (dt0 + dt1);
     }
-    detrend(&mut phi);
-    detrend(&mut theta);
+    for x in [&mut phi, &mut theta] {
+        detrend(x);
+        remove_drift(x, h);
+    }
     phi.into_iter().zip(theta).collect()
 }
 
@@ -158,13 +211,78 @@ mod tests {
         let got = from_gyros(&omega, h);
         let mut truth: Vec<(f64, f64)> = (0..n).map(|k| ang(k as f64 * h)).collect();
         let (mut p, mut t): (Vec<f64>, Vec<f64>) = truth.drain(..).unzip();
-        detrend(&mut p);
-        detrend(&mut t);
+        for x in [&mut p, &mut t] {
+            detrend(x);
+            remove_drift(x, h);
+        }
         let worst = (0..n)
             .map(|k| (got[k].0 - p[k]).abs().max((got[k].1 - t[k]).abs()))
             .fold(0.0, f64::max);
         // Heun's local error (ωh)³/12 per step over 4000 steps of a 0.03 rad signal.
         assert!(worst < 1e-5, "{worst}");
+    }
+
+    #[test]
+    fn a_wandering_gyro_bias_does_not_tilt_a_long_record() {
+        // 20 minutes at 20 Hz of roll 0.02 sin(5t) with a gyro bias walking 2e-4 rad/s per √s
+        // (the robust preset's largest): integrated, the walk alone drifts by a good fraction of a
+        // radian. After the drift removal the attitude error stays at the wave-band leak of the
+        // walk: well under the 1e-3 rad that tilts 9.81 m/s² by 0.01 m/s².
+        let (h, n): (f64, usize) = (0.05, 24_000);
+        let mut state = 12345u64;
+        let mut normal = || {
+            // Box–Muller on a 64-bit LCG (Knuth's MMIX constants): a fixed, dependency-free stream.
+            let mut u = || {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+            };
+            (-2.0 * u().ln()).sqrt() * (2.0 * std::f64::consts::PI * u()).cos()
+        };
+        let mut bias = 0.0;
+        let omega: Vec<Vector3<f64>> = (0..n)
+            .map(|k| {
+                bias += 2e-4 * h.sqrt() * normal();
+                Vector3::new(0.1 * (5.0 * k as f64 * h).cos() + bias, 0.0, 0.0)
+            })
+            .collect();
+        let rms = |got: &[(f64, f64)], from: usize| {
+            let e: f64 = got
+                .iter()
+                .enumerate()
+                .map(|(k, g)| (g.0 - 0.02 * (5.0 * (from + k) as f64 * h).sin()).powi(2))
+                .sum();
+            (e / got.len() as f64).sqrt()
+        };
+        let long = rms(&from_gyros(&omega, h), 0);
+        // The same record cut into the 120-s records the models are trained on.
+        let short = (0..10)
+            .map(|c| rms(&from_gyros(&omega[c * 2400..(c + 1) * 2400], h), c * 2400).powi(2))
+            .sum::<f64>()
+            .sqrt()
+            / 10f64.sqrt();
+        // Detrending alone, as before: the integrated walk left in.
+        let mut phi: Vec<f64> = omega
+            .iter()
+            .scan(0.0, |a, w| {
+                *a += w.x * h;
+                Some(*a)
+            })
+            .collect();
+        detrend(&mut phi);
+        let before = (phi
+            .iter()
+            .enumerate()
+            .map(|(k, p)| (p - 0.02 * (5.0 * k as f64 * h).sin()).powi(2))
+            .sum::<f64>()
+            / n as f64)
+            .sqrt();
+        println!("attitude RMS error: 20 min {long:.2e} rad, 120-s records {short:.2e}, detrended only {before:.2e}");
+        assert!(
+            long < 1.5 * short && long < 0.1 * before,
+            "{long} {short} {before}"
+        );
     }
 
     #[test]

@@ -276,7 +276,7 @@ pub fn bias_estimate(x: &[f64], removal: BiasRemoval, h: f64) -> Vec<f64> {
 }
 
 /// Mean over [k − half, k + half], clipped at the ends, by a running sum.
-fn centred_mean(x: &[f64], half: usize) -> Vec<f64> {
+pub(crate) fn centred_mean(x: &[f64], half: usize) -> Vec<f64> {
     let n = x.len();
     let mut prefix = Vec::with_capacity(n + 1);
     prefix.push(0.0);
