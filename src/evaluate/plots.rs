@@ -142,17 +142,65 @@ pub fn confusion(matrix: &[[usize; 12]; 12]) -> Canvas {
     c
 }
 
-/// The reliability diagram: per confidence bin, the share of right sectors against the stated
-/// probability (on the diagonal when calibrated).
+/// The reliability diagram (Guo et al. 2017, fig. 1): per confidence bin a bar up to the share
+/// of right sectors, the bin's mean stated probability as a tick, its count written in; the
+/// diagonal is a calibrated model.
 pub fn reliability(c: &super::SectorCalibration) -> Canvas {
-    let points: Vec<(f64, f64)> = c.bins.iter().map(|b| (b.confidence, b.accuracy)).collect();
-    scatter(
-        &format!("Sector reliability (ECE {:.3}, {} windows)", c.ece, c.n),
-        "stated probability of the sector",
-        "share right",
-        &points,
-        true,
-    )
+    let mut cv = Canvas::new(W, H);
+    cv.fill(0, 0, W as i64, H as i64, WHITE);
+    let (pw, ph) = (W as i64 - L - R, H as i64 - T - B);
+    let px = |x: f64| L + (x * pw as f64).round() as i64;
+    let py = |y: f64| T + ph - (y * ph as f64).round() as i64;
+    for k in 0..=5 {
+        let t = k as f64 / 5.0;
+        let label = format!("{t:.1}");
+        cv.vline(px(t), T, T + ph, GREY);
+        cv.text_centred(px(t), T + ph + 8, &label, BLACK);
+        cv.hline(L, L + pw, py(t), GREY);
+        cv.text(
+            L - 10 - crate::dataset::plot::text_width(&label) as i64,
+            py(t) - 6,
+            &label,
+            BLACK,
+        );
+    }
+    for b in &c.bins {
+        let (x0, x1) = (px(b.lo) + 2, px(b.hi) - 2);
+        cv.fill(x0, py(b.accuracy), x1, py(0.0), [158, 202, 225]);
+        cv.fill(x0, py(b.confidence) - 1, x1, py(b.confidence) + 1, PALETTE[1]);
+        cv.text_centred(
+            (x0 + x1) / 2,
+            py(b.accuracy.max(b.confidence)) - 16,
+            &b.n.to_string(),
+            BLACK,
+        );
+    }
+    for k in 0..=pw {
+        let y = py(k as f64 / pw as f64);
+        cv.fill(L + k, y, L + k + 1, y + 1, GREY);
+    }
+    cv.hline(L, L + pw, T + ph, BLACK);
+    cv.vline(L, T, T + ph, BLACK);
+    cv.text_centred(
+        W as i64 / 2,
+        8,
+        &format!("Sector reliability: ECE {:.3}, {} windows", c.ece, c.n),
+        BLACK,
+    );
+    cv.text_centred(
+        W as i64 / 2,
+        26,
+        "bars: share right; orange: stated; numbers: windows",
+        PALETTE[1],
+    );
+    cv.text_centred(
+        L + pw / 2,
+        H as i64 - 30,
+        "stated probability of the chosen sector",
+        BLACK,
+    );
+    cv.text_up(15, T + ph / 2, "share of sectors right", BLACK);
+    cv
 }
 
 /// Every picture of an evaluation, as (file name, PNG bytes).
