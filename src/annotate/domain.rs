@@ -28,10 +28,9 @@ const TINY: f64 = 1e-12;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Flag {
-    /// Every channel's energy below the training range: no sea to speak of.
+    /// Every channel's energy below the training range: no sea to speak of. (One channel alone
+    /// below it is no reason: roll vanishes in head and following seas, pitch in beam seas.)
     CalmWater,
-    /// Some channel's energy below the training range.
-    EnergyBelowTraining,
     /// Some channel's energy above the training range.
     EnergyAboveTraining,
     /// One frequency in every channel, on a model trained on irregular seas.
@@ -54,7 +53,6 @@ impl Flag {
     pub fn code(self) -> &'static str {
         match self {
             Self::CalmWater => "calm-water",
-            Self::EnergyBelowTraining => "energy-below-training",
             Self::EnergyAboveTraining => "energy-above-training",
             Self::LooksRegular => "looks-regular",
             Self::LooksIrregular => "looks-irregular",
@@ -130,8 +128,6 @@ impl Domain {
         let mut flags = Vec::new();
         if (0..c).all(below) {
             flags.push(Flag::CalmWater);
-        } else if (0..c).any(below) {
-            flags.push(Flag::EnergyBelowTraining);
         }
         if (0..c).any(above) {
             flags.push(Flag::EnergyAboveTraining);

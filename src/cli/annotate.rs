@@ -144,8 +144,8 @@ fn domain_note(s: &AnnotateSummary, kind: &str) -> String {
     let list: Vec<String> = counts.iter().map(|(f, n)| format!("{f} {n}")).collect();
     let hint = if kind != "regular"
         && counts
-            .first()
-            .is_some_and(|(f, _)| *f == seastate::annotate::Flag::LooksRegular)
+            .iter()
+            .any(|(f, _)| *f == seastate::annotate::Flag::LooksRegular)
     {
         "; it looks like a regular wave: try --model regular"
     } else {
