@@ -608,3 +608,42 @@ fn robust_shards_make_the_same_files_as_the_whole() {
         assert_eq!(common::all_messages(&a), common::all_messages(&b), "{name}");
     }
 }
+
+/// The held-out test sets of docs/results.md: every campaign file parses and validates, and the
+/// outside-range set's draws lie outside `robust`'s ranges in every quantity it names, while the
+/// one-vessel set is one vessel.
+#[test]
+fn the_held_out_campaign_files_draw_what_they_say() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("campaigns");
+    let read = |name: &str| -> CampaignSpec {
+        let text = std::fs::read_to_string(dir.join(name)).unwrap();
+        let spec: CampaignSpec = serde_json::from_str(&text).unwrap();
+        spec.validate().unwrap();
+        spec
+    };
+    let mut files = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        let spec = read(&name);
+        assert!(spec.len() > 0 && spec.count == Some(spec.len()), "{name}");
+        files += 1;
+    }
+    assert!(files >= 7);
+    let outside = read("robust-outside.json");
+    for i in 0..40 {
+        let c = outside.case(i).unwrap();
+        let p = c.vessel_perturbation.unwrap();
+        assert!(
+            p.excitation_amplitude.iter().all(|d| d.abs() >= 0.10 - 1e-12),
+            "{p:?}"
+        );
+        assert!(p.potential_damping.iter().all(|d| d.abs() >= 0.20 - 1e-12));
+        assert!(p.roll_damping.abs() >= 0.30 - 1e-12);
+        assert_eq!(c.interpolation, RaoInterpolation::AmplitudePhase);
+    }
+    let one = read("one-vessel.json");
+    let first = one.case(0).unwrap().vessel_perturbation;
+    for i in 1..20 {
+        assert_eq!(one.case(i).unwrap().vessel_perturbation, first);
+    }
+}
