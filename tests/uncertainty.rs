@@ -625,7 +625,7 @@ fn the_held_out_campaign_files_draw_what_they_say() {
     for entry in std::fs::read_dir(&dir).unwrap() {
         let name = entry.unwrap().file_name().into_string().unwrap();
         let spec = read(&name);
-        assert!(spec.len() > 0 && spec.count == Some(spec.len()), "{name}");
+        assert!(!spec.is_empty() && spec.count == Some(spec.len()), "{name}");
         files += 1;
     }
     assert!(files >= 7);
