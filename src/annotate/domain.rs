@@ -15,10 +15,11 @@
 //! quantile); an estimate beyond the training labels' Hs or Tp range is an extrapolation.
 //! Each reason is a [`Flag`].
 
-use std::f64::consts::PI;
 use std::fmt;
 
 use serde::{Deserialize, Serialize};
+
+use crate::fuse::filter::{dft_power, hann};
 
 /// Bins either side of a periodogram peak counted as the peak (a Hann window's main lobe).
 const PEAK_HALF_WIDTH: usize = 2;
@@ -175,9 +176,7 @@ pub fn features(x: &[&[f64]], rate_hz: f64, band_hz: [f64; 2]) -> Vec<f64> {
     let df = rate_hz / n as f64;
     let lo = ((band_hz[0] / df).ceil() as usize).max(1);
     let hi = ((band_hz[1] / df).floor() as usize).min(n / 2 - 1);
-    let hann: Vec<f64> = (0..n)
-        .map(|j| 0.5 - 0.5 * (2.0 * PI * j as f64 / n as f64).cos())
-        .collect();
+    let window: Vec<f64> = (0..n).map(|j| hann(j, n)).collect();
     let mut energy = Vec::with_capacity(x.len());
     let mut centroid = Vec::with_capacity(x.len());
     let mut regularity = f64::INFINITY;
@@ -186,7 +185,7 @@ pub fn features(x: &[&[f64]], rate_hz: f64, band_hz: [f64; 2]) -> Vec<f64> {
         let v: Vec<f64> = c.iter().map(|s| s - mean).collect();
         let ms = v.iter().map(|s| s * s).sum::<f64>() / n as f64;
         energy.push(0.5 * ms.max(TINY * TINY).ln());
-        let w: Vec<f64> = v.iter().zip(&hann).map(|(a, b)| a * b).collect();
+        let w: Vec<f64> = v.iter().zip(&window).map(|(a, b)| a * b).collect();
         let p: Vec<f64> = (lo..=hi).map(|k| dft_power(&w, k)).collect();
         let total = p.iter().sum::<f64>().max(TINY);
         let first_moment: f64 = p
@@ -210,23 +209,10 @@ pub fn features(x: &[&[f64]], rate_hz: f64, band_hz: [f64; 2]) -> Vec<f64> {
     energy
 }
 
-/// |Σ_j w_j e^{−2πi jk/n}|², the periodogram of a windowed record at bin k (a direct DFT: a
-/// 40-s window's wave band is about a hundred bins).
-fn dft_power(w: &[f64], k: usize) -> f64 {
-    let n = w.len() as f64;
-    let step = 2.0 * PI * k as f64 / n;
-    let (mut re, mut im) = (0.0, 0.0);
-    for (j, v) in w.iter().enumerate() {
-        let (s, c) = (step * j as f64).sin_cos();
-        re += v * c;
-        im -= v * s;
-    }
-    re * re + im * im
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     fn sine(f: f64, phase: f64, n: usize, rate: f64) -> Vec<f64> {
         (0..n)

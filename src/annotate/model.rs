@@ -30,13 +30,14 @@ pub const BUILT_IN: &[(&str, &[u8], &str)] = &[
     ),
 ];
 
-/// The built-in model a `--model` value names: a bare name (no path separator, no extension)
-/// in [`BUILT_IN`].
+/// `path` as a bare name (no path separator, no extension): what names a built-in model.
+fn bare_name(path: &Path) -> Option<&str> {
+    path.to_str().filter(|s| !s.contains(['/', '\\', '.']))
+}
+
+/// The built-in model a `--model` value names: a bare name in [`BUILT_IN`].
 pub fn built_in(path: &Path) -> Option<(&'static [u8], &'static str)> {
-    let s = path.to_str()?;
-    if s.contains(['/', '\\', '.']) {
-        return None;
-    }
+    let s = bare_name(path)?;
     BUILT_IN
         .iter()
         .find(|(n, _, _)| *n == s)
@@ -46,28 +47,25 @@ pub fn built_in(path: &Path) -> Option<(&'static [u8], &'static str)> {
 /// The bytes and display name of `path` (a file, or a built-in model's name), or of the
 /// built-in default when `path` is `None`.
 pub fn model_bytes(path: Option<&Path>) -> Result<(Cow<'static, [u8]>, String), AnnotateError> {
-    match path {
-        None => Ok((Cow::Borrowed(DEFAULT_MODEL), DEFAULT_MODEL_NAME.to_string())),
-        Some(p) if built_in(p).is_some() => {
-            let (b, d) = built_in(p).expect("checked");
-            Ok((Cow::Borrowed(b), d.to_string()))
-        }
-        Some(p) => {
-            let name = p.display().to_string();
-            let bytes = std::fs::read(p).map_err(|e| AnnotateError::Model {
-                model: name.clone(),
-                problem: if p.to_str().is_some_and(|s| !s.contains(['/', '\\', '.'])) {
-                    format!(
-                        "cannot read it ({e}), and it is not a built-in model ({})",
-                        BUILT_IN.iter().map(|b| b.0).collect::<Vec<_>>().join(", ")
-                    )
-                } else {
-                    format!("cannot read it: {e}")
-                },
-            })?;
-            Ok((Cow::Owned(bytes), name))
-        }
+    let Some(p) = path else {
+        return Ok((Cow::Borrowed(DEFAULT_MODEL), DEFAULT_MODEL_NAME.to_string()));
+    };
+    if let Some((b, d)) = built_in(p) {
+        return Ok((Cow::Borrowed(b), d.to_string()));
     }
+    let name = p.display().to_string();
+    let bytes = std::fs::read(p).map_err(|e| AnnotateError::Model {
+        model: name.clone(),
+        problem: if bare_name(p).is_some() {
+            format!(
+                "cannot read it ({e}), and it is not a built-in model ({})",
+                BUILT_IN.iter().map(|b| b.0).collect::<Vec<_>>().join(", ")
+            )
+        } else {
+            format!("cannot read it: {e}")
+        },
+    })?;
+    Ok((Cow::Owned(bytes), name))
 }
 
 /// A parity file: inputs and the training framework's outputs on them.

@@ -86,20 +86,14 @@ impl AnnotateSummary {
     }
 }
 
-/// IMUs that fusion flagged as failed or mis-mounted, from the recording's `fusion.json`.
-fn flagged_imus(rec: &Recording) -> Vec<String> {
+/// Whether fusion flagged an IMU of the recording as failed or mis-mounted (its `fusion.json`).
+fn has_flagged_imu(rec: &Recording) -> bool {
     let Ok(Some(report)) = rec.attachment_json("fusion.json") else {
-        return Vec::new();
+        return false;
     };
     report["imus"]
         .as_array()
-        .map(|imus| {
-            imus.iter()
-                .filter(|i| i["flagged"].as_bool() == Some(true))
-                .filter_map(|i| i["id"].as_str().map(String::from))
-                .collect()
-        })
-        .unwrap_or_default()
+        .is_some_and(|imus| imus.iter().any(|i| i["flagged"].as_bool() == Some(true)))
 }
 
 /// The model's channels from `/co/acceleration`: times and [channel][sample].
@@ -209,7 +203,7 @@ fn annotate_fused(
             card.window_s
         ))));
     }
-    let sensor_fault = !flagged_imus(&rec).is_empty();
+    let sensor_fault = has_flagged_imu(&rec);
     let mut estimates = Vec::with_capacity(windows.len());
     for chunk in windows.chunks(opts.batch.max(1)) {
         let mut batch = Vec::with_capacity(chunk.len() * card.channels.len() * n);

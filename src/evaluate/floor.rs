@@ -7,7 +7,7 @@
 //! of 100+ components both scatter by several percent: the record is a finite sample of a
 //! random process, which is the point.
 
-use std::f64::consts::PI;
+use crate::fuse::filter::{dft_power, hann};
 
 /// (Hs [m], Tp [s]) of an elevation record sampled at `rate_hz`, looking for the peak between
 /// `f_lo` and `f_hi` [Hz]. `None` for a record too short or flat.
@@ -29,19 +29,8 @@ pub fn hs_tp_from_elevation(zeta: &[f64], rate_hz: f64, f_lo: f64, f_hi: f64) ->
         return None;
     }
     // Periodogram of the Hann-windowed record at bins k_lo − 1 ..= k_hi + 1.
-    let w: Vec<f64> = (0..n)
-        .map(|j| (zeta[j] - mean) * (0.5 - 0.5 * (2.0 * PI * j as f64 / n as f64).cos()))
-        .collect();
-    let power = |k: usize| {
-        let (mut re, mut im) = (0.0, 0.0);
-        let step = 2.0 * PI * k as f64 / n as f64;
-        for (j, v) in w.iter().enumerate() {
-            let (s, c) = (step * j as f64).sin_cos();
-            re += v * c;
-            im -= v * s;
-        }
-        re * re + im * im
-    };
+    let w: Vec<f64> = (0..n).map(|j| (zeta[j] - mean) * hann(j, n)).collect();
+    let power = |k: usize| dft_power(&w, k);
     let p: Vec<f64> = (k_lo - 1..=k_hi + 1).map(power).collect();
     let smooth: Vec<f64> = (1..p.len() - 1)
         .map(|i| (p[i - 1] + p[i] + p[i + 1]) / 3.0)
@@ -66,6 +55,7 @@ pub fn hs_tp_from_elevation(zeta: &[f64], rate_hz: f64, f_lo: f64, f_hi: f64) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     #[test]
     fn a_regular_wave_gives_its_height_and_period() {

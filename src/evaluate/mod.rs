@@ -74,26 +74,18 @@ pub fn calibration(pairs: &[Pair]) -> Option<Calibration> {
         return None;
     }
     let n = with.len() as f64;
+    // |ln(truth / estimate)| in standard deviations, once per pair and quantity.
     let z = |est: f64, truth: f64, s: f64| (truth / est).ln().abs() / s.max(1e-12);
-    let cover = |k: f64, hs: bool| {
-        with.iter()
-            .filter(|(p, sh, st)| {
-                if hs {
-                    z(p.hs, p.hs_true, *sh) <= k
-                } else {
-                    z(p.tp, p.tp_true, *st) <= k
-                }
-            })
-            .count() as f64
-            / n
-    };
+    let z_hs: Vec<f64> = with.iter().map(|(p, s, _)| z(p.hs, p.hs_true, *s)).collect();
+    let z_tp: Vec<f64> = with.iter().map(|(p, _, s)| z(p.tp, p.tp_true, *s)).collect();
+    let cover = |z: &[f64], k: f64| z.iter().filter(|v| **v <= k).count() as f64 / n;
     let z90 = crate::annotate::Z90;
     Some(Calibration {
         n: with.len(),
-        hs_coverage_50: cover(Z50, true),
-        hs_coverage_90: cover(z90, true),
-        tp_coverage_50: cover(Z50, false),
-        tp_coverage_90: cover(z90, false),
+        hs_coverage_50: cover(&z_hs, Z50),
+        hs_coverage_90: cover(&z_hs, z90),
+        tp_coverage_50: cover(&z_tp, Z50),
+        tp_coverage_90: cover(&z_tp, z90),
         hs_mean_log_std: with.iter().map(|w| w.1).sum::<f64>() / n,
         tp_mean_log_std: with.iter().map(|w| w.2).sum::<f64>() / n,
     })

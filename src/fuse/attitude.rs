@@ -229,17 +229,9 @@ mod tests {
         // radian. After the drift removal the attitude error stays at the wave-band leak of the
         // walk: well under the 1e-3 rad that tilts 9.81 m/s² by 0.01 m/s².
         let (h, n): (f64, usize) = (0.05, 24_000);
-        let mut state = 12345u64;
-        let mut normal = || {
-            // Box–Muller on a 64-bit LCG (Knuth's MMIX constants): a fixed, dependency-free stream.
-            let mut u = || {
-                state = state
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-            };
-            (-2.0 * u().ln()).sqrt() * (2.0 * std::f64::consts::PI * u()).cos()
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12345);
+        let mut normal = || rng.sample::<f64, _>(rand_distr::StandardNormal);
         let mut bias = 0.0;
         let omega: Vec<Vector3<f64>> = (0..n)
             .map(|k| {

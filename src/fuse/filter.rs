@@ -292,6 +292,24 @@ pub(crate) fn centred_mean(x: &[f64], half: usize) -> Vec<f64> {
         .collect()
 }
 
+/// |Σ_j w_j e^{−2πi jk/n}|², the periodogram of a (windowed) record at bin k, by a direct DFT:
+/// the wave band of a 40-s window is about a hundred bins, fewer than an FFT would compute.
+pub fn dft_power(w: &[f64], k: usize) -> f64 {
+    let step = 2.0 * PI * k as f64 / w.len() as f64;
+    let (mut re, mut im) = (0.0, 0.0);
+    for (j, v) in w.iter().enumerate() {
+        let (s, c) = (step * j as f64).sin_cos();
+        re += v * c;
+        im -= v * s;
+    }
+    re * re + im * im
+}
+
+/// The Hann window's weight 0.5 − 0.5 cos(2πj/n) of sample j of n.
+pub fn hann(j: usize, n: usize) -> f64 {
+    0.5 - 0.5 * (2.0 * PI * j as f64 / n as f64).cos()
+}
+
 /// Removes the least-squares line.
 pub fn detrend(x: &mut [f64]) {
     let n = x.len() as f64;

@@ -123,12 +123,10 @@ def run(args: argparse.Namespace):
     from .export import (OUTPUTS, FORMAT_VERSION, INPUT, OPSET, ParityError, check_parity, code_version,
                          parity_inputs, save, set_metadata, to_onnx, write_parity)
     from .fit import FitConfig, fit, pick_device, seed_everything
-    import torch
-
     from .checkpoint import check_compatible, freeze, load_checkpoint, save_checkpoint
     from .domain import features as domain_features
     from .domain import fit as fit_domain
-    from .fit import calibrate, persistence
+    from .fit import calibrate
     from .metrics import evaluate, summary
     from .model import SeaStateModel, TargetScale, parameter_count
 
@@ -188,13 +186,11 @@ def run(args: argparse.Namespace):
     model.cpu().eval()
     validation_split = ds.splits["validation"]
     if init is not None and len(validation_split) < MIN_CALIBRATION_WINDOWS:
+        # The checkpoint's sigma_scale and temperature came in with its state_dict.
         calibration = {**init["uncertainty"], "note": f"kept from {args.init.name}: {len(validation_split)} validation windows "
                        f"are too few to calibrate on (< {MIN_CALIBRATION_WINDOWS})"}
-        model.sigma_scale.copy_(torch.tensor([calibration["hs_sigma_scale"], calibration["tp_sigma_scale"]]))
-        model.temperature.copy_(torch.tensor(calibration["temperature"]))
     else:
-        calibration = calibrate(model, validation_split)
-        calibration.update(persistence(model, validation_split, ds.window_s))
+        calibration = calibrate(model, validation_split, ds.window_s)
     log(f"calibration on {len(validation_split)} validation windows: sigma x {calibration['hs_sigma_scale']:.3f} (Hs), "
         f"x {calibration['tp_sigma_scale']:.3f} (Tp); sector temperature {calibration['temperature']:.3f}")
     calibration["method"] = ("heteroscedastic Gaussian on ln Hs and ln Tp (beta-NLL), standard deviations scaled to cover 90 % "

@@ -31,6 +31,7 @@ import torch
 from torch.nn import functional as F
 
 from .data import Split
+from .metrics import Z90
 from .model import SeaStateModel
 
 
@@ -229,9 +230,6 @@ def fit(model: SeaStateModel, train: Split, validation: Split, cfg: FitConfig, l
 
 # --- calibration -------------------------------------------------------------------------------
 
-Z90 = 1.6448536269514722  # the standard normal's 95th percentile: a central 90 % interval is ±Z90 σ
-
-
 @torch.no_grad()
 def raw_outputs(model: SeaStateModel, x: np.ndarray, batch: int = 512) -> dict[str, np.ndarray]:
     """The network's standardised outputs (before calibration) for [rows, C, N] inputs."""
@@ -276,8 +274,10 @@ def fit_temperature(logits: np.ndarray, sector: np.ndarray) -> float:
     return math.exp(0.5 * (a + b))
 
 
-def calibrate(model: SeaStateModel, validation: Split) -> dict:
-    """Sets the model's sigma_scale and temperature from the validation split; returns them."""
+def calibrate(model: SeaStateModel, validation: Split, window_s: float) -> dict:
+    """Sets the model's sigma_scale and temperature from the validation split; returns them with
+    the persistent shares of the Hs and Tp errors (see persistent_share; 0, every window
+    independent, where they cannot be measured)."""
     raw = raw_outputs(model.cpu(), validation.x)
     mean = model.target_mean.double().numpy()
     std = model.target_std.double().numpy()
@@ -288,11 +288,18 @@ def calibrate(model: SeaStateModel, validation: Split) -> dict:
     t = fit_temperature(raw["logits"], validation.sector)
     model.sigma_scale.copy_(torch.tensor([c_hs, c_tp], dtype=torch.float32))
     model.temperature.copy_(torch.tensor(t, dtype=torch.float32))
-    return {"hs_sigma_scale": c_hs, "tp_sigma_scale": c_tp, "temperature": t, "windows": len(validation)}
+    out = {"hs_sigma_scale": c_hs, "tp_sigma_scale": c_tp, "temperature": t, "windows": len(validation)}
+    if validation.start_s is None:
+        out.update(hs_persistent_share=0.0, tp_persistent_share=0.0,
+                   persistence_note="no window_start_s column: windows taken as independent")
+    else:
+        for q, r in (("hs", r_hs), ("tp", r_tp)):
+            share = persistent_share(r, validation.case_id, validation.start_s, window_s)
+            out[f"{q}_persistent_share"] = 0.0 if share is None else share
+    return out
 
 
-def persistent_share(residual: np.ndarray, case_id: list[str], window_id: list[str], starts_s: np.ndarray,
-                     window_s: float) -> float | None:
+def persistent_share(residual: np.ndarray, case_id: list[str], starts_s: np.ndarray, window_s: float) -> float | None:
     """The share of the error variance that windows of one recording have in common (the
     vessel's and the sea state's bias, which averaging windows does not remove): the
     correlation of the residuals of non-overlapping windows of the same case, clipped to
@@ -315,19 +322,3 @@ def persistent_share(residual: np.ndarray, case_id: list[str], window_id: list[s
         return None
     return float(min(1.0, max(0.0, np.mean(prods) / var)))
 
-
-def persistence(model: SeaStateModel, validation: Split, window_s: float) -> dict:
-    """The persistent shares of the Hs and Tp errors on the validation split (see
-    persistent_share); 0 (every window independent) where they cannot be measured."""
-    if validation.start_s is None or len(validation) == 0:
-        return {"hs_persistent_share": 0.0, "tp_persistent_share": 0.0,
-                "persistence_note": "no window_start_s column: windows taken as independent"}
-    raw = raw_outputs(model.cpu(), validation.x)
-    mean = model.target_mean.double().numpy()
-    std = model.target_std.double().numpy()
-    out = {}
-    for q, truth, z in (("hs", validation.hs, raw["z_hs"]), ("tp", validation.tp, raw["z_tp"])):
-        r = np.log(truth) - (mean[0 if q == "hs" else 1] + std[0 if q == "hs" else 1] * z)
-        share = persistent_share(r, validation.case_id, validation.window_id, validation.start_s, window_s)
-        out[f"{q}_persistent_share"] = 0.0 if share is None else share
-    return out

@@ -53,6 +53,12 @@ def coverage(pred: np.ndarray, log_std: np.ndarray, true: np.ndarray) -> dict:
             "mean_log_std": float(np.mean(log_std))}
 
 
+def scores(p: dict[str, np.ndarray], key: str, true: np.ndarray, rows=slice(None)) -> dict:
+    """Percentage errors and interval coverage of output `key` ("hs" or "tp") over `rows`."""
+    pred, log_std = p[key][rows], p[f"{key}_log_std"][rows]
+    return {**percentage_errors(pred, true[rows]), **coverage(pred, log_std, true[rows])}
+
+
 def expected_calibration_error(probabilities: np.ndarray, sector: np.ndarray, bins: int = 10) -> dict:
     """ECE of the most probable sector (Guo et al. 2017): |accuracy − confidence| averaged over
     equal-width confidence bins, weighted by their counts; with the bins for a reliability plot."""
@@ -93,8 +99,8 @@ def evaluate(model: SeaStateModel, split: Split, device="cpu") -> dict | None:
     ang = np.abs((deg - split.direction_deg + 180.0) % 360.0 - 180.0)
     out = {
         "windows": len(split),
-        "hs": {**percentage_errors(p["hs"], split.hs), **coverage(p["hs"], p["hs_log_std"], split.hs)},
-        "tp": {**percentage_errors(p["tp"], split.tp), **coverage(p["tp"], p["tp_log_std"], split.tp)},
+        "hs": scores(p, "hs", split.hs),
+        "tp": scores(p, "tp", split.tp),
         "sector_calibration": expected_calibration_error(p["sector_probabilities"], split.sector),
         "sector": {
             "accuracy": float((dist == 0).mean()),
@@ -113,8 +119,8 @@ def evaluate(model: SeaStateModel, split: Split, device="cpu") -> dict | None:
             m = split.sea_state == code
             per[str(code)] = {
                 "windows": int(m.sum()),
-                "hs": {**percentage_errors(p["hs"][m], split.hs[m]), **coverage(p["hs"][m], p["hs_log_std"][m], split.hs[m])},
-                "tp": {**percentage_errors(p["tp"][m], split.tp[m]), **coverage(p["tp"][m], p["tp_log_std"][m], split.tp[m])},
+                "hs": scores(p, "hs", split.hs, m),
+                "tp": scores(p, "tp", split.tp, m),
                 "sector_accuracy": float((pred_sector[m] == split.sector[m]).mean()),
             }
         out["per_sea_state"] = per

@@ -60,10 +60,10 @@ def test_persistent_share_is_the_common_part_of_the_variance():
     r = b + rng.normal(size=cases * per)
     case_id = [str(i) for i in np.repeat(np.arange(cases), per)]
     starts = np.tile(np.arange(per) * 40.0, cases)
-    share = persistent_share(r, case_id, [str(i) for i in range(len(r))], starts, 40.0)
+    share = persistent_share(r, case_id, starts, 40.0)
     assert abs(share - 0.5) < 0.04
     # Overlapping windows only: nothing to measure.
-    assert persistent_share(r, case_id, case_id, np.tile(np.arange(per) * 20.0, cases) * 0, 40.0) is None
+    assert persistent_share(r, case_id, np.tile(np.arange(per) * 20.0, cases) * 0, 40.0) is None
 
 
 def irregular(rng, rows, hs_lo=0.5, hs_hi=2.0):
