@@ -12,6 +12,7 @@ pub mod evaluate;
 pub mod fuse;
 pub mod inspect;
 pub mod messages;
+pub mod output;
 pub mod recording;
 pub mod schema;
 pub mod simulate;

@@ -206,7 +206,13 @@ fn existing_outputs_are_kept_unless_forced() {
     let p = dir.path().join("out.mcap");
     std::fs::write(&p, b"precious").unwrap();
     let err = RecordingWriter::create(&p, &WriterOptions::stage("t")).unwrap_err();
-    assert!(matches!(err, RecordingError::Exists { .. }), "{err}");
+    assert!(
+        matches!(
+            err,
+            RecordingError::Output(seastate::output::OutputError::Exists { .. })
+        ),
+        "{err}"
+    );
     assert!(err.to_string().contains("--force"));
     assert_eq!(std::fs::read(&p).unwrap(), b"precious");
     let w = RecordingWriter::create(&p, &WriterOptions::stage("t").force(true)).unwrap();

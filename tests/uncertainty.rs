@@ -537,7 +537,7 @@ fn robust_cases_are_realistic_cases_with_a_drawn_vessel_and_rig() {
 
 #[test]
 fn a_robust_file_records_the_draws_and_a_nominal_rig() {
-    // case.json holds the drawn vessel and sensors and the natural periods they give; rig.json
+    // case.json holds the drawn vessel and sensors, summary.json the natural periods they give; rig.json
     // the rig as a lab would describe it (no errors: fusion must not know them).
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("c");
@@ -557,7 +557,8 @@ fn a_robust_file_records_the_draws_and_a_nominal_rig() {
         case["config"]["vessel_perturbation"]["gm_transverse"].is_number(),
         "{case}"
     );
-    let periods = &case["summary"]["vessel"]["natural_periods_s"];
+    let summary: serde_json::Value = rec.attachment_json("summary.json").unwrap().unwrap();
+    let periods = &summary["vessel"]["natural_periods_s"];
     assert!(periods[1].as_f64().unwrap() > 1.0, "{periods}");
     assert!(case["config"]["rig"]["imus"][0]["errors"].is_object());
     let rig: serde_json::Value = rec.attachment_json("rig.json").unwrap().unwrap();

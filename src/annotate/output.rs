@@ -66,6 +66,8 @@ pub struct AnnotateSummary {
     pub truth: Option<SeaState>,
     /// Whether the model describes its domain (else no window is flagged, for want of one).
     pub has_domain: bool,
+    /// What a person should know about the input (a truncated recording read up to its cut).
+    pub warnings: Vec<String>,
 }
 
 impl AnnotateSummary {
@@ -264,6 +266,7 @@ fn annotate_fused(
         flags: e.flags.iter().map(|f| f.code().to_string()).collect(),
         model: id.clone(),
     };
+    w.attach_json("model.json", 0, &card)?;
     let mut next = 0usize;
     copy_recording_with(&rec, &mut w, &[ESTIMATE, SMOOTHED], |w, m| {
         let until = m.map_or(i64::MAX, |m| m.log_time as i64);
@@ -275,7 +278,6 @@ fn annotate_fused(
         }
         Ok(())
     })?;
-    w.attach_json("model.json", 0, &card)?;
     let out = w.finish()?;
     Ok(AnnotateSummary {
         output: out,
@@ -283,5 +285,6 @@ fn annotate_fused(
         smoothed,
         truth,
         has_domain: card.domain.is_some(),
+        warnings: rec.recovery_warning().into_iter().collect(),
     })
 }

@@ -1,7 +1,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use seastate::annotate::model::model_bytes;
 use seastate::annotate::onnx::OnnxModel;
 use seastate::annotate::output::{annotate_file, AnnotateOptions, AnnotateSummary};
@@ -39,43 +39,16 @@ pub struct Args {
     jobs: Option<usize>,
 }
 
-fn targets(a: &Args) -> anyhow::Result<Vec<(PathBuf, PathBuf)>> {
-    if a.inputs.len() == 1 && a.output.extension().is_some_and(|e| e == "mcap") {
-        return Ok(vec![(a.inputs[0].clone(), a.output.clone())]);
-    }
-    std::fs::create_dir_all(&a.output).with_context(|| format!("{}: cannot create", a.output.display()))?;
-    a.inputs
-        .iter()
-        .map(|i| {
-            let name = i
-                .file_name()
-                .with_context(|| format!("{}: not a file name", i.display()))?;
-            Ok((i.clone(), a.output.join(name)))
-        })
-        .collect()
-}
-
 /// Annotates every input on all cores; prints truth against estimate; exit 1 if any failed.
 pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     if !(a.stride > 0.0 && a.horizon > 0.0 && a.batch > 0) {
         bail!("--stride, --horizon and --batch must be positive");
     }
+    let work = super::targets(&a.inputs, &a.output)?;
     let (bytes, name) = model_bytes(a.model.as_deref())?;
     // Load once up front so a bad model or a missing runtime is one clear line before any work.
     let first = OnnxModel::from_bytes(&bytes, &name, 1)?;
     let kind = first.card.kind.clone();
-    let work = targets(a)?;
-    for (i, o) in &work {
-        if i.canonicalize()
-            .ok()
-            .is_some_and(|c| o.canonicalize().ok() == Some(c))
-        {
-            bail!(
-                "{}: the output would replace the input; choose another output",
-                o.display()
-            );
-        }
-    }
     let opts = AnnotateOptions {
         stride_s: a.stride,
         horizon_s: a.horizon,
@@ -184,4 +157,7 @@ fn report(input: &Path, s: &AnnotateSummary, kind: &str) {
             .map_or_else(String::new, |d| format!(" ({d:.0}°)")),
         domain_note(s, kind),
     );
+    for w in &s.warnings {
+        eprintln!("seastate: warning: {w}");
+    }
 }

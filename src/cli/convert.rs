@@ -1,8 +1,5 @@
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 use anyhow::{bail, Context};
 use seastate::convert::lab::WaveSettings;
@@ -155,36 +152,56 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     if runs.len() < 2 {
         bar.finish_and_clear();
     }
-    let next = AtomicUsize::new(0);
-    type Outcome = Result<(PathBuf, RunReport), String>;
-    let results: Mutex<Vec<Option<Outcome>>> = Mutex::new(vec![None; runs.len()]);
-    std::thread::scope(|scope| {
-        for _ in 0..jobs {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some(r) = runs.get(k) else { break };
-                let outcome = match r {
-                    Ok(run) => {
-                        convert_run(run, &rig, &rig_value, &target(run), &writer).map_err(|e| e.to_string())
-                    }
-                    Err(e) => Err(e.clone()),
-                };
-                results.lock().expect("no poisoned lock")[k] = Some(outcome);
-                bar.inc(1);
-            });
-        }
-    });
-    bar.finish_and_clear();
-    let results: Vec<Outcome> = results
-        .into_inner()
-        .expect("no poisoned lock")
-        .into_iter()
-        .map(|r| r.expect("every run done"))
+    let inputs: Vec<&Path> = runs
+        .iter()
+        .flatten()
+        .flat_map(|r| r.imu_file.iter().chain(&r.qualisys_file))
+        .map(PathBuf::as_path)
         .collect();
+    let targets: Vec<(PathBuf, &Path)> = runs
+        .iter()
+        .flatten()
+        .map(|r| {
+            (
+                target(r),
+                r.imu_file
+                    .as_ref()
+                    .or(r.qualisys_file.as_ref())
+                    .map_or(Path::new(&r.id), PathBuf::as_path),
+            )
+        })
+        .collect();
+    seastate::output::check_targets(inputs, targets.iter().map(|(o, i)| (o.as_path(), *i)))?;
+    let summary = folder.as_ref().map(|f| f.join("summary.csv"));
+    if let Some(p) = &summary {
+        seastate::output::check_target(p, a.force)?;
+    }
+    let results: Vec<Result<(PathBuf, RunReport), String>> = seastate::batch::for_each(
+        runs.len(),
+        jobs,
+        |k| {
+            let r = match &runs[k] {
+                Ok(run) => {
+                    convert_run(run, &rig, &rig_value, &target(run), &writer).map_err(|e| e.to_string())
+                }
+                Err(e) => Err(e.clone()),
+            };
+            bar.inc(1);
+            r
+        },
+        |k, p| {
+            bar.inc(1);
+            let what = runs[k]
+                .as_ref()
+                .map_or("a run".to_string(), |r| format!("run {}", r.id));
+            Err(format!("{what}: internal error: {p}"))
+        },
+    );
+    bar.finish_and_clear();
     let rows = summary_rows(&runs, &results);
     print_summary(&rows);
-    if let Some(f) = &folder {
-        write_summary(&f.join("summary.csv"), &rows)?;
+    if let Some(p) = &summary {
+        write_summary(p, &rows, a.force)?;
     }
     let failed = rows.iter().filter(|r| r.status == "failed").count();
     for r in rows.iter().filter(|r| r.status == "failed") {
@@ -262,23 +279,19 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-/// `summary.csv`: run, status, output, warnings, reason — written atomically.
-fn write_summary(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
-    let tmp = path.with_extension("csv.tmp");
-    let mut f = std::fs::File::create(&tmp).with_context(|| format!("{}: cannot write", tmp.display()))?;
-    writeln!(f, "run,status,output,warnings,reason")?;
+/// `summary.csv`: run, status, output, warnings, reason — one [`seastate::output::OutputFile`].
+fn write_summary(path: &Path, rows: &[Row], force: bool) -> anyhow::Result<()> {
+    let mut text = String::from("run,status,output,warnings,reason\n");
     for r in rows {
-        writeln!(
-            f,
-            "{},{},{},{},{}",
+        text.push_str(&format!(
+            "{},{},{},{},{}\n",
             csv_field(&r.run),
             csv_field(r.status),
             csv_field(&r.output),
             csv_field(&r.warnings.join("; ")),
             csv_field(&r.reason)
-        )?;
+        ));
     }
-    f.sync_all()?;
-    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
+    seastate::output::write_file(path, text.as_bytes(), force)?;
     Ok(())
 }

@@ -112,6 +112,9 @@ struct StatsArgs {
     /// Write no histograms.
     #[arg(long)]
     no_png: bool,
+    /// Replace existing histograms.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -389,10 +392,16 @@ fn run_stats(a: &StatsArgs) -> anyhow::Result<ExitCode> {
             .input
             .file_stem()
             .map_or("dataset".to_string(), |s| s.to_string_lossy().into_owned());
-        for (name, chart) in charts(&t.report, &t.rows) {
-            let path = dir.join(format!("{stem}-{name}.png"));
-            std::fs::write(&path, chart.draw().png())
-                .with_context(|| format!("{}: cannot write", path.display()))?;
+        let plots: Vec<_> = charts(&t.report, &t.rows)
+            .into_iter()
+            .map(|(name, chart)| (dir.join(format!("{stem}-{name}.png")), chart))
+            .collect();
+        // All refused before any is written, so a second run does not leave a mixed set.
+        for (path, _) in &plots {
+            seastate::output::check_target(path, a.force)?;
+        }
+        for (path, chart) in plots {
+            seastate::output::write_file(&path, &chart.draw().png(), a.force)?;
             println!("histogram {}", path.display());
         }
     }

@@ -137,17 +137,17 @@ fn write_report(
     if let (Some(b), serde_json::Value::Object(e)) = (body.as_object_mut(), extra) {
         b.extend(e);
     }
-    let tmp = json.with_extension("json.tmp");
-    std::fs::write(&tmp, serde_json::to_vec_pretty(&body)?)
-        .with_context(|| format!("{}: cannot write", tmp.display()))?;
-    std::fs::rename(&tmp, &json).with_context(|| format!("{}: cannot write", json.display()))?;
-    if let Some(sec) = &r.overall.sector {
-        for (name, png) in seastate::evaluate::plots::all(pairs, &sec.confusion) {
-            let p = a.output.join(name);
-            let tmp = p.with_extension("png.tmp");
-            std::fs::write(&tmp, png).with_context(|| format!("{}: cannot write", tmp.display()))?;
-            std::fs::rename(&tmp, &p).with_context(|| format!("{}: cannot write", p.display()))?;
-        }
+    let plots = r.overall.sector.as_ref().map_or_else(Vec::new, |sec| {
+        seastate::evaluate::plots::all(pairs, &sec.confusion)
+    });
+    // Everything refused before anything is written, so a report is never half replaced.
+    seastate::output::check_target(&json, a.force)?;
+    for (name, _) in &plots {
+        seastate::output::check_target(&a.output.join(name), a.force)?;
+    }
+    seastate::output::write_file(&json, &serde_json::to_vec_pretty(&body)?, a.force)?;
+    for (name, png) in plots {
+        seastate::output::write_file(&a.output.join(name), &png, a.force)?;
     }
     println!("{} pairs ({what}): {}", pairs.len(), summary_line(&r.overall));
     for (state, s) in &r.by_sea_state {

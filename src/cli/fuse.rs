@@ -1,7 +1,5 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 use anyhow::{bail, Context};
 use seastate::fuse::filter::BiasRemoval;
@@ -77,44 +75,6 @@ fn parse_attitude(s: &str) -> anyhow::Result<AttitudeSource> {
     })
 }
 
-/// Where each input goes.
-fn targets(args: &Args) -> anyhow::Result<Vec<(PathBuf, PathBuf)>> {
-    let single_file = args.inputs.len() == 1 && args.output.extension().is_some_and(|e| e == "mcap");
-    if single_file {
-        return Ok(vec![(args.inputs[0].clone(), args.output.clone())]);
-    }
-    if args.output.exists() && !args.output.is_dir() {
-        bail!(
-            "{}: several inputs need an output folder, not a file",
-            args.output.display()
-        );
-    }
-    std::fs::create_dir_all(&args.output)
-        .with_context(|| format!("{}: cannot create", args.output.display()))?;
-    let mut out = Vec::new();
-    for input in &args.inputs {
-        let name = input
-            .file_name()
-            .with_context(|| format!("{}: not a file name", input.display()))?;
-        let target = args.output.join(name);
-        if out.iter().any(|(_, t)| *t == target) {
-            bail!(
-                "{}: two inputs share this file name; fuse them into different folders",
-                name.to_string_lossy()
-            );
-        }
-        out.push((input.clone(), target));
-    }
-    Ok(out)
-}
-
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    }
-}
-
 /// Fuses every input on all cores; a bad file is reported and the rest go on.
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let rig = match &args.rig {
@@ -152,47 +112,31 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         rig,
         writer: WriterOptions::stage("fuse").force(args.force),
     };
-    let work = targets(args)?;
-    for (i, o) in &work {
-        if same_file(i, o) {
-            bail!(
-                "{}: the output would replace the input; choose another output",
-                o.display()
-            );
-        }
-    }
+    let work = super::targets(&args.inputs, &args.output)?;
     let jobs = super::jobs(args.jobs, work.len());
     let bar = super::progress(work.len() as u64, "fuse");
     if work.len() < 2 {
         bar.finish_and_clear();
     }
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<FuseSummary, String>>>> = Mutex::new(vec![None; work.len()]);
-    std::thread::scope(|scope| {
-        for _ in 0..jobs {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some((input, output)) = work.get(k) else { break };
-                let r =
-                    seastate::batch::isolated(|| fuse_file(input, output, &opts).map_err(|e| format!("{e}")))
-                        .unwrap_or_else(|p| Err(format!("{}: internal error: {p}", input.display())));
-                if let Ok(s) = &r {
-                    bar.suspend(|| report(input, s));
-                }
-                results.lock().expect("no poisoned lock")[k] = Some(r);
-                bar.inc(1);
-            });
-        }
-    });
+    let results = seastate::batch::for_each(
+        work.len(),
+        jobs,
+        |k| {
+            let (input, output) = &work[k];
+            let r = fuse_file(input, output, &opts).map_err(|e| format!("{e}"));
+            if let Ok(s) = &r {
+                bar.suspend(|| report(input, s));
+            }
+            bar.inc(1);
+            r
+        },
+        |k, p| {
+            bar.inc(1);
+            Err(format!("{}: internal error: {p}", work[k].0.display()))
+        },
+    );
     bar.finish_and_clear();
-    let results = results.into_inner().expect("no poisoned lock");
-    let failed: Vec<String> = results
-        .into_iter()
-        .filter_map(|r| match r {
-            Some(Err(e)) => Some(e),
-            _ => None,
-        })
-        .collect();
+    let failed: Vec<String> = results.into_iter().filter_map(Result::err).collect();
     Ok(super::batch_exit(&failed, work.len(), "files"))
 }
 

@@ -11,7 +11,10 @@ mod inspect;
 mod model;
 mod simulate;
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+use anyhow::Context as _;
 
 use clap::{Parser, Subcommand};
 
@@ -86,6 +89,38 @@ pub fn jobs(requested: Option<usize>, work: usize) -> usize {
         .clamp(1, work.max(1))
 }
 
+/// Where each input of a recording-to-recording stage goes: `output` itself for one input and
+/// a `.mcap` output, else `output/<input's file name>` (the folder is created). Refused before
+/// any work: an output that would replace an input, and two inputs with one file name
+/// ([`seastate::output::check_targets`]).
+pub fn targets(inputs: &[PathBuf], output: &Path) -> anyhow::Result<Vec<(PathBuf, PathBuf)>> {
+    let work = if inputs.len() == 1 && output.extension().is_some_and(|e| e == "mcap") {
+        vec![(inputs[0].clone(), output.to_path_buf())]
+    } else {
+        if output.exists() && !output.is_dir() {
+            anyhow::bail!(
+                "{}: several inputs need an output folder, not a file",
+                output.display()
+            );
+        }
+        std::fs::create_dir_all(output).with_context(|| format!("{}: cannot create", output.display()))?;
+        inputs
+            .iter()
+            .map(|i| {
+                let name = i
+                    .file_name()
+                    .with_context(|| format!("{}: not a file name", i.display()))?;
+                Ok((i.clone(), output.join(name)))
+            })
+            .collect::<anyhow::Result<_>>()?
+    };
+    seastate::output::check_targets(
+        work.iter().map(|(i, _)| i.as_path()),
+        work.iter().map(|(i, o)| (o.as_path(), i.as_path())),
+    )?;
+    Ok(work)
+}
+
 /// Prints each failure and the batch count; exit code 1 when anything failed.
 pub fn batch_exit(failed: &[String], total: usize, what: &str) -> std::process::ExitCode {
     for e in failed {
@@ -113,33 +148,24 @@ pub fn with_models<T: Send>(
     panicked: impl Fn(usize, String) -> T + Sync,
     load_failed: impl Fn(&seastate::annotate::AnnotateError) + Sync,
 ) -> Vec<Option<T>> {
-    use std::sync::atomic::{AtomicUsize, Ordering};
-    use std::sync::Mutex;
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<T>>> = Mutex::new((0..n).map(|_| None).collect());
-    let spare = Mutex::new(Some(first));
-    std::thread::scope(|scope| {
-        for _ in 0..jobs {
-            scope.spawn(|| {
-                let taken = spare.lock().expect("no poisoned lock").take();
-                let mut model = match taken.map_or_else(
-                    || seastate::annotate::onnx::OnnxModel::from_bytes(bytes, name, 1),
-                    Ok,
-                ) {
-                    Ok(m) => m,
-                    Err(e) => return load_failed(&e),
-                };
-                loop {
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    if k >= n {
-                        break;
-                    }
-                    let r =
-                        seastate::batch::isolated(|| work(&mut model, k)).unwrap_or_else(|p| panicked(k, p));
-                    results.lock().expect("no poisoned lock")[k] = Some(r);
+    let spare = std::sync::Mutex::new(Some(first));
+    seastate::batch::pool(
+        n,
+        jobs,
+        || {
+            let taken = spare.lock().unwrap_or_else(|p| p.into_inner()).take();
+            match taken.map_or_else(
+                || seastate::annotate::onnx::OnnxModel::from_bytes(bytes, name, 1),
+                Ok,
+            ) {
+                Ok(m) => Some(m),
+                Err(e) => {
+                    load_failed(&e);
+                    None
                 }
-            });
-        }
-    });
-    results.into_inner().expect("no poisoned lock")
+            }
+        },
+        work,
+        panicked,
+    )
 }

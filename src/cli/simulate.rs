@@ -6,7 +6,7 @@ use seastate::recording::WriterOptions;
 use seastate::simulate::campaign::{CampaignSpec, ManifestRow, Shard, PRESETS};
 use seastate::simulate::case::{CaseConfig, DpCase, Record, SeaConfig, VesselModel};
 use seastate::simulate::imu::{ImuNoise, Rig};
-use seastate::simulate::output::simulate_to_file;
+use seastate::simulate::output::{recorded_summary, simulate_to_file};
 use seastate::simulate::vessel::Vessel;
 use seastate::simulate::waves::{Realisation, Spectrum};
 
@@ -305,19 +305,20 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
     };
     if manifest.exists() && !a.force {
         bail!(
-            "{}: already exists (use --force to overwrite)",
+            "{}: already exists: the campaign is complete (use --force to run it again)",
             manifest.display()
+        );
+    }
+    for stale in seastate::output::remove_stale_temps(dir) {
+        eprintln!(
+            "seastate: removed {}, left by a run that was stopped",
+            stale.display()
         );
     }
     let indices: Vec<usize> = (0..spec.len()).filter(|&i| shard.holds(i)).collect();
     let model = load_vessel(a.vessel.as_ref())?;
-    let jobs = a
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
+    let jobs = super::jobs(a.jobs, indices.len());
     let bar = super::progress(indices.len() as u64, "simulate");
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let rows = std::sync::Mutex::new(Vec::with_capacity(indices.len()));
     // Case files are renamed into place unflushed (24 000 fsyncs cost a fifth of a campaign);
     // the manifest, written and flushed last, is the record of what completed. zstd level 1:
     // on these JSON chunks it is both faster than the default 3 and a few % smaller; chunks of
@@ -329,48 +330,41 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
         chunk_size: 512 << 10,
         ..WriterOptions::stage("simulate").force(a.force)
     };
-    std::thread::scope(|scope| {
-        for _ in 0..jobs {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                let Some(&index) = indices.get(k) else { break };
-                let row = match spec.case(index) {
-                    Err(e) => ManifestRow::failed(index, "", "", 0, &e.to_string()),
-                    Ok(case) => {
-                        let file = format!("{}.mcap", case.id);
-                        match simulate_to_file(&model, &case, &dir.join(&file), &options) {
-                            Ok(summary) => ManifestRow::ok(index, &file, &case, &summary),
-                            Err(e) => {
-                                bar.suspend(|| eprintln!("seastate: error: case {}: {e}", case.id));
-                                ManifestRow::failed(index, &file, &case.id, case.seed, &e.to_string())
-                            }
-                        }
-                    }
-                };
-                rows.lock().expect("no panics while holding the lock").push(row);
-                bar.inc(1);
-            });
-        }
-    });
+    let kept = std::sync::atomic::AtomicUsize::new(0);
+    let rows = seastate::batch::for_each(
+        indices.len(),
+        jobs,
+        |k| {
+            let row = campaign_case(&spec, indices[k], dir, &model, &options, &kept, &bar);
+            bar.inc(1);
+            row
+        },
+        |k, p| {
+            bar.inc(1);
+            ManifestRow::failed(
+                indices[k],
+                "",
+                "",
+                0,
+                &format!("case {}: internal error: {p}", indices[k]),
+            )
+        },
+    );
     bar.finish_and_clear();
-    let mut rows = rows.into_inner().expect("workers finished");
-    rows.sort_by_key(|r| r.index);
     let mut text = String::from(ManifestRow::HEADER);
     text.push('\n');
     for r in &rows {
         text.push_str(&r.to_csv());
         text.push('\n');
     }
-    let tmp = manifest.with_extension("csv.tmp");
-    {
-        use std::io::Write as _;
-        let mut f =
-            std::fs::File::create(&tmp).with_context(|| format!("{}: cannot write", tmp.display()))?;
-        f.write_all(text.as_bytes())
-            .and_then(|_| f.sync_all())
-            .with_context(|| format!("{}: cannot write", tmp.display()))?;
+    seastate::output::write_file(&manifest, text.as_bytes(), a.force)?;
+    let kept = kept.into_inner();
+    if kept > 0 {
+        eprintln!(
+            "{}: {kept} cases were already complete and are kept (use --force to simulate them again)",
+            dir.display()
+        );
     }
-    std::fs::rename(&tmp, &manifest).with_context(|| format!("{}: cannot write", manifest.display()))?;
     let failed = rows.iter().filter(|r| r.status != "ok").count();
     eprintln!(
         "{}: {} cases, {} failed; manifest {}",
@@ -384,4 +378,46 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// One case of a campaign: kept when its file is already there, whole and of this case (a run
+/// that was stopped and is resumed), else simulated.
+fn campaign_case(
+    spec: &CampaignSpec,
+    index: usize,
+    dir: &std::path::Path,
+    model: &VesselModel,
+    options: &WriterOptions,
+    kept: &std::sync::atomic::AtomicUsize,
+    bar: &indicatif::ProgressBar,
+) -> ManifestRow {
+    let case = match spec.case(index) {
+        Ok(c) => c,
+        Err(e) => return ManifestRow::failed(index, "", "", 0, &e.to_string()),
+    };
+    let file = format!("{}.mcap", case.id);
+    let path = dir.join(&file);
+    if path.exists() && !options.force {
+        return match recorded_summary(&path, &case) {
+            Ok(summary) => {
+                kept.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                ManifestRow::ok(index, &file, &case, &summary)
+            }
+            Err(why) => {
+                let e = format!(
+                    "{}: already exists and {why}; not replaced (use --force)",
+                    path.display()
+                );
+                bar.suspend(|| eprintln!("seastate: error: case {}: {e}", case.id));
+                ManifestRow::failed(index, &file, &case.id, case.seed, &e)
+            }
+        };
+    }
+    match simulate_to_file(model, &case, &path, options) {
+        Ok(summary) => ManifestRow::ok(index, &file, &case, &summary),
+        Err(e) => {
+            bar.suspend(|| eprintln!("seastate: error: case {}: {e}", case.id));
+            ManifestRow::failed(index, &file, &case.id, case.seed, &e.to_string())
+        }
+    }
 }

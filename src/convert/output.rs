@@ -27,6 +27,8 @@ pub enum ConvertRunError {
     Read(#[from] ConvertError),
     #[error(transparent)]
     Recording(#[from] RecordingError),
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
 }
 
 /// The kind of an IMU log, from its name and first bytes.
@@ -350,6 +352,12 @@ fn write_run(
     poses: &[PoseInFrame],
 ) -> std::result::Result<PathBuf, RecordingError> {
     let mut w = RecordingWriter::create(output, writer)?;
+    // What describes the run goes first, so a file cut short keeps it.
+    if !rig.imus.is_empty() {
+        w.attach_json("rig.json", 0, &rig.fuse_rig())?;
+    }
+    w.attach_json("lab-rig.json", 0, rig_file)?;
+    w.attach_json("run.json", 0, report)?;
     let label_ch = w.channel::<SeaState>("/sea_state/truth")?;
     let imu_ch = imus
         .iter()
@@ -399,11 +407,6 @@ fn write_run(
             Item::Pose(p) => w.write(pose_ch.expect("declared"), t, p)?,
         }
     }
-    if !rig.imus.is_empty() {
-        w.attach_json("rig.json", 0, &rig.fuse_rig())?;
-    }
-    w.attach_json("lab-rig.json", 0, rig_file)?;
-    w.attach_json("run.json", 0, report)?;
     w.finish()
 }
 
@@ -430,7 +433,7 @@ impl std::str::FromStr for ExportFormat {
 }
 
 /// Writes a recording's IMUs (veristand, tdms, csv) or pose (qtm) as the lab would have logged
-/// them with `rig`, atomically (temporary file, then rename).
+/// them with `rig`, as one [`crate::output::OutputFile`]; an output that is the input is refused.
 pub fn export_recording(
     input: &Path,
     rig: &LabRig,
@@ -439,6 +442,8 @@ pub fn export_recording(
     force: bool,
 ) -> std::result::Result<usize, ConvertRunError> {
     use super::export::{csv_text, qtm_text, raw_imu_columns, tdms_bytes, veristand_text, BasinPose};
+    crate::output::check_targets([input], [(output, input)])?;
+    crate::output::check_target(output, force)?;
     let rec = crate::recording::Recording::open(input)?;
     let fail = |problem: String| ConvertError::Format {
         path: input.to_path_buf(),
@@ -496,34 +501,6 @@ pub fn export_recording(
         };
         (bytes, raw.t_ns.len())
     };
-    write_atomically(output, &bytes, force)?;
+    crate::output::write_file(output, &bytes, force)?;
     Ok(rows)
-}
-
-fn write_atomically(path: &Path, bytes: &[u8], force: bool) -> std::result::Result<(), RecordingError> {
-    use std::io::Write as _;
-    if path.exists() && !force {
-        return Err(RecordingError::Exists {
-            path: path.to_path_buf(),
-        });
-    }
-    let write = |p: &Path| -> std::io::Result<()> {
-        let mut f = std::fs::File::create(p)?;
-        f.write_all(bytes)?;
-        f.sync_all()
-    };
-    let tmp = path.with_file_name(format!(
-        ".{}.tmp",
-        path.file_name()
-            .map_or_else(|| "export".into(), |n| n.to_string_lossy().into_owned())
-    ));
-    write(&tmp)
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|source| {
-            let _ = std::fs::remove_file(&tmp);
-            RecordingError::Write {
-                path: path.to_path_buf(),
-                source,
-            }
-        })
 }

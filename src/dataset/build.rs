@@ -4,8 +4,6 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 use serde::Serialize;
 
@@ -23,9 +21,10 @@ use super::{
     count, order_and_number, Counts, DatasetError, Skip, Split, SplitFractions, Window, FORMAT_VERSION,
 };
 
-/// Runs `work` on every input on `jobs` threads, one file at a time each; `done` is called as
-/// each finishes (from its worker). An input whose work panics gets `panicked(input, message)`
-/// as its result and the others go on. Results come back in input order.
+/// Runs `work` on every input on the tool's worker pool ([`crate::batch::for_each`]); `done` is
+/// called as each finishes (from its worker). An input whose work panics gets
+/// `panicked(input, message)` as its result and the others go on. Results come back in input
+/// order.
 pub fn for_each_file<R: Send>(
     inputs: &[PathBuf],
     jobs: usize,
@@ -33,25 +32,20 @@ pub fn for_each_file<R: Send>(
     panicked: impl Fn(&Path, String) -> R + Sync,
     done: impl Fn(&Path, &R) + Sync,
 ) -> Vec<R> {
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<R>>> = Mutex::new((0..inputs.len()).map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.clamp(1, inputs.len().max(1)) {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some(path) = inputs.get(k) else { break };
-                let r = crate::batch::isolated(|| work(path)).unwrap_or_else(|p| panicked(path, p));
-                done(path, &r);
-                results.lock().expect("no panics while holding the lock")[k] = Some(r);
-            });
-        }
-    });
-    results
-        .into_inner()
-        .expect("workers finished")
-        .into_iter()
-        .map(|r| r.expect("every input was worked on"))
-        .collect()
+    crate::batch::for_each(
+        inputs.len(),
+        jobs,
+        |k| {
+            let r = work(&inputs[k]);
+            done(&inputs[k], &r);
+            r
+        },
+        |k, p| {
+            let r = panicked(&inputs[k], p);
+            done(&inputs[k], &r);
+            r
+        },
+    )
 }
 
 /// What became of one input.
@@ -387,7 +381,7 @@ pub fn build_dataset(
     opts: &BuildOptions,
     on_file: &(dyn Fn(&FileOutcome) + Sync),
 ) -> Result<BuildSummary, DatasetError> {
-    super::table::prepare_output(output, opts.force)?;
+    crate::output::check_target(output, opts.force)?;
     let results = for_each_file(
         inputs,
         opts.jobs,
@@ -490,7 +484,7 @@ pub fn curate(
     opts: &CurateOptions,
     on_file: &(dyn Fn(&FileOutcome) + Sync),
 ) -> Result<BuildSummary, DatasetError> {
-    super::table::prepare_output(output, opts.build.force)?;
+    crate::output::check_target(output, opts.build.force)?;
     let results = for_each_file(
         inputs,
         opts.build.jobs,
@@ -541,6 +535,7 @@ pub fn curate(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::Mutex;
 
     #[test]
     fn a_panicking_input_is_that_input_s_result_and_the_others_go_on() {

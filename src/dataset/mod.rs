@@ -376,8 +376,8 @@ pub enum DatasetError {
     Recording(#[from] crate::recording::RecordingError),
     #[error("{}: {detail}", path.display())]
     Table { path: PathBuf, detail: String },
-    #[error("{}: already exists (use --force to overwrite)", path.display())]
-    Exists { path: PathBuf },
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
     #[error("{0}")]
     Options(String),
     #[error("no windows left to write: {0}")]

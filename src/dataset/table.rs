@@ -3,13 +3,14 @@
 //! the key-value metadata key [`METADATA_KEY`], and the table read back.
 
 use std::fs::File;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use polars::prelude::*;
 use polars_parquet::write::schema_to_metadata_key;
 use sha2::{Digest, Sha256};
 
 use super::{kind_name, DatasetError, Window, SECTORS};
+use crate::output::OutputFile;
 
 /// Parquet key-value metadata key of the dataset's metadata JSON.
 pub const METADATA_KEY: &str = "seastate.dataset";
@@ -259,51 +260,6 @@ fn plain_arrow_schema(schema: &Schema) -> ArrowSchema {
         .collect()
 }
 
-/// A file written beside its target and renamed into place when complete; removed if dropped
-/// before that.
-struct Pending {
-    tmp: PathBuf,
-    done: bool,
-}
-
-impl Drop for Pending {
-    fn drop(&mut self) {
-        if !self.done {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
-    }
-}
-
-/// Where a new file at `target` is written first; refuses an existing target without `force`.
-pub(crate) fn prepare_output(target: &Path, force: bool) -> Result<PathBuf, DatasetError> {
-    if target.is_dir() {
-        return Err(DatasetError::table(
-            target,
-            "is a folder; give a file name for the table",
-        ));
-    }
-    if target.exists() && !force {
-        return Err(DatasetError::Exists {
-            path: target.to_path_buf(),
-        });
-    }
-    let dir = match target.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    if !dir.is_dir() {
-        return Err(DatasetError::table(
-            target,
-            format!("output folder {} does not exist", dir.display()),
-        ));
-    }
-    let name = target
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    Ok(dir.join(format!(".{name}.{}.tmp", std::process::id())))
-}
-
 /// Writes `windows` (all of one channel layout) with `metadata` (JSON) to `target`, atomically.
 pub fn write_table(
     target: &Path,
@@ -312,19 +268,15 @@ pub fn write_table(
     metadata: &str,
     force: bool,
 ) -> Result<u64, DatasetError> {
-    let mut pending = Pending {
-        tmp: prepare_output(target, force)?,
-        done: false,
-    };
     let fail = |e: &dyn std::fmt::Display| DatasetError::table(target, format!("cannot write: {e}"));
-    let file = File::create(&pending.tmp).map_err(|e| fail(&e))?;
+    let mut file = OutputFile::create(target, force)?;
     let estimates = windows.iter().any(|w| w.estimate.is_some());
     let schema = frame(&windows[..windows.len().min(1)], channels, estimates)
         .map_err(|e| fail(&e))?
         .schema()
         .as_ref()
         .clone();
-    let mut writer = ParquetWriter::new(file)
+    let mut writer = ParquetWriter::new(&mut file)
         .with_compression(ParquetCompression::Zstd(None))
         .with_key_value_metadata(Some(KeyValueMetadata::Static(vec![
             schema_to_metadata_key(&plain_arrow_schema(&schema)),
@@ -341,8 +293,7 @@ pub fn write_table(
     }
     let size = writer.finish().map_err(|e| fail(&e))?;
     drop(writer);
-    std::fs::rename(&pending.tmp, target).map_err(|e| fail(&e))?;
-    pending.done = true;
+    file.finish()?;
     Ok(size)
 }
 

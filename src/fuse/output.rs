@@ -163,6 +163,14 @@ pub fn read_pose(rec: &Recording) -> Result<Option<PoseTrack>, FuseFileError> {
     Ok(Some(track))
 }
 
+/// The input's recovery warning (a truncated file read up to its cut), without the file name
+/// the report's reader already has.
+fn recovery_note(rec: &Recording) -> Option<String> {
+    let w = rec.recovery_warning()?;
+    let prefix = format!("{}: ", rec.path().display());
+    Some(w.strip_prefix(&prefix).map_or_else(|| w.clone(), str::to_string))
+}
+
 /// Options of [`fuse_file`].
 #[derive(Debug, Clone, Default)]
 pub struct FuseFileOptions {
@@ -195,10 +203,12 @@ pub fn fuse_file(input: &Path, output: &Path, opts: &FuseFileOptions) -> Result<
     }
     let series = read_imu_series(&rec, &rig)?;
     let pose = read_pose(&rec)?;
-    let fused = fuse_offline(&series, &mounting, pose.as_ref(), &cfg).map_err(fail)?;
+    let mut fused = fuse_offline(&series, &mounting, pose.as_ref(), &cfg).map_err(fail)?;
+    fused.report.warnings.extend(recovery_note(&rec));
     drop(series);
     let mut w = RecordingWriter::create(output, &opts.writer)?;
     let ch = OutputChannels::declare(&mut w)?;
+    w.attach_json("fusion.json", 0, &fused.report)?;
     let mut next = 0usize;
     let method = fused.report.method;
     copy_recording_with(&rec, &mut w, &[CO_ACCELERATION, CO_FUSION], |w, m| {
@@ -209,7 +219,6 @@ pub fn fuse_file(input: &Path, output: &Path, opts: &FuseFileOptions) -> Result<
         }
         Ok(())
     })?;
-    w.attach_json("fusion.json", 0, &fused.report)?;
     let path = w.finish()?;
     Ok(FuseSummary {
         output: path,
@@ -434,6 +443,7 @@ fn fuse_file_causal(
             st.dropped_out_of_order
         ));
     }
+    report.warnings.extend(recovery_note(rec));
     if st.non_finite > 0 {
         report.warnings.push(format!(
             "{} IMU samples with NaN or infinite values: the previous sample was held",

@@ -55,15 +55,6 @@ pub fn copy_recording_with(
         handles.insert(ch.id, h);
         report.channels += 1;
     }
-    for m in input.messages(&Selection::all())? {
-        let m = m?;
-        before(output, Some(&m))?;
-        if let Some(&h) = handles.get(&m.channel.id) {
-            output.write_raw(h, m.sequence, m.log_time, m.publish_time, &m.data)?;
-            report.messages += 1;
-        }
-    }
-    before(output, None)?;
     for info in input.attachment_infos() {
         let data = input.attachment_data(info)?;
         output.attach(
@@ -81,5 +72,16 @@ pub fn copy_recording_with(
         output.write_metadata(name, map)?;
         report.metadata += 1;
     }
+    // Attachments and metadata describe the recording: they go first, so a copy cut short
+    // keeps them.
+    for m in input.messages(&Selection::all())? {
+        let m = m?;
+        before(output, Some(&m))?;
+        if let Some(&h) = handles.get(&m.channel.id) {
+            output.write_raw(h, m.sequence, m.log_time, m.publish_time, &m.data)?;
+            report.messages += 1;
+        }
+    }
+    before(output, None)?;
     Ok(report)
 }

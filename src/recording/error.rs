@@ -62,12 +62,9 @@ pub enum RecordingError {
         log_time: u64,
         detail: String,
     },
-    #[error("{}: already exists (use --force to overwrite)", path.display())]
-    Exists { path: PathBuf },
-    #[error("{}: output folder {} does not exist", path.display(), dir.display())]
-    NoOutputDir { path: PathBuf, dir: PathBuf },
-    #[error("{}: cannot write: {source}", path.display())]
-    Write { path: PathBuf, source: std::io::Error },
+    /// Creating, writing or renaming the output file ([`crate::output`]).
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
     #[error("{}: MCAP writer: {source}", path.display())]
     Mcap { path: PathBuf, source: mcap::McapError },
     #[error("{}: {detail}", path.display())]

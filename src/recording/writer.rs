@@ -2,7 +2,6 @@
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
@@ -12,6 +11,7 @@ use serde::Serialize;
 use super::error::{RecordingError, Result};
 use super::JSON_MEDIA_TYPE;
 use crate::messages::MessageType;
+use crate::output::{OutputError, OutputFile};
 use crate::schema::{self, MESSAGE_ENCODING, SCHEMA_ENCODING};
 
 /// Name of the metadata record every stage writes (tool version, command line, stage).
@@ -80,14 +80,12 @@ pub struct ChannelHandle {
 /// [`finish`]: RecordingWriter::finish
 pub struct RecordingWriter {
     target: PathBuf,
-    tmp: PathBuf,
-    inner: Option<mcap::Writer<BufWriter<File>>>,
+    inner: Option<mcap::Writer<BufWriter<OutputFile>>>,
     /// Next sequence number of each channel, by channel id (ids are small and dense).
     sequences: Vec<u32>,
     /// The encoding of the message being written, kept to reuse its allocation.
     scratch: Vec<u8>,
     validate: bool,
-    sync: bool,
     tool_metadata: BTreeMap<String, String>,
 }
 
@@ -116,43 +114,11 @@ fn quote_command(args: &[String]) -> String {
         .join(" ")
 }
 
-fn temporary_path(target: &Path) -> PathBuf {
-    let name = target
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    target.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
-}
-
 impl RecordingWriter {
-    /// Creates the temporary file beside `path` and writes the header.
+    /// Creates the temporary file beside `path` ([`OutputFile`]) and writes the header.
     pub fn create(path: impl AsRef<Path>, options: &WriterOptions) -> Result<Self> {
         let target = path.as_ref().to_path_buf();
-        let dir = match target.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        if !dir.is_dir() {
-            return Err(RecordingError::NoOutputDir { path: target, dir });
-        }
-        if target.file_name().is_none() || target.is_dir() {
-            return Err(RecordingError::Invalid {
-                path: target,
-                detail: "output must be a file path, not a folder".into(),
-            });
-        }
-        if target.exists() && !options.force {
-            return Err(RecordingError::Exists { path: target });
-        }
-        let tmp = temporary_path(&target);
-        let file = File::create(&tmp).map_err(|source| RecordingError::Write {
-            path: target.clone(),
-            source,
-        })?;
-        let mcap_err = |source| RecordingError::Mcap {
-            path: target.clone(),
-            source,
-        };
+        let file = OutputFile::create(&target, options.force)?.sync(options.sync);
         let inner = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .profile("")
@@ -170,15 +136,13 @@ impl RecordingWriter {
         }
         let mut writer = Self {
             target: target.clone(),
-            tmp,
             inner: None,
             sequences: Vec::new(),
             scratch: Vec::new(),
             validate: options.validate,
-            sync: options.sync,
             tool_metadata,
         };
-        writer.inner = Some(inner.map_err(mcap_err)?);
+        writer.inner = Some(inner.map_err(|e| mcap_error(&target, e))?);
         Ok(writer)
     }
 
@@ -187,15 +151,12 @@ impl RecordingWriter {
         &self.target
     }
 
-    fn mcap(&mut self) -> &mut mcap::Writer<BufWriter<File>> {
+    fn mcap(&mut self) -> &mut mcap::Writer<BufWriter<OutputFile>> {
         self.inner.as_mut().expect("writer used after finish")
     }
 
     fn mcap_err(&self, source: mcap::McapError) -> RecordingError {
-        RecordingError::Mcap {
-            path: self.target.clone(),
-            source,
-        }
+        mcap_error(&self.target, source)
     }
 
     /// Registers `topic` with the embedded schema of `T`.
@@ -351,31 +312,31 @@ impl RecordingWriter {
         let mut inner = self.inner.take().expect("finish called once");
         inner.finish().map_err(|e| self.mcap_err(e))?;
         let buf = inner.into_inner();
-        let file = buf.into_inner().map_err(|e| RecordingError::Write {
-            path: self.target.clone(),
-            source: e.into_error(),
-        })?;
-        if self.sync {
-            file.sync_all().map_err(|source| RecordingError::Write {
-                path: self.target.clone(),
-                source,
-            })?;
-        }
-        drop(file);
-        std::fs::rename(&self.tmp, &self.target).map_err(|source| RecordingError::Write {
-            path: self.target.clone(),
+        let file = buf
+            .into_inner()
+            .map_err(|e| OutputError::write(&self.target, e.into_error()))?;
+        Ok(file.finish()?)
+    }
+}
+
+/// An error of the `mcap` writer; an I/O error underneath (a full disk) is reported as the
+/// write error it is.
+fn mcap_error(path: &Path, source: mcap::McapError) -> RecordingError {
+    match source {
+        mcap::McapError::Io(e) => OutputError::write(path, e).into(),
+        source => RecordingError::Mcap {
+            path: path.to_path_buf(),
             source,
-        })?;
-        Ok(self.target.clone())
+        },
     }
 }
 
 impl Drop for RecordingWriter {
     fn drop(&mut self) {
+        // Not finished: the output is incomplete. The mcap writer's own drop would write a
+        // summary; the file is removed with the `OutputFile` it holds either way.
         if let Some(inner) = self.inner.take() {
-            // Not finished: the output is incomplete. Close it without a summary and remove it.
             drop(inner);
-            let _ = std::fs::remove_file(&self.tmp);
         }
     }
 }

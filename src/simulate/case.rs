@@ -224,6 +224,28 @@ pub struct CaseConfig {
     pub interpolation: RaoInterpolation,
 }
 
+impl CaseConfig {
+    /// Reads a case file's JSON. The error is serde_json's on one line: a key or name it quotes
+    /// from the file has its control characters escaped. It does not name the file.
+    pub fn from_json(text: &str) -> Result<Self, String> {
+        serde_json::from_str(text).map_err(|e| one_line(&e.to_string()))
+    }
+}
+
+/// `text` with its control characters escaped (a line break as `\n`), so that a message quoting
+/// what a file holds stays one line.
+pub(crate) fn one_line(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
 /// A case that cannot be run, with the field that is wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CaseError {
@@ -392,8 +414,8 @@ pub enum Emitted {
     Thrust(DpThrust),
 }
 
-/// What a run reports beside its messages.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// What a run reports beside its messages (the `summary.json` attachment).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CaseSummary {
     pub id: String,
     pub seed: u64,
@@ -417,7 +439,7 @@ pub struct CaseSummary {
 }
 
 /// What a perturbed vessel came out as.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VesselSummary {
     pub interpolation: RaoInterpolation,
     /// Uncoupled natural periods of heave, roll and pitch [s].

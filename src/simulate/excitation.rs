@@ -195,7 +195,7 @@ impl Component {
 }
 
 /// What fraction of the sea the vessel data cannot excite.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Coverage {
     /// Components whose frequency lies outside the vessel data's range.
     pub outside: usize,

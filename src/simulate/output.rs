@@ -58,45 +58,19 @@ struct Channels {
     thrust: ChannelHandle,
 }
 
-/// Simulates `case` and writes it to `path` (atomically; nothing is left behind on failure).
-pub fn simulate_to_file(
+/// The attachment written last, with what the run reports (the realised Hs and Tp, the DP
+/// errors, the vessel's natural periods, warnings): the case's [`CaseSummary`].
+pub const SUMMARY_ATTACHMENT: &str = "summary.json";
+
+/// `vessel.json`, `rig.json` (the nominal rig) and `case.json` (the configuration and the sea's
+/// components), written before any message.
+fn attach_description(
+    w: &mut RecordingWriter,
     model: &VesselModel,
     case: &CaseConfig,
-    path: &Path,
-    options: &WriterOptions,
-) -> Result<CaseSummary, SimulateError> {
-    // Check the sea before creating anything.
-    let (sea, ..) = build_sea(case)?;
-    let mut w = RecordingWriter::create(path, options)?;
-    let rig = case.rig.clone().unwrap_or_else(Rig::thesis_table_10);
-    let ch = Channels {
-        label: w.channel::<SeaState>("/sea_state/truth")?,
-        imus: rig
-            .imus
-            .iter()
-            .map(|i| w.channel::<Imu>(&format!("/imu/{}", i.id)))
-            .collect::<Result<_, _>>()?,
-        pose: w.channel::<PoseInFrame>("/vessel/pose")?,
-        measurement: w.channel::<PoseInFrame>("/dp/measurement")?,
-        motion: w.channel::<VesselMotion>("/truth/motion")?,
-        acc: w.channel::<BodyAcceleration>("/truth/co_acceleration")?,
-        wave: w.channel::<WaveElevation>("/truth/wave_elevation")?,
-        guidance: w.channel::<DpGuidance>("/dp/guidance")?,
-        observer: w.channel::<DpObserver>("/dp/observer")?,
-        thrust: w.channel::<DpThrust>("/dp/thrust")?,
-    };
-    let summary = run_case(model, case, |t, m| match m {
-        Emitted::Label(x) => w.write(ch.label, t, &x),
-        Emitted::Imu(i, x) => w.write(ch.imus[i], t, &x),
-        Emitted::Pose(x) => w.write(ch.pose, t, &x),
-        Emitted::Measurement(x) => w.write(ch.measurement, t, &x),
-        Emitted::Motion(x) => w.write(ch.motion, t, &x),
-        Emitted::CoAcceleration(x) => w.write(ch.acc, t, &x),
-        Emitted::WaveElevation(x) => w.write(ch.wave, t, &x),
-        Emitted::Guidance(x) => w.write(ch.guidance, t, &x),
-        Emitted::Observer(x) => w.write(ch.observer, t, &x),
-        Emitted::Thrust(x) => w.write(ch.thrust, t, &x),
-    })??;
+    sea: &super::waves::Sea,
+    rig: &Rig,
+) -> Result<(), RecordingError> {
     let v = &model.vessel;
     let vessel = VesselAttachment {
         name: &v.name,
@@ -129,8 +103,76 @@ pub fn simulate_to_file(
     w.attach_json(
         "case.json",
         t0,
-        &serde_json::json!({ "config": case, "sea_components": sea.components, "sea_direction_ned_rad": sea.direction, "summary": summary }),
+        &serde_json::json!({ "config": case, "sea_components": sea.components, "sea_direction_ned_rad": sea.direction }),
     )?;
+    Ok(())
+}
+
+/// Simulates `case` and writes it to `path` (atomically; nothing is left behind on failure).
+pub fn simulate_to_file(
+    model: &VesselModel,
+    case: &CaseConfig,
+    path: &Path,
+    options: &WriterOptions,
+) -> Result<CaseSummary, SimulateError> {
+    // Check the sea before creating anything.
+    let (sea, ..) = build_sea(case)?;
+    let mut w = RecordingWriter::create(path, options)?;
+    let rig = case.rig.clone().unwrap_or_else(Rig::thesis_table_10);
+    // What describes the recording goes first, so a file cut short keeps it.
+    attach_description(&mut w, model, case, &sea, &rig)?;
+    let ch = Channels {
+        label: w.channel::<SeaState>("/sea_state/truth")?,
+        imus: rig
+            .imus
+            .iter()
+            .map(|i| w.channel::<Imu>(&format!("/imu/{}", i.id)))
+            .collect::<Result<_, _>>()?,
+        pose: w.channel::<PoseInFrame>("/vessel/pose")?,
+        measurement: w.channel::<PoseInFrame>("/dp/measurement")?,
+        motion: w.channel::<VesselMotion>("/truth/motion")?,
+        acc: w.channel::<BodyAcceleration>("/truth/co_acceleration")?,
+        wave: w.channel::<WaveElevation>("/truth/wave_elevation")?,
+        guidance: w.channel::<DpGuidance>("/dp/guidance")?,
+        observer: w.channel::<DpObserver>("/dp/observer")?,
+        thrust: w.channel::<DpThrust>("/dp/thrust")?,
+    };
+    let summary = run_case(model, case, |t, m| match m {
+        Emitted::Label(x) => w.write(ch.label, t, &x),
+        Emitted::Imu(i, x) => w.write(ch.imus[i], t, &x),
+        Emitted::Pose(x) => w.write(ch.pose, t, &x),
+        Emitted::Measurement(x) => w.write(ch.measurement, t, &x),
+        Emitted::Motion(x) => w.write(ch.motion, t, &x),
+        Emitted::CoAcceleration(x) => w.write(ch.acc, t, &x),
+        Emitted::WaveElevation(x) => w.write(ch.wave, t, &x),
+        Emitted::Guidance(x) => w.write(ch.guidance, t, &x),
+        Emitted::Observer(x) => w.write(ch.observer, t, &x),
+        Emitted::Thrust(x) => w.write(ch.thrust, t, &x),
+    })??;
+    w.attach_json(SUMMARY_ATTACHMENT, case.epoch_ns, &summary)?;
     w.finish()?;
     Ok(summary)
+}
+
+/// The summary of a case already written to `path`, when the file is whole and holds `case`
+/// (its `case.json` configuration is `case`, field by field); else why not. This is how a
+/// campaign that was stopped resumes: the files it finished are kept, not simulated again.
+pub fn recorded_summary(path: &Path, case: &CaseConfig) -> Result<CaseSummary, String> {
+    let rec = crate::recording::Recording::open(path).map_err(|e| e.to_string())?;
+    if let Some(w) = rec.recovery_warning() {
+        return Err(format!("is incomplete ({w})"));
+    }
+    let recorded = rec
+        .attachment_json("case.json")
+        .map_err(|e| e.to_string())?
+        .and_then(|c| c.get("config").cloned());
+    let wanted = serde_json::to_value(case).map_err(|e| e.to_string())?;
+    if recorded.as_ref() != Some(&wanted) {
+        return Err("holds another case".into());
+    }
+    let summary = rec
+        .attachment_json(SUMMARY_ATTACHMENT)
+        .map_err(|e| e.to_string())?
+        .ok_or_else(|| format!("has no {SUMMARY_ATTACHMENT}"))?;
+    serde_json::from_value(summary).map_err(|e| format!("{SUMMARY_ATTACHMENT}: {e}"))
 }

@@ -3,7 +3,8 @@
 #
 #  - Python: a virtualenv at ${SEASTATE_INTEROP_VENV:-<repo>/target/interop-venv}
 #    with tests/interop/requirements.txt installed (for check_mcap.py, npTDMS for
-#    dump_tdms.py / write_tdms.py, and pyarrow for read_dataset.py).
+#    dump_tdms.py / write_tdms.py, and pyarrow for read_dataset.py), with
+#    --require-hashes: every download must have one of the SHA-256 listed there.
 #    Skipped when its stamp file records the current requirements.txt hash.
 #  - Node: tests/interop/node_modules from package-lock.json (for check_mcap.mjs).
 #    Skipped when node_modules already matches the lock file.
@@ -37,27 +38,8 @@ for tool in python3 node npm; do
 done
 
 # --- Python virtualenv -------------------------------------------------------
-py_did="python: up to date"
-py_stamp="$VENV/.seastate-interop-stamp"
-py_want="requirements=$(hash_of "$REQS") python=$(python3 -c 'import sys; print("%d.%d" % sys.version_info[:2])')"
-if [[ ! -x "$VENV/bin/python" || ! -f "$py_stamp" || "$(cat "$py_stamp")" != "$py_want" ]]; then
-  # A virtualenv made by another Python version is rebuilt from scratch.
-  if [[ -x "$VENV/bin/python" && -f "$VENV/pyvenv.cfg" ]] \
-     && [[ "$("$VENV/bin/python" -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)" \
-           != "$(python3 -c 'import sys; print("%d.%d" % sys.version_info[:2])')" ]]; then
-    rm -rf "$VENV"
-  fi
-  if [[ ! -x "$VENV/bin/python" ]]; then
-    mkdir -p "$(dirname "$VENV")"
-    python3 -m venv "$VENV" >>"$LOG" 2>&1 || fail "python3 -m venv $VENV (is the python3-venv package installed?)"
-  fi
-  "$VENV/bin/python" -m pip install --disable-pip-version-check --no-input -q -r "$REQS" >>"$LOG" 2>&1 \
-    || fail "pip install -r $REQS"
-  "$VENV/bin/python" -c 'import mcap.reader, jsonschema, zstandard, lz4.frame, nptdms, pyarrow.parquet' >>"$LOG" 2>&1 \
-    || fail "installed Python packages do not import"
-  printf '%s' "$py_want" > "$py_stamp"
-  py_did="python: installed requirements into $VENV"
-fi
+py_did="python: $("$REPO/tools/verified-venv.sh" interop "$VENV" "$REQS" \
+  'import mcap.reader, jsonschema, zstandard, lz4.frame, nptdms, pyarrow.parquet')" || exit 1
 
 # --- Node modules ------------------------------------------------------------
 node_did="node: up to date"

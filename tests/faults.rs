@@ -1,0 +1,390 @@
+//! Faults as they happen to a person running the tool: a kill in the middle of a campaign,
+//! Ctrl-C and SIGTERM in a batch, a file-size limit, outputs that would replace an input or
+//! each other, a recording cut short. Nothing is lost, nothing half-written stays behind, and
+//! each failure is one line with a non-zero exit code.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{seastate, seastate_bin, stderr};
+use seastate::recording::Recording;
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Names in `dir` that are unfinished outputs (`.NAME....tmp`).
+fn temporaries(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .map(|entries| {
+            entries
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .filter(|n| n.starts_with('.') || n.ends_with(".tmp"))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+fn mcap_files(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .collect();
+    v.sort();
+    v
+}
+
+/// Waits (up to a minute) until `ready` holds, polling every 5 ms; false if the child exited
+/// first.
+fn wait_until(child: &mut Child, ready: impl Fn() -> bool) -> bool {
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(60) {
+        if ready() {
+            return true;
+        }
+        if child.try_wait().unwrap().is_some() {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    false
+}
+
+fn signal(child: &Child, name: &str) {
+    let ok = Command::new("kill")
+        .args([&format!("-{name}"), &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill -{name}");
+}
+
+fn spawn(args: &[&str]) -> Child {
+    Command::new(seastate_bin())
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn campaign(out: &Path, count: usize) -> Vec<String> {
+    [
+        "simulate",
+        "--campaign",
+        "thesis-irregular",
+        "--count",
+        &count.to_string(),
+        "--jobs",
+        "1",
+        "-o",
+        s(out),
+    ]
+    .map(String::from)
+    .into()
+}
+
+fn run(args: &[String]) -> std::process::Output {
+    seastate(&args.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
+#[test]
+fn a_killed_campaign_resumes_where_it_stopped() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("c");
+    let args = campaign(&out, 10);
+    let mut child = spawn(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    // SIGKILL once two cases are done: no handler runs, a temporary file may stay.
+    let started = wait_until(&mut child, || out.is_dir() && mcap_files(&out).len() >= 2);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(started, "the campaign never got going");
+    assert!(!out.join("manifest.csv").exists());
+    let done_before: Vec<(PathBuf, Vec<u8>)> = mcap_files(&out)
+        .into_iter()
+        .map(|p| {
+            let bytes = std::fs::read(&p).unwrap();
+            (p, bytes)
+        })
+        .collect();
+
+    let o = run(&args);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains(&format!(
+            "{} cases were already complete and are kept",
+            done_before.len()
+        )),
+        "{err}"
+    );
+    assert!(temporaries(&out).is_empty(), "{:?}", temporaries(&out));
+    // The kept files are untouched, and the result is the campaign run in one go.
+    for (p, bytes) in &done_before {
+        assert_eq!(&std::fs::read(p).unwrap(), bytes, "{}", p.display());
+    }
+    let whole = dir.path().join("whole");
+    let o = run(&campaign(&whole, 10));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(out.join("manifest.csv")).unwrap(),
+        std::fs::read_to_string(whole.join("manifest.csv")).unwrap()
+    );
+    for (a, b) in mcap_files(&out).iter().zip(mcap_files(&whole)) {
+        let messages = |p: &Path| common::all_messages(&Recording::open(p).unwrap());
+        assert_eq!(messages(a), messages(&b), "{}", a.display());
+    }
+    // Complete now: the same command is refused rather than redone.
+    let o = run(&args);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("the campaign is complete (use --force"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn a_resumed_campaign_keeps_only_files_of_its_own_cases() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("c");
+    let args = campaign(&out, 3);
+    assert!(run(&args).status.success());
+    std::fs::remove_file(out.join("manifest.csv")).unwrap();
+    // Case 1's file replaced by case 0's; case 2's cut short; a temporary file of a process
+    // that no longer runs (process ids stop at 2^22).
+    let [c0, c1, c2] = [0, 1, 2].map(|i| out.join(format!("thesis-irregular-00000{i}.mcap")));
+    std::fs::copy(&c0, &c1).unwrap();
+    let bytes = std::fs::read(&c2).unwrap();
+    std::fs::write(&c2, &bytes[..bytes.len() / 2]).unwrap();
+    let stale = out.join(".thesis-irregular-000002.mcap.4194999-0.tmp");
+    std::fs::write(&stale, "half").unwrap();
+    let c1_before = std::fs::read(&c1).unwrap();
+
+    let o = run(&args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(!stale.exists(), "the stale temporary file is removed");
+    assert!(err.contains("removed") && err.contains("4194999"), "{err}");
+    let manifest = std::fs::read_to_string(out.join("manifest.csv")).unwrap();
+    let rows: Vec<&str> = manifest.lines().skip(1).collect();
+    assert!(rows[0].contains(",ok,"), "{manifest}");
+    assert!(
+        rows[1].contains(",failed,") && rows[1].contains("holds another case"),
+        "{manifest}"
+    );
+    assert!(
+        rows[2].contains(",failed,") && rows[2].contains("is incomplete"),
+        "{manifest}"
+    );
+    assert_eq!(
+        std::fs::read(&c1).unwrap(),
+        c1_before,
+        "not replaced without --force"
+    );
+    // --force redoes them.
+    std::fs::remove_file(out.join("manifest.csv")).unwrap();
+    let mut forced = args.clone();
+    forced.push("--force".into());
+    let o = run(&forced);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(Recording::open(&c2).unwrap().recovery_warning().is_none());
+}
+
+/// A campaign's files, as inputs for a batch.
+fn inputs(dir: &Path, count: usize) -> Vec<PathBuf> {
+    let out = dir.join("in");
+    let o = run(&campaign(&out, count));
+    assert!(o.status.success(), "{}", stderr(&o));
+    mcap_files(&out)
+}
+
+#[test]
+fn ctrl_c_in_a_batch_removes_the_unfinished_output_and_exits_130() {
+    let dir = tempfile::tempdir().unwrap();
+    let files = inputs(dir.path(), 12);
+    let out = dir.path().join("fused");
+    std::fs::create_dir(&out).unwrap();
+    let mut args = vec!["fuse", "--jobs", "1", "-o", s(&out)];
+    args.extend(files.iter().map(|p| s(p)));
+    let mut child = spawn(&args);
+    let writing = wait_until(&mut child, || !temporaries(&out).is_empty());
+    signal(&child, "INT");
+    let o = child.wait_with_output().unwrap();
+    assert!(writing, "fuse finished before it could be interrupted");
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    let last = err.lines().last().unwrap_or_default();
+    assert!(
+        last.starts_with("seastate: interrupted (SIGINT): removed ")
+            && last.contains("unfinished output file"),
+        "{err}"
+    );
+    assert!(temporaries(&out).is_empty(), "{:?}", temporaries(&out));
+    // What was finished is whole.
+    let done = mcap_files(&out);
+    assert!(done.len() < files.len());
+    for p in done {
+        assert!(
+            Recording::open(&p).unwrap().recovery_warning().is_none(),
+            "{}",
+            p.display()
+        );
+    }
+}
+
+#[test]
+fn sigterm_in_a_campaign_exits_143_and_the_campaign_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("c");
+    let args = campaign(&out, 8);
+    let mut child = spawn(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let writing = wait_until(&mut child, || {
+        out.is_dir() && !mcap_files(&out).is_empty() && !temporaries(&out).is_empty()
+    });
+    signal(&child, "TERM");
+    let o = child.wait_with_output().unwrap();
+    assert!(writing, "the campaign finished before it could be stopped");
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(143), "{err}");
+    assert!(err.contains("terminated (SIGTERM)"), "{err}");
+    assert!(temporaries(&out).is_empty(), "{:?}", temporaries(&out));
+    let o = run(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(mcap_files(&out).len(), 8);
+}
+
+#[test]
+fn a_file_size_limit_is_one_line_per_file_and_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let files = inputs(dir.path(), 2);
+    let out = dir.path().join("fused");
+    // 200 KiB: each fused file is about 1 MiB. Without the handler, SIGXFSZ would kill the
+    // process silently.
+    let script = format!(
+        "ulimit -f 200; exec '{}' fuse -o '{}' '{}' '{}'",
+        seastate_bin(),
+        s(&out),
+        s(&files[0]),
+        s(&files[1])
+    );
+    let o = Command::new("bash").args(["-c", &script]).output().unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let errors: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("seastate: error:"))
+        .collect();
+    assert_eq!(errors.len(), 2, "{err}");
+    for e in errors {
+        assert!(e.contains("file too large (the file-size limit"), "{e}");
+    }
+    assert!(
+        std::fs::read_dir(&out).unwrap().next().is_none(),
+        "nothing left in the output folder"
+    );
+}
+
+#[test]
+fn two_inputs_with_one_name_are_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let files = inputs(dir.path(), 2);
+    for (sub, f) in ["a", "b"].iter().zip(&files) {
+        std::fs::create_dir(dir.path().join(sub)).unwrap();
+        std::fs::copy(f, dir.path().join(sub).join("run.mcap")).unwrap();
+    }
+    let (a, b) = (dir.path().join("a/run.mcap"), dir.path().join("b/run.mcap"));
+    for stage in ["annotate", "fuse"] {
+        let out = dir.path().join(format!("out-{stage}"));
+        let o = seastate(&[stage, s(&a), s(&b), "-o", s(&out)]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{stage}: {err}");
+        assert_eq!(err.lines().count(), 1, "{stage}: {err}");
+        assert!(
+            err.contains("two outputs of this run would have this name"),
+            "{err}"
+        );
+        assert!(
+            String::from_utf8_lossy(&o.stdout).is_empty(),
+            "no success reported"
+        );
+        assert!(
+            std::fs::read_dir(&out).unwrap().next().is_none(),
+            "{stage}: nothing written"
+        );
+    }
+}
+
+#[test]
+fn an_output_that_is_the_input_is_refused_even_with_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let files = inputs(dir.path(), 1);
+    let input = &files[0];
+    let before = std::fs::read(input).unwrap();
+    let via = input
+        .parent()
+        .unwrap()
+        .join("../in")
+        .join(input.file_name().unwrap());
+    for output in [input.clone(), via] {
+        let o = seastate(&[
+            "export",
+            s(input),
+            "--rig",
+            "csad",
+            "--format",
+            "csv",
+            "-o",
+            s(&output),
+            "--force",
+        ]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(err.contains("would replace the input"), "{err}");
+        let o = seastate(&["fuse", s(input), "-o", s(&output), "--force"]);
+        assert!(stderr(&o).contains("would replace the input"), "{}", stderr(&o));
+    }
+    assert_eq!(std::fs::read(input).unwrap(), before);
+}
+
+#[test]
+fn a_recording_cut_short_keeps_what_describes_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let files = inputs(dir.path(), 1);
+    let bytes = std::fs::read(&files[0]).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let rec = Recording::open(&cut).unwrap();
+    assert!(rec.recovery_warning().is_some());
+    for name in ["vessel.json", "rig.json", "case.json"] {
+        assert!(rec.attachment_json(name).unwrap().is_some(), "{name}");
+    }
+    // summary.json (what the run reports) only exists once the run is over.
+    assert!(rec.attachment_json("summary.json").unwrap().is_none());
+    // fuse reads its rig from the cut file and says the input was cut.
+    let out = dir.path().join("fused.mcap");
+    let o = seastate(&["fuse", s(&cut), "-o", s(&out)]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("warning") && err.contains("truncated"), "{err}");
+    // The fused file keeps them too, ahead of its messages: cut again, still there.
+    let fused = std::fs::read(&out).unwrap();
+    let cut2 = dir.path().join("cut2.mcap");
+    std::fs::write(&cut2, &fused[..fused.len() / 3]).unwrap();
+    let rec = Recording::open(&cut2).unwrap();
+    for name in ["rig.json", "case.json", "fusion.json"] {
+        assert!(rec.attachment_json(name).unwrap().is_some(), "{name}");
+    }
+}
+
+#[test]
+fn a_panic_in_a_batch_item_is_one_line_naming_its_source() {
+    seastate::batch::install_panic_hook();
+    let e = seastate::batch::isolated(|| -> u8 { panic!("index {} out of range", 9) }).unwrap_err();
+    assert!(e.starts_with("index 9 out of range (at tests/faults.rs:"), "{e}");
+    assert!(!e.contains('\n'), "{e}");
+}
