@@ -298,8 +298,9 @@ struct TopicState {
 pub fn inspect_recording(rec: &Recording, validate: bool) -> Result<FileReport, RecordingError> {
     let mut warnings = Vec::new();
     let mut problems = Vec::new();
-    if let Some(w) = rec.recovery_warning() {
-        warnings.push(w);
+    // How the file was read; damaged chunks are errors, below.
+    if let Some(w) = rec.mode_note() {
+        warnings.push(format!("{}: {w}", rec.path().display()));
     }
     let mut states: BTreeMap<u16, TopicState> = BTreeMap::new();
     for ch in rec.channels() {
@@ -378,8 +379,25 @@ pub fn inspect_recording(rec: &Recording, validate: bool) -> Result<FileReport, 
             }
         }
     }
+    // The stages read past a damaged chunk with a warning; inspect, the file's checker, calls
+    // each one an error.
+    let damaged = rec.damaged_chunks();
+    let any_damaged = !damaged.is_empty();
+    problems.extend(damaged.into_iter().map(|d| d.problem));
     let prefix = format!("{}: ", rec.path().display());
     for e in rec.check_crcs() {
+        // A damaged chunk also breaks the data section's CRC: the chunk is the news.
+        if any_damaged
+            && matches!(
+                e,
+                RecordingError::Crc {
+                    what: "data section",
+                    ..
+                }
+            )
+        {
+            continue;
+        }
         let text = e.to_string();
         problems.push(text.strip_prefix(&prefix).map_or(text.clone(), str::to_string));
     }

@@ -239,6 +239,36 @@ impl Drop for OutputFile {
     }
 }
 
+/// A scratch file of this process (an intermediate a stage writes and reads back): removed
+/// when dropped, and by the interrupt handler like an unfinished output.
+#[derive(Debug)]
+pub struct Scratch {
+    path: PathBuf,
+}
+
+impl Scratch {
+    /// Registers `path` (not yet created) for removal.
+    pub fn new(path: PathBuf) -> Result<Self, OutputError> {
+        let mut live = live();
+        if live.stopping {
+            return Err(OutputError::Interrupted { path });
+        }
+        live.temps.insert(path.clone());
+        Ok(Self { path })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+        live().temps.remove(&self.path);
+    }
+}
+
 /// Writes `bytes` to `target` as one [`OutputFile`].
 pub fn write_file(target: &Path, bytes: &[u8], force: bool) -> Result<PathBuf, OutputError> {
     let mut out = OutputFile::create(target, force)?;

@@ -92,6 +92,13 @@ fn read_all(path: &Path) -> Result<u64, RecordingError> {
     for info in rec.attachment_infos() {
         rec.attachment_data(info)?;
     }
+    // Stages read past a damaged chunk with a warning; here, as in inspect, it is the error.
+    if let Some(d) = rec.damaged_chunks().into_iter().next() {
+        return Err(RecordingError::Invalid {
+            path: path.to_path_buf(),
+            detail: d.problem,
+        });
+    }
     if let Some(e) = rec.check_crcs().into_iter().next() {
         return Err(e);
     }

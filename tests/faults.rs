@@ -345,8 +345,14 @@ fn an_output_that_is_the_input_is_refused_even_with_force() {
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(1), "{err}");
         assert!(err.contains("would replace the input"), "{err}");
-        let o = seastate(&["fuse", s(input), "-o", s(&output), "--force"]);
-        assert!(stderr(&o).contains("would replace the input"), "{}", stderr(&o));
+        for args in [
+            vec!["fuse", s(input), "-o", s(&output), "--force"],
+            vec!["dataset", "build", s(input), "-o", s(&output), "--force"],
+        ] {
+            let o = seastate(&args);
+            assert_eq!(o.status.code(), Some(1), "{args:?}");
+            assert!(stderr(&o).contains("would replace the input"), "{}", stderr(&o));
+        }
     }
     assert_eq!(std::fs::read(input).unwrap(), before);
 }

@@ -217,4 +217,36 @@ fn the_demo_runs_the_pipeline_and_leaves_the_recordings() {
     assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
     let o = seastate(&["demo", "-o", s(&out), "--duration", "60", "--force"]);
     assert!(o.status.success(), "{}", stderr(&o));
+
+    // The retraining loop: curate reads what annotate writes. With no tolerance to speak of every labelled
+    // window is a pick (all in the test split here); each is a whole dataset window (800
+    // samples at 20 Hz), so the model can be scored on them.
+    let curated = dir.path().join("curated.parquet");
+    let o = seastate(&[
+        "dataset",
+        "curate",
+        s(&out.join("annotated")),
+        "--hs-error",
+        "1e-9",
+        "--tp-error",
+        "1e-9",
+        "--split",
+        "0,0,1",
+        "-o",
+        s(&curated),
+    ]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("window length differs"), "{err}");
+    let report = dir.path().join("report");
+    let o = seastate(&[
+        "evaluate",
+        "--dataset",
+        s(&curated),
+        "--model",
+        "default",
+        "-o",
+        s(&report),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
 }

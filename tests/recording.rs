@@ -436,7 +436,7 @@ fn a_file_without_summary_is_read_sequentially_with_a_note() {
 }
 
 #[test]
-fn a_chunk_with_a_bad_crc_is_an_error_naming_the_byte() {
+fn a_chunk_with_a_bad_crc_is_skipped_and_named_by_its_byte() {
     let dir = tmp();
     let p = example(
         dir.path(),
@@ -453,16 +453,21 @@ fn a_chunk_with_a_bad_crc_is_an_error_naming_the_byte() {
     let at = layout[2].0 as usize + 9 + 24;
     bytes[at] ^= 0xff;
     std::fs::write(&p, &bytes).unwrap();
+    // The chunk is skipped, named by its byte; the others are read (tests/damaged_chunks.rs).
     let rec = Recording::open(&p).unwrap();
-    let err = rec
+    let read = rec
         .messages(&Selection::all())
         .unwrap()
-        .find_map(|m| m.err())
-        .unwrap();
-    let text = err.to_string();
-    assert!(matches!(err, RecordingError::Crc { .. }), "{text}");
+        .filter(|m| m.is_ok())
+        .count();
+    assert!(rec.messages(&Selection::all()).unwrap().all(|m| m.is_ok()));
+    assert!(read > 0 && (read as u64) < rec.message_count(), "{read}");
+    let damaged = rec.damaged_chunks();
+    assert_eq!(damaged.len(), 1);
+    assert_eq!(damaged[0].offset, layout[2].0);
+    let text = &damaged[0].problem;
     assert!(
-        text.contains(&format!("chunk at byte {}", layout[2].0)) && text.contains("CRC mismatch"),
+        text.starts_with(&format!("chunk at byte {}: CRC mismatch", layout[2].0)),
         "{text}"
     );
 }

@@ -28,6 +28,25 @@ pub enum AnnotateFileError {
         #[source]
         source: AnnotateError,
     },
+    /// A failure of a recording with damaged chunks, which may be why.
+    #[error("{source} (the input is damaged: {damage})")]
+    Damaged {
+        source: Box<AnnotateFileError>,
+        damage: String,
+    },
+}
+
+impl AnnotateFileError {
+    /// `self`, naming the damaged chunks of `rec` when it has any.
+    fn with_damage(self, rec: &Recording) -> Self {
+        match rec.damage_note() {
+            Some(damage) => Self::Damaged {
+                source: Box::new(self),
+                damage,
+            },
+            None => self,
+        }
+    }
 }
 
 /// Options of [`annotate_file`].
@@ -150,15 +169,18 @@ pub fn annotate_file(
         if !opts.fuse {
             return Err(fail(AnnotateError::Input(format!(
                 "no {CO}: run `seastate fuse` first, or pass --fuse to fuse the IMUs here"
-            ))));
+            )))
+            .with_damage(&rec));
         }
-        // Fuse into a temporary file beside the output, then annotate that.
+        // Fuse into a scratch file beside the output, then annotate that.
         let tmp = output.with_file_name(format!(
-            ".{}.fused.tmp",
+            ".{}.{}.fused.tmp",
             output
                 .file_name()
-                .map_or_else(|| "annotate".into(), |n| n.to_string_lossy().into_owned())
+                .map_or_else(|| "annotate".into(), |n| n.to_string_lossy().into_owned()),
+            std::process::id()
         ));
+        let scratch = crate::output::Scratch::new(tmp.clone()).map_err(RecordingError::from)?;
         let fopts = FuseFileOptions {
             writer: WriterOptions {
                 force: true,
@@ -167,8 +189,20 @@ pub fn annotate_file(
             },
             ..Default::default()
         };
-        let r = fuse_file(input, &tmp, &fopts).map(|_| annotate_fused(&tmp, input, output, model, opts));
-        let _ = std::fs::remove_file(&tmp);
+        let r = fuse_file(input, &tmp, &fopts).map(|fused| {
+            annotate_fused(&tmp, input, output, model, opts).map(|mut s| {
+                // What fusion says about the input (a cut, damaged chunks) is about this file.
+                s.warnings.extend(
+                    fused
+                        .report
+                        .warnings
+                        .iter()
+                        .map(|w| format!("{}: fusion: {w}", input.display())),
+                );
+                s
+            })
+        });
+        drop(scratch);
         return r?;
     }
     annotate_fused(input, input, output, model, opts)
@@ -181,13 +215,23 @@ fn annotate_fused(
     model: &mut OnnxModel,
     opts: &AnnotateOptions,
 ) -> Result<AnnotateSummary, AnnotateFileError> {
+    let rec = Recording::open(path)?;
+    annotate_recording(&rec, shown, output, model, opts).map_err(|e| e.with_damage(&rec))
+}
+
+fn annotate_recording(
+    rec: &Recording,
+    shown: &Path,
+    output: &Path,
+    model: &mut OnnxModel,
+    opts: &AnnotateOptions,
+) -> Result<AnnotateSummary, AnnotateFileError> {
     let fail = |source: AnnotateError| AnnotateFileError::Annotate {
         path: shown.to_path_buf(),
         source,
     };
-    let rec = Recording::open(path)?;
     let card = model.card.clone();
-    let (t, x) = read_channels(&rec, &card.channels).map_err(|e| match e {
+    let (t, x) = read_channels(rec, &card.channels).map_err(|e| match e {
         AnnotateFileError::Annotate { source, .. } => fail(source),
         other => other,
     })?;
@@ -205,7 +249,7 @@ fn annotate_fused(
             card.window_s
         ))));
     }
-    let sensor_fault = has_flagged_imu(&rec);
+    let sensor_fault = has_flagged_imu(rec);
     let mut estimates = Vec::with_capacity(windows.len());
     for chunk in windows.chunks(opts.batch.max(1)) {
         let mut batch = Vec::with_capacity(chunk.len() * card.channels.len() * n);
@@ -268,7 +312,7 @@ fn annotate_fused(
     };
     w.attach_json("model.json", 0, &card)?;
     let mut next = 0usize;
-    copy_recording_with(&rec, &mut w, &[ESTIMATE, SMOOTHED], |w, m| {
+    copy_recording_with(rec, &mut w, &[ESTIMATE, SMOOTHED], |w, m| {
         let until = m.map_or(i64::MAX, |m| m.log_time as i64);
         while next < estimates.len() && estimates[next].window_end_ns <= until {
             let t = estimates[next].window_end_ns.max(0) as u64;

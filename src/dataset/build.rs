@@ -279,19 +279,19 @@ fn metadata(opts: &BuildOptions, windows: &[Window], outcomes: &[FileOutcome], d
 /// Reads one recording and cuts its windows.
 fn windows_of_file(path: &Path, opts: &BuildOptions) -> (Vec<Window>, FileOutcome) {
     let mut outcome = FileOutcome::new(path);
-    let result = source::open(path)
-        .and_then(|rec| {
-            // A recording without a label topic is skipped before its signal is read.
-            if !opts.window.keep_unlabelled && !rec.has_topic(source::TRUTH) {
-                return Err(Skip::NoLabel);
-            }
-            source::read(&rec, &opts.source)
-        })
-        .and_then(|src| {
-            outcome.fused = src.fused;
-            outcome.warnings = src.warnings;
-            super::window::windows_of(&src.data, &opts.window)
-        });
+    let result = source::open(path).and_then(|rec| {
+        // A recording without a label topic is skipped before its signal is read.
+        if !opts.window.keep_unlabelled && !rec.has_topic(source::TRUTH) {
+            return Err(Skip::NoLabel.with_damage(&rec));
+        }
+        source::read(&rec, &opts.source)
+            .and_then(|src| {
+                outcome.fused = src.fused;
+                outcome.warnings = src.warnings;
+                super::window::windows_of(&src.data, &opts.window)
+            })
+            .map_err(|skip| skip.with_damage(&rec))
+    });
     match result {
         Ok(w) => {
             outcome.windows = w.windows.len();
@@ -382,6 +382,11 @@ pub fn build_dataset(
     on_file: &(dyn Fn(&FileOutcome) + Sync),
 ) -> Result<BuildSummary, DatasetError> {
     crate::output::check_target(output, opts.force)?;
+    // The table never replaces one of the recordings it is made from.
+    crate::output::check_targets(
+        inputs.iter().map(PathBuf::as_path),
+        inputs.first().map(|i| (output, i.as_path())),
+    )?;
     let results = for_each_file(
         inputs,
         opts.jobs,
@@ -415,54 +420,56 @@ pub const DROP_NOT_IN_SIGNAL: &str = "estimate window not covered by the acceler
 fn picks_of_file(path: &Path, opts: &CurateOptions) -> (Vec<Window>, usize, FileOutcome) {
     let mut outcome = FileOutcome::new(path);
     let mut n_estimates = 0;
-    let result = (|| -> Result<Vec<Window>, Skip> {
-        let rec = source::open(path)?;
-        let estimates = source::estimates(&rec)?;
-        n_estimates = estimates.len();
-        let src = source::read(&rec, &opts.build.source)?;
-        outcome.fused = src.fused;
-        outcome.warnings = src.warnings;
-        let spec = opts.build.window.spec;
-        let (segs, source_hz, _) = resampled_segments(&src.data.series, spec.rate_hz)?;
-        let half = (0.5e9 / spec.rate_hz) as i64;
-        let n = spec.samples();
-        let mut out = Vec::new();
-        for e in &estimates {
-            let (start, end) = (e.window_start.nanos() as i64, e.window_end.nanos() as i64);
-            if (end - start - spec.duration_ns()).abs() > half {
-                count(&mut outcome.dropped, DROP_WINDOW_LENGTH, 1);
-                continue;
-            }
-            let label = match match_label(&src.data.labels, start, end) {
-                LabelMatch::Within(l) => Some(l.clone()),
-                LabelMatch::Straddles => {
-                    count(&mut outcome.dropped, DROP_STRADDLES, 1);
+    let result = source::open(path).and_then(|rec| {
+        (|| -> Result<Vec<Window>, Skip> {
+            let estimates = source::estimates(&rec)?;
+            n_estimates = estimates.len();
+            let src = source::read(&rec, &opts.build.source)?;
+            outcome.fused = src.fused;
+            outcome.warnings = src.warnings;
+            let spec = opts.build.window.spec;
+            let (segs, source_hz, _) = resampled_segments(&src.data.series, spec.rate_hz)?;
+            let half = (0.5e9 / spec.rate_hz) as i64;
+            let n = spec.samples();
+            let mut out = Vec::new();
+            for e in &estimates {
+                let (start, end) = (e.window_start.nanos() as i64, e.window_end.nanos() as i64);
+                if !spec.fits_estimate_window(start, end) {
+                    count(&mut outcome.dropped, DROP_WINDOW_LENGTH, 1);
                     continue;
                 }
-                LabelMatch::Outside => None,
-            };
-            let Some(trace) = judge(e, label.as_ref(), &opts.criteria) else {
-                continue;
-            };
-            // The resampled samples from the window's start, in one gap-free segment.
-            let found = segs.iter().find_map(|s| {
-                let i = s.t_ns.partition_point(|&t| t < start - half);
-                (i + n <= s.len() && (s.t_ns[i] - start).abs() <= half).then_some((s, i))
-            });
-            let Some((seg, i)) = found else {
-                count(&mut outcome.dropped, DROP_NOT_IN_SIGNAL, 1);
-                continue;
-            };
-            match window_at(&src.data, seg, i, &spec, source_hz, label) {
-                Some(mut w) => {
-                    w.estimate = Some(trace);
-                    out.push(w);
+                let label = match match_label(&src.data.labels, start, end) {
+                    LabelMatch::Within(l) => Some(l.clone()),
+                    LabelMatch::Straddles => {
+                        count(&mut outcome.dropped, DROP_STRADDLES, 1);
+                        continue;
+                    }
+                    LabelMatch::Outside => None,
+                };
+                let Some(trace) = judge(e, label.as_ref(), &opts.criteria) else {
+                    continue;
+                };
+                // The resampled samples from the window's start, in one gap-free segment.
+                let found = segs.iter().find_map(|s| {
+                    let i = s.t_ns.partition_point(|&t| t < start - half);
+                    (i + n <= s.len() && (s.t_ns[i] - start).abs() <= half).then_some((s, i))
+                });
+                let Some((seg, i)) = found else {
+                    count(&mut outcome.dropped, DROP_NOT_IN_SIGNAL, 1);
+                    continue;
+                };
+                match window_at(&src.data, seg, i, &spec, source_hz, label) {
+                    Some(mut w) => {
+                        w.estimate = Some(trace);
+                        out.push(w);
+                    }
+                    None => count(&mut outcome.dropped, DROP_NON_FINITE, 1),
                 }
-                None => count(&mut outcome.dropped, DROP_NON_FINITE, 1),
             }
-        }
-        Ok(out)
-    })();
+            Ok(out)
+        })()
+        .map_err(|skip| skip.with_damage(&rec))
+    });
     match result {
         Ok(w) => {
             outcome.windows = w.len();
@@ -485,6 +492,11 @@ pub fn curate(
     on_file: &(dyn Fn(&FileOutcome) + Sync),
 ) -> Result<BuildSummary, DatasetError> {
     crate::output::check_target(output, opts.build.force)?;
+    // The table never replaces one of the recordings it is made from.
+    crate::output::check_targets(
+        inputs.iter().map(PathBuf::as_path),
+        inputs.first().map(|i| (output, i.as_path())),
+    )?;
     let results = for_each_file(
         inputs,
         opts.build.jobs,

@@ -314,9 +314,25 @@ pub enum Skip {
         target_hz: f64,
     },
     NoEstimates,
+    /// Any of the above for a recording with damaged chunks, which may be why.
+    Damaged {
+        skip: Box<Skip>,
+        damage: String,
+    },
 }
 
 impl Skip {
+    /// `self`, naming the damaged chunks of `rec` when it has any.
+    pub fn with_damage(self, rec: &crate::recording::Recording) -> Self {
+        match rec.damage_note() {
+            Some(damage) => Skip::Damaged {
+                skip: Box::new(self),
+                damage,
+            },
+            None => self,
+        }
+    }
+
     /// The reason as the summary counts it.
     pub fn reason(&self) -> String {
         match self {
@@ -332,12 +348,14 @@ impl Skip {
             Skip::TooShort { .. } => "shorter than one window".into(),
             Skip::RateTooLow { .. } => "sample rate below the dataset rate".into(),
             Skip::NoEstimates => "no /sea_state/estimate: annotate it first".into(),
+            Skip::Damaged { skip, .. } => skip.reason(),
         }
     }
 
     /// One line for a person.
     pub fn message(&self) -> String {
         match self {
+            Skip::Damaged { skip, damage } => format!("{} (the input is damaged: {damage})", skip.message()),
             Skip::Unreadable(e) | Skip::FusionFailed(e) => format!("{}: {e}", self.reason()),
             Skip::MissingChannel { channel, topic } => {
                 format!("{topic} has no values for channel {channel}")
@@ -365,7 +383,7 @@ impl Skip {
     /// Whether this is a fault of the input (exit code 1) rather than a policy of the dataset
     /// (no label, too short: the recording is left out and the build succeeds).
     pub fn is_error(&self) -> bool {
-        !matches!(self, Skip::NoLabel | Skip::TooShort { .. })
+        !matches!(self, Skip::NoLabel | Skip::TooShort { .. }) || matches!(self, Skip::Damaged { .. })
     }
 }
 

@@ -220,6 +220,8 @@ pub fn read(rec: &Recording, opts: &SourceOptions) -> Result<SourceData, Skip> {
             opts.topic
         ));
     }
+    // A truncated file, or chunks skipped as damaged, once everything has been read.
+    warnings.extend(rec.recovery_warning());
     Ok(SourceData {
         data: RecordingData {
             source_file: rec.path().display().to_string(),

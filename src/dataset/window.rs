@@ -81,6 +81,19 @@ impl WindowSpec {
         (self.samples() as f64 * 1e9 / self.rate_hz).round() as i64
     }
 
+    /// Whether an estimate whose window runs from `start_ns` to `end_ns` is one of these
+    /// windows, to half a sample. `seastate.SeaStateEstimate` stamps `window_end` at the last
+    /// sample, so a window of N samples spans (N − 1)/rate (what annotate writes); the nominal
+    /// N/rate, as other tools write it, is taken too.
+    pub fn fits_estimate_window(&self, start_ns: i64, end_ns: i64) -> bool {
+        let half = (0.5e9 / self.rate_hz).round() as i64;
+        let dt = (1e9 / self.rate_hz).round() as i64;
+        let span = end_ns - start_ns;
+        [self.duration_ns() - dt, self.duration_ns()]
+            .iter()
+            .any(|want| (span - want).abs() <= half)
+    }
+
     /// Start indices of the windows in `n` samples: 0, S, 2S, ... while a whole window fits,
     /// so floor((n − N) / S) + 1 of them when n ≥ N.
     pub fn starts(&self, n: usize) -> Vec<usize> {
@@ -425,6 +438,19 @@ pub fn windows_of(rec: &RecordingData, opts: &WindowOptions) -> Result<Windowed,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_estimate_window_fits_by_its_last_sample_or_its_nominal_length() {
+        let spec = WindowSpec::default(); // 40 s, 800 samples at 20 Hz
+        let s = 1_000_000_000;
+        // annotate: 800 samples, the last at 39.95 s; a nominal 40-s window.
+        assert!(spec.fits_estimate_window(s, s + 39_950_000_000));
+        assert!(spec.fits_estimate_window(s, s + 40_000_000_000));
+        // 799 or 802 samples are another window.
+        assert!(!spec.fits_estimate_window(s, s + 39_900_000_000 - 1));
+        assert!(!spec.fits_estimate_window(s, s + 40_100_000_000));
+        assert!(!spec.fits_estimate_window(s, s + 20_000_000_000));
+    }
     use crate::dataset::testing::label;
     use std::f64::consts::PI;
 

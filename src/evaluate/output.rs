@@ -27,6 +27,15 @@ pub fn recording_pairs(
     skipped: &mut Skipped,
 ) -> Result<(Vec<Pair>, Vec<Pair>), RecordingError> {
     let rec = Recording::open(path)?;
+    scored_pairs(&rec, smoothed, min_span_s, skipped).map_err(|e| rec.explain(e))
+}
+
+fn scored_pairs(
+    rec: &Recording,
+    smoothed: bool,
+    min_span_s: Option<f64>,
+    skipped: &mut Skipped,
+) -> Result<(Vec<Pair>, Vec<Pair>), RecordingError> {
     let topic = if smoothed {
         crate::annotate::output::SMOOTHED
     } else {

@@ -38,6 +38,25 @@ pub enum FuseFileError {
     },
     #[error("{path}: {problem}")]
     Rig { path: PathBuf, problem: String },
+    /// A failure of a recording with damaged chunks, which may be why.
+    #[error("{source} (the input is damaged: {damage})")]
+    Damaged {
+        source: Box<FuseFileError>,
+        damage: String,
+    },
+}
+
+impl FuseFileError {
+    /// `self`, naming the damaged chunks of `rec` when it has any.
+    pub fn with_damage(self, rec: &Recording) -> Self {
+        match rec.damage_note() {
+            Some(damage) => Self::Damaged {
+                source: Box::new(self),
+                damage,
+            },
+            None => self,
+        }
+    }
 }
 
 /// What fusing one file did.
@@ -166,9 +185,8 @@ pub fn read_pose(rec: &Recording) -> Result<Option<PoseTrack>, FuseFileError> {
 /// The input's recovery warning (a truncated file read up to its cut), without the file name
 /// the report's reader already has.
 fn recovery_note(rec: &Recording) -> Option<String> {
-    let w = rec.recovery_warning()?;
-    let prefix = format!("{}: ", rec.path().display());
-    Some(w.strip_prefix(&prefix).map_or_else(|| w.clone(), str::to_string))
+    let parts: Vec<String> = rec.mode_note().into_iter().chain(rec.damage_note()).collect();
+    (!parts.is_empty()).then(|| parts.join("; "))
 }
 
 /// Options of [`fuse_file`].
@@ -185,9 +203,18 @@ pub struct FuseFileOptions {
 /// Fuses one recording into `output`.
 pub fn fuse_file(input: &Path, output: &Path, opts: &FuseFileOptions) -> Result<FuseSummary, FuseFileError> {
     let rec = Recording::open(input)?;
-    let rig = recording_rig(&rec, opts.rig.as_ref())?;
+    fuse_recording(&rec, input, output, opts).map_err(|e| e.with_damage(&rec))
+}
+
+fn fuse_recording(
+    rec: &Recording,
+    input: &Path,
+    output: &Path,
+    opts: &FuseFileOptions,
+) -> Result<FuseSummary, FuseFileError> {
+    let rig = recording_rig(rec, opts.rig.as_ref())?;
     let mut cfg = opts.config.clone();
-    if let Some(g) = recording_gravity(&rec)? {
+    if let Some(g) = recording_gravity(rec)? {
         cfg.g = g;
     }
     let mounting: Vec<Mounting> = rig.imus.iter().map(Mounting::from).collect();
@@ -196,22 +223,22 @@ pub fn fuse_file(input: &Path, output: &Path, opts: &FuseFileOptions) -> Result<
         source,
     };
     if opts.causal {
-        return fuse_file_causal(&rec, &rig, &mounting, &cfg, output, &opts.writer).map_err(|e| match e {
+        return fuse_file_causal(rec, &rig, &mounting, &cfg, output, &opts.writer).map_err(|e| match e {
             Either::File(e) => e,
             Either::Fuse(e) => fail(e),
         });
     }
-    let series = read_imu_series(&rec, &rig)?;
-    let pose = read_pose(&rec)?;
+    let series = read_imu_series(rec, &rig)?;
+    let pose = read_pose(rec)?;
     let mut fused = fuse_offline(&series, &mounting, pose.as_ref(), &cfg).map_err(fail)?;
-    fused.report.warnings.extend(recovery_note(&rec));
+    fused.report.warnings.extend(recovery_note(rec));
     drop(series);
     let mut w = RecordingWriter::create(output, &opts.writer)?;
     let ch = OutputChannels::declare(&mut w)?;
     w.attach_json("fusion.json", 0, &fused.report)?;
     let mut next = 0usize;
     let method = fused.report.method;
-    copy_recording_with(&rec, &mut w, &[CO_ACCELERATION, CO_FUSION], |w, m| {
+    copy_recording_with(rec, &mut w, &[CO_ACCELERATION, CO_FUSION], |w, m| {
         let until = m.map_or(i64::MAX, |m| m.log_time as i64);
         while next < fused.t_ns.len() && fused.t_ns[next] <= until {
             ch.write_offline(w, &fused, next, &rig, method)?;

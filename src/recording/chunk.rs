@@ -41,6 +41,16 @@ pub(crate) fn chunk_records(
         offset,
         detail,
     };
+    if !matches!(header.compression.as_str(), "" | "zstd" | "lz4") {
+        // Not damage but a file this reader cannot read: refused as a whole, by name.
+        return Err(RecordingError::Invalid {
+            path: path.to_path_buf(),
+            detail: format!(
+                "chunk at byte {offset}: compression `{}` is not supported (zstd, lz4 or none)",
+                header.compression
+            ),
+        });
+    }
     let declared = header.uncompressed_size;
     let bound = expansion_bound(&header.compression, data).map_err(|d| corrupt(d.to_string()))?;
     if declared > CHUNK_LIMIT {

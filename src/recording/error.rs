@@ -69,6 +69,12 @@ pub enum RecordingError {
     Mcap { path: PathBuf, source: mcap::McapError },
     #[error("{}: {detail}", path.display())]
     Invalid { path: PathBuf, detail: String },
+    /// An error reading a recording with damaged chunks, which may be why.
+    #[error("{source} (the input is damaged: {damage})")]
+    Damaged {
+        source: Box<RecordingError>,
+        damage: String,
+    },
 }
 
 pub type Result<T, E = RecordingError> = std::result::Result<T, E>;

@@ -5,7 +5,7 @@ use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use mcap::records::{op, ChunkIndex, Record};
 
@@ -83,6 +83,15 @@ pub enum ReadMode {
     },
 }
 
+/// A chunk that could not be read: its CRC, its compressed data or its records are damaged.
+/// Its messages are skipped and the rest of the file is read, as with a cut file; `problem`
+/// is the error it gave (`chunk at byte N: CRC mismatch ...`), without the file name.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DamagedChunk {
+    pub offset: u64,
+    pub problem: String,
+}
+
 /// Which messages to read: topics (all when empty) and log times in `[start, end)`.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Selection {
@@ -127,6 +136,8 @@ struct Catalogue {
     message_count: u64,
     channel_counts: BTreeMap<u16, u64>,
     time_span: Option<(u64, u64)>,
+    /// Damaged chunks met by the front-to-back scan, by offset.
+    damaged: BTreeMap<u64, String>,
 }
 
 /// An MCAP recording opened for reading. It never writes to the file.
@@ -137,6 +148,8 @@ pub struct Recording {
     catalogue: Catalogue,
     chunk_indexes: Vec<ChunkIndex>,
     mode: ReadMode,
+    /// Damaged chunks met so far (by the scan at open, or by reads through the index).
+    damaged: Mutex<BTreeMap<u64, String>>,
 }
 
 impl Recording {
@@ -170,6 +183,7 @@ impl Recording {
                 len,
                 catalogue: Catalogue::default(),
                 chunk_indexes: Vec::new(),
+                damaged: Mutex::default(),
                 mode: ReadMode::Sequential {
                     reason: "the file ends inside the MCAP magic".into(),
                     messages: 0,
@@ -191,12 +205,14 @@ impl Recording {
                 catalogue: sum.catalogue,
                 chunk_indexes: sum.chunk_indexes,
                 mode: ReadMode::Indexed,
+                damaged: Mutex::default(),
             }),
             (_, reason) => {
                 let (catalogue, stopped_at, truncated) = scan_catalogue(&mut src)?;
                 Ok(Self {
                     path,
                     len,
+                    damaged: Mutex::new(catalogue.damaged.clone()),
                     mode: ReadMode::Sequential {
                         reason: reason.unwrap_or_default().to_string(),
                         messages: catalogue.message_count,
@@ -228,8 +244,19 @@ impl Recording {
         &self.mode
     }
 
-    /// A warning for a person when the file could not be read through its index.
+    /// A warning for a person when the file could not be read through its index, or when
+    /// damaged chunks were skipped (ask after reading: a damaged chunk found through the index
+    /// is known once it has been read).
     pub fn recovery_warning(&self) -> Option<String> {
+        let mode = self.mode_note();
+        let damage = self.damage_note();
+        let parts: Vec<String> = mode.into_iter().chain(damage).collect();
+        (!parts.is_empty()).then(|| format!("{}: {}", self.path.display(), parts.join("; ")))
+    }
+
+    /// How the file was read when not through its index (truncated, or without a summary), as
+    /// one phrase for a person; None for an indexed file.
+    pub fn mode_note(&self) -> Option<String> {
         match &self.mode {
             ReadMode::Indexed => None,
             ReadMode::Sequential {
@@ -239,17 +266,73 @@ impl Recording {
                 truncated,
             } => Some(if *truncated {
                 format!(
-                    "{}: truncated: recovered {messages} complete messages; the scan stopped at byte {stopped_at} of {} ({reason})",
-                    self.path.display(),
+                    "truncated: recovered {messages} complete messages; the scan stopped at byte {stopped_at} of {} ({reason})",
                     self.len
                 )
             } else {
-                format!(
-                    "{}: read sequentially, {messages} messages ({reason})",
-                    self.path.display()
-                )
+                format!("read sequentially, {messages} messages ({reason})")
             }),
         }
+    }
+
+    /// The damaged chunks met so far, as one phrase for a person (None when there are none):
+    /// "1 damaged chunk skipped, its messages lost, the other chunks read: chunk at byte 39: ...".
+    pub fn damage_note(&self) -> Option<String> {
+        let damaged = self.damaged_chunks();
+        (!damaged.is_empty()).then(|| {
+            let shown: Vec<&str> = damaged.iter().take(3).map(|d| d.problem.as_str()).collect();
+            let more = damaged.len() - shown.len();
+            format!(
+                "{} damaged chunk{} skipped, {} messages lost, the other chunks read: {}{}",
+                damaged.len(),
+                if damaged.len() == 1 { "" } else { "s" },
+                if damaged.len() == 1 { "its" } else { "their" },
+                shown.join("; "),
+                if more > 0 {
+                    format!("; and {more} more")
+                } else {
+                    String::new()
+                }
+            )
+        })
+    }
+
+    /// `e`, naming the damaged chunks met so far when there are any: an error that follows from
+    /// lost messages ("no topic", too few samples) then says why they were lost.
+    pub fn explain(&self, e: RecordingError) -> RecordingError {
+        match self.damage_note() {
+            Some(damage) => RecordingError::Damaged {
+                source: Box::new(e),
+                damage,
+            },
+            None => e,
+        }
+    }
+
+    /// The damaged chunks met so far, in file order.
+    pub fn damaged_chunks(&self) -> Vec<DamagedChunk> {
+        self.damaged
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .iter()
+            .map(|(&offset, problem)| DamagedChunk {
+                offset,
+                problem: problem.clone(),
+            })
+            .collect()
+    }
+
+    fn note_damage(&self, offset: u64, problem: String) {
+        self.damaged
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .insert(offset, problem);
+    }
+
+    /// Whether a message on a channel no record defines may be explained by a damaged chunk
+    /// (the one that held the channel record): then it is lost with that chunk, not an error.
+    fn has_damage(&self) -> bool {
+        !self.damaged.lock().unwrap_or_else(|p| p.into_inner()).is_empty()
     }
 
     /// The profile and library of the file's header record, when it was read.
@@ -510,7 +593,13 @@ impl Messages<'_> {
     fn take_record(&mut self, offset: u64, opcode: u8, body: &[u8]) -> Result<()> {
         let path = &self.recording.path;
         let mut records = Vec::new();
-        expand(path, offset, opcode, body, &mut records)?;
+        if let Err(e) = expand(path, offset, opcode, body, &mut records) {
+            if opcode != op::CHUNK {
+                return Err(e);
+            }
+            self.recording.note_damage(offset, chunk_damage(path, e)?);
+            return Ok(());
+        }
         for rec in records {
             match rec {
                 Record::Schema { header, data } => {
@@ -521,6 +610,9 @@ impl Messages<'_> {
                 }
                 Record::Message { header, data } => {
                     if !self.keep(header.channel_id, header.log_time) {
+                        continue;
+                    }
+                    if !self.channels.contains_key(&header.channel_id) && self.recording.has_damage() {
                         continue;
                     }
                     let channel = self.channels.get(&header.channel_id).cloned().ok_or_else(|| {
@@ -1038,6 +1130,21 @@ fn data_end_before(src: &mut Source, at: u64) -> Result<Option<(u64, u32)>> {
 
 /// Scans the whole file front to back, collecting what it declares and counting messages.
 /// Returns the catalogue, the byte where the scan stopped and whether that was a truncation.
+/// The problem of a chunk that cannot be read (a CRC mismatch, data that does not
+/// decompress, records that do not fit), without the file name; other errors pass through.
+fn chunk_damage(path: &Path, e: RecordingError) -> Result<String> {
+    match e {
+        RecordingError::Crc { .. } | RecordingError::Corrupt { .. } => {
+            let text = e.to_string();
+            let prefix = format!("{}: ", path.display());
+            Ok(text
+                .strip_prefix(&prefix)
+                .map_or_else(|| text.clone(), str::to_string))
+        }
+        e => Err(e),
+    }
+}
+
 fn scan_catalogue(src: &mut Source) -> Result<(Catalogue, u64, bool)> {
     let mut cat = Catalogue::default();
     let mut offset = mcap::MAGIC.len() as u64;
@@ -1052,7 +1159,14 @@ fn scan_catalogue(src: &mut Source) -> Result<(Catalogue, u64, bool)> {
                     return Ok((cat, next, !complete));
                 }
                 let mut records = Vec::new();
-                expand(&src.path, offset, opcode, &body, &mut records)?;
+                if let Err(e) = expand(&src.path, offset, opcode, &body, &mut records) {
+                    if opcode != op::CHUNK {
+                        return Err(e);
+                    }
+                    cat.damaged.insert(offset, chunk_damage(&src.path, e)?);
+                    offset = next;
+                    continue;
+                }
                 for rec in records {
                     match rec {
                         Record::Header(h) => cat.header = Some((h.profile, h.library)),
@@ -1062,6 +1176,10 @@ fn scan_catalogue(src: &mut Source) -> Result<(Catalogue, u64, bool)> {
                         }
                         Record::Message { header, .. } => {
                             if !cat.channels.contains_key(&header.channel_id) {
+                                if !cat.damaged.is_empty() {
+                                    // Its channel record was in a damaged chunk: lost with it.
+                                    continue;
+                                }
                                 return Err(RecordingError::Corrupt {
                                     path: src.path.clone(),
                                     offset,
