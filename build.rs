@@ -15,6 +15,10 @@
 //! built anyway and `annotate` says what is missing. Overrides, used as given and not verified:
 //! `SEASTATE_ORT_DYLIB` set in the build environment skips the download and uses that file;
 //! `ORT_DYLIB_PATH` at run time replaces the compiled-in path.
+//!
+//! ONNX Runtime's `LICENSE` and `ThirdPartyNotices.txt` are taken out of the wheel beside the
+//! library. With a library, the `seastate_embed_ort` cfg is set and the executable embeds a copy
+//! of it (src/main.rs; where it is looked for at run time: src/annotate/onnx.rs).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -134,17 +138,25 @@ with open(sys.argv[1], "rb") as f:
 print(h.hexdigest())
 "#;
 
-/// Takes the versioned library out of the wheel (a zip) into its unversioned name, atomically.
+/// Takes the versioned library out of the wheel (a zip) into its unversioned name, and the
+/// licence files that go with it ([`LICENCES`]) beside it, each atomically.
 const EXTRACT_PY: &str = r#"
 import os, sys, zipfile
 wheel, name, lib = sys.argv[1:4]
 z = zipfile.ZipFile(wheel)
 members = [m for m in z.namelist() if m.startswith("onnxruntime/capi/" + name)]
 if not members: sys.exit("no " + name + " in " + wheel)
-with z.open(sorted(members)[0]) as src, open(lib + ".part", "wb") as dst:
-    dst.write(src.read())
-os.replace(lib + ".part", lib)
+def take(member, target):
+    with z.open(member) as src, open(target + ".part", "wb") as dst:
+        dst.write(src.read())
+    os.replace(target + ".part", target)
+take(sorted(members)[0], lib)
+for licence in sys.argv[4:]:
+    take("onnxruntime/" + licence, os.path.join(os.path.dirname(lib), licence))
 "#;
+
+/// ONNX Runtime's licence and third-party notices, shipped with the library (tools/dist.sh).
+const LICENCES: [&str; 2] = ["LICENSE", "ThirdPartyNotices.txt"];
 
 fn target_dir() -> PathBuf {
     // OUT_DIR is <target>/<profile>/build/<pkg>-<hash>/out.
@@ -201,8 +213,10 @@ fn trusted(python: &str, lib: &Path, stamp: &Path) -> bool {
     let (Some((wheel_hash, wheel)), Some((lib_hash, name))) = (lines.next(), lines.next()) else {
         return false;
     };
+    let dir = lib.parent().unwrap_or(Path::new("."));
     pinned(wheel) == Some(wheel_hash)
         && name == library_name()
+        && LICENCES.iter().all(|l| dir.join(l).is_file())
         && sha256(python, lib).is_ok_and(|actual| actual == lib_hash)
 }
 
@@ -296,6 +310,7 @@ fn extract(python: &str, wheel: &Path, lib: &Path) -> Result<(), String> {
         .arg(wheel)
         .arg(library_name())
         .arg(lib)
+        .args(LICENCES)
         .status()
         .map_err(|e| format!("cannot run {python}: {e}"))?;
     if !status.success() || !lib.is_file() {
@@ -348,8 +363,14 @@ fn main() {
     println!("cargo:rerun-if-changed=build.rs");
     println!("cargo:rerun-if-env-changed=SEASTATE_ORT_DYLIB");
     println!("cargo:rustc-env=SEASTATE_ORT_VERSION={ORT_VERSION}");
+    // With a library in hand, the executable carries a copy of it (src/main.rs), so that it
+    // still runs once moved or installed (`cargo install` deletes its build folder).
+    println!("cargo:rustc-check-cfg=cfg(seastate_embed_ort)");
     if let Ok(given) = std::env::var("SEASTATE_ORT_DYLIB") {
         println!("cargo:rustc-env=SEASTATE_ORT_DYLIB={given}");
+        if Path::new(&given).is_file() {
+            println!("cargo:rustc-cfg=seastate_embed_ort");
+        }
         return;
     }
     let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
@@ -362,6 +383,7 @@ fn main() {
             println!("cargo:rerun-if-changed={}", lib.display());
             println!("cargo:rerun-if-changed={}", stamp.display());
             println!("cargo:rustc-env=SEASTATE_ORT_DYLIB={}", lib.display());
+            println!("cargo:rustc-cfg=seastate_embed_ort");
         }
         Err(why) => {
             println!("cargo:warning=ONNX Runtime {ORT_VERSION} not obtained ({why}); `seastate annotate` will need ORT_DYLIB_PATH");

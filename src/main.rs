@@ -5,8 +5,16 @@ mod cli;
 
 use std::process::ExitCode;
 
+/// The ONNX Runtime library the build obtained, carried by the executable so that it still
+/// runs when moved or installed; written out only when no other copy is found
+/// (src/annotate/onnx.rs).
+#[cfg(seastate_embed_ort)]
+static ONNX_RUNTIME: &[u8] = include_bytes!(env!("SEASTATE_ORT_DYLIB"));
+
 fn main() -> ExitCode {
     seastate::batch::install_panic_hook();
+    #[cfg(seastate_embed_ort)]
+    seastate::annotate::onnx::embed_runtime(ONNX_RUNTIME);
     if let Err(e) = seastate::output::install_interrupt_handler() {
         eprintln!("seastate: warning: no Ctrl-C handler ({e}); an interrupt may leave temporary files");
     }

@@ -1,10 +1,12 @@
-//! ONNX Runtime through the `ort` crate, loaded dynamically: the library is `ORT_DYLIB_PATH`
-//! when set, else the one the build took out of the PyPI `onnxruntime` wheel (build.rs). A
-//! missing or too old library is a clear error before any model is touched (ort would otherwise
-//! panic or hang on first use).
+//! ONNX Runtime through the `ort` crate, loaded dynamically. The library is looked for, in
+//! order ([`library_candidates`]): `ORT_DYLIB_PATH` when set (the user's explicit choice, used
+//! as given), the library beside the executable (a packed tool, tools/dist.sh), the one the
+//! build took out of the PyPI `onnxruntime` wheel (build.rs), and last the copy the executable
+//! carries, written once into the user's cache folder. A missing or too old library is a clear
+//! error before any model is touched (ort would otherwise panic or hang on first use).
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use ort::environment::Environment;
@@ -17,29 +19,139 @@ use super::{AnnotateError, ModelCard, RawOutput};
 /// The ONNX Runtime version the build fetched (ort 2.0.0-rc.15's API level).
 pub const ORT_VERSION: &str = env!("SEASTATE_ORT_VERSION");
 
-/// Where the ONNX Runtime library is looked for, in order.
-pub fn library_path() -> Result<PathBuf, AnnotateError> {
-    let (path, from) = match std::env::var_os("ORT_DYLIB_PATH").filter(|p| !p.is_empty()) {
-        Some(p) => (PathBuf::from(p), "ORT_DYLIB_PATH"),
-        None => match env!("SEASTATE_ORT_DYLIB") {
-            "" => {
-                return Err(AnnotateError::Runtime(format!(
-                    "ONNX Runtime was not obtained when seastate was built (no Python or no network then); \
-                     set ORT_DYLIB_PATH to libonnxruntime.so {ORT_VERSION} (in the PyPI wheel: pip download \
-                     onnxruntime=={ORT_VERSION}, file onnxruntime/capi/libonnxruntime.so.{ORT_VERSION}) or rebuild"
-                )))
-            }
-            p => (PathBuf::from(p), "the build"),
-        },
-    };
-    if !path.is_file() {
-        return Err(AnnotateError::Runtime(format!(
-            "ONNX Runtime library {} (from {from}) does not exist; set ORT_DYLIB_PATH to libonnxruntime.so \
-             {ORT_VERSION}, or rebuild to fetch it again",
-            path.display()
-        )));
+/// The name of the ONNX Runtime library on this platform.
+pub const LIBRARY_NAME: &str = if cfg!(target_os = "macos") {
+    "libonnxruntime.dylib"
+} else if cfg!(windows) {
+    "onnxruntime.dll"
+} else {
+    "libonnxruntime.so"
+};
+
+/// One place the library is looked for.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Candidate {
+    /// Where this place comes from, for a person: "ORT_DYLIB_PATH", "beside the executable", ...
+    pub from: &'static str,
+    /// The library's path there (for the embedded copy: where it is, or would be, written).
+    pub path: PathBuf,
+    pub present: bool,
+}
+
+static EMBEDDED: OnceLock<&'static [u8]> = OnceLock::new();
+
+/// Gives the library's bytes that the executable carries (src/main.rs); once per process.
+pub fn embed_runtime(bytes: &'static [u8]) {
+    let _ = EMBEDDED.set(bytes);
+}
+
+/// The size of the library the executable carries, if it carries one.
+pub fn embedded_size() -> Option<usize> {
+    EMBEDDED.get().map(|b| b.len())
+}
+
+/// The user's cache folder for the embedded library: `$XDG_CACHE_HOME/seastate`,
+/// `~/.cache/seastate`, else the system's temporary folder.
+fn cache_dir() -> PathBuf {
+    std::env::var_os("XDG_CACHE_HOME")
+        .filter(|p| !p.is_empty())
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
+        .unwrap_or_else(std::env::temp_dir)
+        .join("seastate")
+}
+
+/// Where `bytes` live once written under `dir`: named by version and content, so two builds
+/// never share a file.
+fn extracted_path(bytes: &[u8], dir: &Path) -> PathBuf {
+    let hash = sha256_hex(bytes);
+    dir.join(format!("onnxruntime-{ORT_VERSION}-{}", &hash[..16]))
+        .join(LIBRARY_NAME)
+}
+
+/// Writes the embedded library under `dir` unless the same bytes are already there; returns
+/// its path. Written as any output is (a temporary file, renamed when whole).
+pub fn extract_runtime(bytes: &[u8], dir: &Path) -> std::io::Result<PathBuf> {
+    let path = extracted_path(bytes, dir);
+    if std::fs::read(&path).is_ok_and(|have| have == bytes) {
+        return Ok(path);
     }
+    let folder = path.parent().expect("a folder under dir");
+    std::fs::create_dir_all(folder)?;
+    crate::output::write_file(&path, bytes, true).map_err(std::io::Error::other)?;
     Ok(path)
+}
+
+/// The places the library is looked for, in order of preference.
+pub fn library_candidates() -> Vec<Candidate> {
+    let mut out = Vec::new();
+    let mut push = |from, path: PathBuf| {
+        let present = path.is_file();
+        out.push(Candidate { from, path, present });
+    };
+    if let Some(p) = std::env::var_os("ORT_DYLIB_PATH").filter(|p| !p.is_empty()) {
+        push("ORT_DYLIB_PATH", PathBuf::from(p));
+    }
+    if let Some(dir) = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(Path::to_path_buf))
+    {
+        push("beside the executable", dir.join(LIBRARY_NAME));
+    }
+    let built = env!("SEASTATE_ORT_DYLIB");
+    if !built.is_empty() {
+        push("the build", PathBuf::from(built));
+    }
+    if let Some(bytes) = EMBEDDED.get() {
+        push("carried by the executable", extracted_path(bytes, &cache_dir()));
+    }
+    out
+}
+
+/// The library to load and where it comes from: the first present candidate, the embedded
+/// copy written out when it is the first that can be had. `ORT_DYLIB_PATH`, when set, is the
+/// only candidate: an explicit choice that is wrong is an error, not skipped.
+pub fn library_path() -> Result<(PathBuf, &'static str), AnnotateError> {
+    let candidates = library_candidates();
+    if let Some(c) = candidates.iter().find(|c| c.from == "ORT_DYLIB_PATH") {
+        if !c.present {
+            return Err(AnnotateError::Runtime(format!(
+                "ONNX Runtime library {} (from ORT_DYLIB_PATH) does not exist; set ORT_DYLIB_PATH to \
+                 libonnxruntime.so {ORT_VERSION}, or unset it to use the one seastate carries",
+                c.path.display()
+            )));
+        }
+        return Ok((c.path.clone(), c.from));
+    }
+    if let Some(c) = candidates.iter().find(|c| c.present) {
+        return Ok((c.path.clone(), c.from));
+    }
+    if let Some(bytes) = EMBEDDED.get() {
+        let dir = cache_dir();
+        return extract_runtime(bytes, &dir)
+            .map(|p| (p, "carried by the executable"))
+            .map_err(|e| {
+                AnnotateError::Runtime(format!(
+                    "cannot write the ONNX Runtime library seastate carries under {}: {e}; set ORT_DYLIB_PATH \
+                     or XDG_CACHE_HOME",
+                    dir.display()
+                ))
+            });
+    }
+    let tried: Vec<String> = candidates
+        .iter()
+        .map(|c| format!("{} ({})", c.path.display(), c.from))
+        .collect();
+    Err(AnnotateError::Runtime(format!(
+        "no ONNX Runtime library {ORT_VERSION} found (tried {}); set ORT_DYLIB_PATH to libonnxruntime.so \
+         {ORT_VERSION} (in the PyPI wheel: pip download onnxruntime=={ORT_VERSION}, file \
+         onnxruntime/capi/libonnxruntime.so.{ORT_VERSION}) or rebuild",
+        if tried.is_empty() {
+            "nothing".to_string()
+        } else {
+            tried.join(", ")
+        }
+    )))
 }
 
 static RUNTIME: OnceLock<Result<Environment, String>> = OnceLock::new();
@@ -48,7 +160,7 @@ static RUNTIME: OnceLock<Result<Environment, String>> = OnceLock::new();
 pub fn runtime() -> Result<&'static Environment, AnnotateError> {
     RUNTIME
         .get_or_init(|| {
-            let path = library_path().map_err(|e| e.to_string())?;
+            let (path, _) = library_path().map_err(|e| e.to_string())?;
             let builder = ort::init_from(&path).map_err(|e| {
                 format!(
                     "cannot use ONNX Runtime at {}: {e} (seastate needs {ORT_VERSION})",

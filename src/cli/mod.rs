@@ -4,6 +4,7 @@ mod annotate;
 mod convert;
 mod dataset;
 mod demo;
+mod doctor;
 mod evaluate;
 mod export;
 mod fuse;
@@ -51,6 +52,9 @@ enum Command {
     Dataset(Box<dataset::Args>),
     /// Inspect an ONNX model's card, or check it against its training framework's outputs.
     Model(model::Args),
+    /// Say which ONNX Runtime library this installation uses and whether it and the built-in
+    /// models load.
+    Doctor(doctor::Args),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -67,6 +71,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Convert(args) => convert::run(&args),
         Command::Export(args) => export::run(&args),
         Command::Dataset(args) => dataset::run(&args),
+        Command::Doctor(args) => doctor::run(&args),
     }
 }
 
