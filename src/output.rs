@@ -22,7 +22,7 @@ pub enum OutputError {
     Exists { path: PathBuf },
     #[error("{}: output folder {} does not exist", path.display(), dir.display())]
     NoFolder { path: PathBuf, dir: PathBuf },
-    #[error("{}: output must be a file path, not a folder", path.display())]
+    #[error("{}: output must be a file path (not a folder, not standard output)", path.display())]
     NotAFile { path: PathBuf },
     #[error("{}: {}", path.display(), describe_write_error(source))]
     Write { path: PathBuf, source: io::Error },
@@ -103,6 +103,12 @@ fn temporary_path(target: &Path) -> PathBuf {
 /// Checks that `target` can be written: its folder exists, it is not a folder, and it does not
 /// exist unless `force`.
 pub fn check_target(target: &Path, force: bool) -> Result<(), OutputError> {
+    if target.as_os_str() == "-" {
+        // Not a file named "-": the outputs are binary files written atomically, not streams.
+        return Err(OutputError::NotAFile {
+            path: target.to_path_buf(),
+        });
+    }
     let dir = folder_of(target);
     if !dir.is_dir() {
         return Err(OutputError::NoFolder {
@@ -450,6 +456,8 @@ mod tests {
         let e = write_file(&dir.path().join("no/such/x"), b"", true).unwrap_err();
         assert!(matches!(e, OutputError::NoFolder { .. }), "{e}");
         let e = write_file(dir.path(), b"", true).unwrap_err();
+        assert!(matches!(e, OutputError::NotAFile { .. }), "{e}");
+        let e = check_target(Path::new("-"), true).unwrap_err();
         assert!(matches!(e, OutputError::NotAFile { .. }), "{e}");
     }
 

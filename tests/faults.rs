@@ -394,3 +394,43 @@ fn a_panic_in_a_batch_item_is_one_line_naming_its_source() {
     assert!(e.starts_with("index 9 out of range (at tests/faults.rs:"), "{e}");
     assert!(!e.contains('\n'), "{e}");
 }
+
+#[test]
+fn one_rule_for_outputs_a_file_for_one_input_a_folder_for_several_never_stdout() {
+    let dir = tempfile::tempdir().unwrap();
+    let files = inputs(dir.path(), 2);
+    let (a, b) = (s(&files[0]), s(&files[1]));
+    let two = dir.path().join("two.mcap");
+    for args in [
+        vec!["fuse", a, b, "-o", s(&two)],
+        vec!["annotate", a, b, "-o", s(&two)],
+    ] {
+        let o = seastate(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        assert!(
+            stderr(&o).contains("2 inputs need an output folder"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(!two.exists(), "no folder named two.mcap");
+    }
+    let work = dir.path().join("work");
+    std::fs::create_dir(&work).unwrap();
+    for args in [
+        vec!["fuse", a, "-o", "-"],
+        vec!["simulate", "--hs", "0.05", "--tp", "1.2", "-o", "-"],
+        vec!["export", a, "--rig", "csad", "--format", "csv", "-o", "-"],
+    ] {
+        let o = Command::new(seastate_bin())
+            .args(&args)
+            .current_dir(&work)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        assert!(stderr(&o).contains("standard output"), "{}", stderr(&o));
+        assert!(
+            std::fs::read_dir(&work).unwrap().next().is_none(),
+            "{args:?}: nothing named -"
+        );
+    }
+}

@@ -139,7 +139,9 @@ fn a_campaign_goes_on_past_a_bad_case_and_shards_split_it() {
         whole.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    assert!(stderr(&o).contains("5 cases, 1 failed"), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("5 cases, 1 failed"), "{out}");
+    assert!(stderr(&o).contains("1 of 5 cases failed"), "{}", stderr(&o));
     let manifest = std::fs::read_to_string(whole.join("manifest.csv")).unwrap();
     let rows: Vec<&str> = manifest.lines().skip(1).collect();
     assert_eq!(rows.len(), 5);

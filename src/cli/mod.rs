@@ -99,8 +99,18 @@ pub fn jobs(requested: Option<usize>, work: usize) -> usize {
 /// any work: an output that would replace an input, and two inputs with one file name
 /// ([`seastate::output::check_targets`]).
 pub fn targets(inputs: &[PathBuf], output: &Path) -> anyhow::Result<Vec<(PathBuf, PathBuf)>> {
-    let work = if inputs.len() == 1 && output.extension().is_some_and(|e| e == "mcap") {
+    if output.as_os_str() == "-" {
+        anyhow::bail!("-o -: recordings are written to files, not to standard output; give a file or a folder");
+    }
+    let is_file = output.extension().is_some_and(|e| e == "mcap");
+    let work = if inputs.len() == 1 && is_file {
         vec![(inputs[0].clone(), output.to_path_buf())]
+    } else if is_file {
+        anyhow::bail!(
+            "{}: {} inputs need an output folder, not a .mcap file",
+            output.display(),
+            inputs.len()
+        );
     } else {
         if output.exists() && !output.is_dir() {
             anyhow::bail!(

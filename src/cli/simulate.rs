@@ -253,7 +253,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     for w in &summary.warnings {
         eprintln!("seastate: warning: {}: {w}", a.output.display());
     }
-    eprintln!(
+    println!(
         "{}: {} steps, Hs {} m, Tp {} s, direction {}° (sector {}), max position error {:.4} m",
         a.output.display(),
         summary.steps,
@@ -366,7 +366,8 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
         );
     }
     let failed = rows.iter().filter(|r| r.status != "ok").count();
-    eprintln!(
+    // The result on stdout, diagnostics on stderr, as every command.
+    println!(
         "{}: {} cases, {} failed; manifest {}",
         dir.display(),
         rows.len(),
@@ -374,6 +375,10 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
         manifest.display()
     );
     Ok(if failed > 0 {
+        eprintln!(
+            "seastate: {failed} of {} cases failed (their rows in the manifest say why)",
+            rows.len()
+        );
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
