@@ -16,3 +16,4 @@ pub mod output;
 pub mod recording;
 pub mod schema;
 pub mod simulate;
+pub mod text;

@@ -21,7 +21,7 @@ fn main() -> ExitCode {
     match cli::run() {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("seastate: error: {err:#}");
+            eprintln!("seastate: error: {}", seastate::text::one_line(&format!("{err:#}")));
             ExitCode::from(1)
         }
     }

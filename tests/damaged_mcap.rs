@@ -10,8 +10,8 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::path::{Path, PathBuf};
 
+use common::mutate::Rng;
 use common::{seastate, stderr, Example};
-use seastate::recording::{Recording, RecordingError, Selection};
 
 /// The system allocator, noting the largest single request of the current thread.
 struct Largest;
@@ -81,33 +81,9 @@ const REPRODUCERS: [(&str, &str); 4] = [
     ),
 ];
 
-/// Reads everything a stage can read: messages, attachments, the CRCs inspect checks.
-fn read_all(path: &Path) -> Result<u64, RecordingError> {
-    let rec = Recording::open(path)?;
-    let mut n = 0;
-    for m in rec.messages(&Selection::all())? {
-        m?;
-        n += 1;
-    }
-    for info in rec.attachment_infos() {
-        rec.attachment_data(info)?;
-    }
-    // Stages read past a damaged chunk with a warning; here, as in inspect, it is the error.
-    if let Some(d) = rec.damaged_chunks().into_iter().next() {
-        return Err(RecordingError::Invalid {
-            path: path.to_path_buf(),
-            detail: d.problem,
-        });
-    }
-    if let Some(e) = rec.check_crcs().into_iter().next() {
-        return Err(e);
-    }
-    Ok(n)
-}
-
 #[test]
 fn the_undamaged_original_reads_cleanly() {
-    let (n, largest) = largest_allocation(|| read_all(&fixture("S.mcap")).unwrap());
+    let (n, largest) = largest_allocation(|| common::read_everything(&fixture("S.mcap")).unwrap());
     assert!(n > 1000, "{n} messages");
     assert!(largest <= ALLOCATION_BOUND, "{largest} bytes");
     let o = seastate(&["inspect", fixture("S.mcap").to_str().unwrap()]);
@@ -118,7 +94,7 @@ fn the_undamaged_original_reads_cleanly() {
 fn each_reproducer_is_one_error_with_bounded_allocation() {
     for (name, problem) in REPRODUCERS {
         let path = fixture(name);
-        let (r, largest) = largest_allocation(|| read_all(&path));
+        let (r, largest) = largest_allocation(|| common::read_everything(&path));
         let e = r.unwrap_err().to_string();
         assert_eq!(e, format!("{}: {problem}", path.display()));
         // R4 once zero-filled a 4 GiB buffer before failing; R1 asked for 3.4e18 bytes.
@@ -274,21 +250,6 @@ fn inspect_reports_attachment_and_data_section_crc_mismatches() {
     );
 }
 
-/// xorshift64*: a fixed sequence, so a failure names a reproducible iteration.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
-
 /// Rebuilds the chunk at `at` (zstd) with the length of one inner record replaced by `len`,
 /// keeping its CRC right, and drops everything after the chunk: the file is then read
 /// sequentially, like a cut file, and the damage lies behind a valid CRC.
@@ -406,12 +367,13 @@ fn mutated_recordings_read_or_fail_cleanly() {
     for (source, copies) in [(generated.clone(), 300), (fixture("S.mcap"), 100)] {
         let original = std::fs::read(&source).unwrap();
         let records = top_level_records(&original);
-        let expected = read_all(&source).unwrap();
+        let expected = common::read_everything(&source).unwrap();
         let path = dir.path().join("mutant.mcap");
         for k in 0..copies {
             let (bytes, what) = mutate(&original, &records, &mut rng);
             std::fs::write(&path, &bytes).unwrap();
-            let (r, largest) = largest_allocation(|| seastate::batch::isolated(|| read_all(&path)));
+            let (r, largest) =
+                largest_allocation(|| seastate::batch::isolated(|| common::read_everything(&path)));
             let context = format!("{} copy {k} ({what})", source.display());
             match r {
                 Err(panic) => panic!("{context}: panicked: {panic}"),

@@ -60,7 +60,7 @@ pub fn load_rig(arg: &str) -> anyhow::Result<(LabRig, serde_json::Value)> {
     } else {
         let text =
             std::fs::read_to_string(arg).with_context(|| format!("{arg}: cannot read the rig file"))?;
-        serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{arg}: not a rig file: {e}"))?
+        LabRig::from_json(&text).map_err(|e| anyhow::anyhow!("{arg}: not a rig file: {e}"))?
     };
     rig.validate().map_err(|e| anyhow::anyhow!("{arg}: {e}"))?;
     let value = serde_json::to_value(&rig).expect("a rig serialises");

@@ -139,7 +139,7 @@ pub fn targets(inputs: &[PathBuf], output: &Path) -> anyhow::Result<Vec<(PathBuf
 /// Prints each failure and the batch count; exit code 1 when anything failed.
 pub fn batch_exit(failed: &[String], total: usize, what: &str) -> std::process::ExitCode {
     for e in failed {
-        eprintln!("seastate: error: {e}");
+        eprintln!("seastate: error: {}", seastate::text::one_line(e));
     }
     if failed.is_empty() {
         std::process::ExitCode::SUCCESS

@@ -30,7 +30,7 @@ pub struct ImuStream {
 fn field(path: &Path, column: &str, problem: String) -> ConvertError {
     ConvertError::Format {
         path: path.to_path_buf(),
-        problem: format!("column \"{column}\": {problem}"),
+        problem: format!("column {column:?}: {problem}"),
     }
 }
 
@@ -46,7 +46,8 @@ fn table_times<'a>(table: &'a Table, path: &Path) -> Result<&'a [i64]> {
 }
 
 /// The IMUs of `rig` from the columns of a log. Rows where any of an IMU's six values is not a
-/// finite number are left out of that IMU and counted in a warning.
+/// finite number, or is too large for the recording's single precision (beyond 3.4·10³⁸ in SI),
+/// are left out of that IMU and counted in a warning.
 pub fn imu_streams(table: &Table, rig: &LabRig, path: &Path) -> Result<(Vec<ImuStream>, Vec<String>)> {
     let t = table_times(table, path)?;
     let mut out = Vec::new();
@@ -88,7 +89,7 @@ pub fn imu_streams(table: &Table, rig: &LabRig, path: &Path) -> Result<(Vec<ImuS
         for k in 0..t.len() {
             let a = [0, 1, 2].map(|i| a_cols[i][k] * fa[i]);
             let g = [0, 1, 2].map(|i| g_cols[i][k] * fg[i]);
-            if a.iter().chain(&g).all(|v| v.is_finite()) {
+            if a.iter().chain(&g).all(|v| (*v as f32).is_finite()) {
                 s.t_ns.push(t[k]);
                 s.accel.push(a);
                 s.gyro.push(g);
@@ -98,7 +99,7 @@ pub fn imu_streams(table: &Table, rig: &LabRig, path: &Path) -> Result<(Vec<ImuS
         }
         if bad > 0 {
             warnings.push(format!(
-                "/imu/{}: {bad} rows with an empty or non-numeric value left out",
+                "/imu/{}: {bad} rows with an empty, non-numeric or out-of-range value left out",
                 imu.id
             ));
         }
@@ -117,7 +118,11 @@ pub fn imu_streams(table: &Table, rig: &LabRig, path: &Path) -> Result<(Vec<ImuS
 
 /// Median sample rate of increasing times [Hz].
 pub fn median_rate(t_ns: &[i64]) -> Option<f64> {
-    let mut d: Vec<i64> = t_ns.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0).collect();
+    let mut d: Vec<i64> = t_ns
+        .windows(2)
+        .map(|w| w[1].saturating_sub(w[0]))
+        .filter(|d| *d > 0)
+        .collect();
     d.sort_unstable();
     d.get(d.len() / 2).map(|&dt| 1e9 / dt as f64)
 }
@@ -190,7 +195,7 @@ pub struct QualisysOut {
     pub raw: Vec<(u64, QualisysBody)>,
     /// Pose of CO in the z-down basin frame, for tracked frames of the vessel's body.
     pub poses: Vec<PoseInFrame>,
-    /// Untracked frames of the vessel's body.
+    /// Untracked frames of the vessel's body (and frames whose values overflow the pose).
     pub untracked: usize,
 }
 
@@ -206,11 +211,11 @@ pub fn qualisys_messages(
     let body = qtm.body_index(&setup.body).ok_or_else(|| ConvertError::Format {
         path: path.to_path_buf(),
         problem: format!(
-            "no body \"{}\" (the rig's qualisys.body); the export has: {}",
+            "no body {:?} (the rig's qualisys.body); the export has: {}",
             setup.body,
             qtm.bodies
                 .iter()
-                .map(|b| format!("\"{b}\""))
+                .map(|b| format!("{b:?}"))
                 .collect::<Vec<_>>()
                 .join(", ")
         ),
@@ -222,8 +227,23 @@ pub fn qualisys_messages(
     let times: Vec<u64> = qtm
         .time_s
         .iter()
-        .map(|t| (start_ns + (t * 1e9).round() as i64).max(0) as u64)
-        .collect();
+        .zip(&qtm.frames)
+        .map(|(t, frame)| {
+            let ns = t * 1e9;
+            // `as` saturates: a time beyond the range of i64 nanoseconds is refused, not clamped.
+            let at = (ns.abs() < i64::MAX as f64)
+                .then(|| start_ns.checked_add(ns.round() as i64))
+                .flatten()
+                .ok_or_else(|| ConvertError::Format {
+                    path: path.to_path_buf(),
+                    problem: format!(
+                        "frame {frame}: time {t} s from the capture's start at {start_ns} ns is beyond the range of \
+                         i64 nanoseconds"
+                    ),
+                })?;
+            Ok(at.max(0) as u64)
+        })
+        .collect::<Result<_>>()?;
     for (k, &t) in times.iter().enumerate() {
         for (b, name) in qtm.bodies.iter().enumerate() {
             let s = &qtm.samples[b][k];
@@ -251,7 +271,15 @@ pub fn qualisys_messages(
         let origin = Vector3::from(s.position_mm) * 1e-3;
         let p = r_fn * (origin + r_body * lever);
         let r = r_fn * r_body * r_b_body;
-        out.poses.push(pose_message(t, "basin", p, &orthonormalised(&r)));
+        // Fields so large that the pose overflows (or its SVD does) are no more a pose than
+        // NaN ones.
+        let r = r.iter().all(|v| v.is_finite()).then(|| orthonormalised(&r));
+        match r {
+            Some(r) if p.iter().chain(r.iter()).all(|v| v.is_finite()) => {
+                out.poses.push(pose_message(t, "basin", p, &r));
+            }
+            _ => out.untracked += 1,
+        }
     }
     Ok(out)
 }
@@ -360,10 +388,10 @@ pub fn tdms_table(
     let groups: Vec<_> = match group {
         Some(g) => vec![file.group(g).ok_or_else(|| {
             format(format!(
-                "no TDMS group \"{g}\"; the file has: {}",
+                "no TDMS group {g:?}; the file has: {}",
                 file.groups
                     .iter()
-                    .map(|g| format!("\"{}\"", g.name))
+                    .map(|g| format!("{:?}", g.name))
                     .collect::<Vec<_>>()
                     .join(", ")
             ))
@@ -383,23 +411,25 @@ pub fn tdms_table(
                 format!("{}/{}", g.name, ch.name)
             };
             if Some(name.as_str()) == time_channel {
-                times = Some(channel_times(ch).ok_or_else(|| {
-                    format(format!(
-                        "TDMS channel \"{name}\": not a timestamp or numeric channel"
-                    ))
-                })?);
+                times =
+                    Some(channel_times(ch).map_err(|why| format(format!("TDMS channel {name:?}: {why}")))?);
                 continue;
             }
             let Some(values) = ch.values_f64() else { continue };
             if times.is_none() && time_channel.is_none() {
                 if let Some(t) = ch.waveform_time_ns() {
-                    times = Some(t.into_iter().map(|v| v as i64).collect());
+                    let t: Option<Vec<i64>> = t.into_iter().map(|v| i64::try_from(v).ok()).collect();
+                    times = Some(t.ok_or_else(|| {
+                        format(format!(
+                            "TDMS channel {name:?}: its waveform times lie beyond the range of i64 nanoseconds"
+                        ))
+                    })?);
                 }
             }
             if let Some(first) = table.values.first() {
                 if first.len() != values.len() {
                     return Err(format(format!(
-                        "TDMS channel \"{name}\" has {} values, \"{}\" has {}: channels of one log must be \
+                        "TDMS channel {name:?} has {} values, {:?} has {}: channels of one log must be \
                          equally long",
                         values.len(),
                         table.columns[0],
@@ -424,14 +454,18 @@ pub fn tdms_table(
     Ok(table)
 }
 
-fn channel_times(ch: &super::tdms::Channel) -> Option<Vec<i64>> {
+/// The times of a time channel [ns since the Unix epoch], or what is wrong with it.
+fn channel_times(ch: &super::tdms::Channel) -> std::result::Result<Vec<i64>, &'static str> {
     match &ch.data {
-        super::tdms::ChannelData::Timestamp(ts) => {
-            Some(ts.iter().map(|t| t.to_unix_nanos() as i64).collect())
-        }
+        super::tdms::ChannelData::Timestamp(ts) => ts
+            .iter()
+            .map(|t| i64::try_from(t.to_unix_nanos()).ok())
+            .collect::<Option<_>>()
+            .ok_or("a timestamp beyond the range of i64 nanoseconds"),
         _ => ch
             .values_f64()
-            .map(|v| v.iter().map(|s| (s * 1e9).round() as i64).collect()),
+            .map(|v| v.iter().map(|s| (s * 1e9).round() as i64).collect())
+            .ok_or("not a timestamp or numeric channel"),
     }
 }
 

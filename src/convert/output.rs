@@ -215,10 +215,12 @@ pub fn convert_run(
             );
         }
         poses = std::mem::take(&mut qualisys.poses);
-        let q_end = start + (qtm.time_s.last().copied().unwrap_or(0.0) * 1e9) as i64;
+        let q_end = start
+            .checked_add((qtm.time_s.last().copied().unwrap_or(0.0) * 1e9) as i64)
+            .ok_or_else(|| out_of_range(path))?;
         let imu_end = imus.iter().filter_map(|s| s.t_ns.last().copied()).max();
         let overlap = match (imu_start, imu_end) {
-            (Some(a), Some(b)) => ((b.min(q_end) - a.max(start)) as f64 * 1e-9).max(0.0),
+            (Some(a), Some(b)) => ((i128::from(b.min(q_end)) - i128::from(a.max(start))) as f64 * 1e-9).max(0.0),
             _ => 0.0,
         };
         if imu_start.is_some() && overlap <= 0.0 {
@@ -296,6 +298,16 @@ fn source(path: &Path, format: &str, rows: usize) -> Source {
 }
 
 /// The time of the first Qualisys frame on the run's clock.
+/// A capture whose times, with the clock offset, do not fit in i64 nanoseconds of UTC.
+fn out_of_range(path: &Path) -> ConvertError {
+    ConvertError::Format {
+        path: path.to_path_buf(),
+        problem: "the capture's times with the run's clock_offset_s lie beyond ±292 years of 1970: check the \
+                  Time column and the clock offset"
+            .into(),
+    }
+}
+
 fn qualisys_start(
     qtm: &Qtm6d,
     run: &Run,
@@ -320,14 +332,19 @@ fn qualisys_start(
                     path: path.to_path_buf(),
                     problem: format!("TIME_STAMP {:?} is out of range", ts.text),
                 })?;
-            Ok(utc + offset - first)
+            utc.checked_add(offset)
+                .and_then(|t| t.checked_sub(first))
+                .ok_or_else(|| out_of_range(path))
         }
         QualisysClock::ImuStart => {
             let start = imu_start.ok_or_else(|| ConvertError::Format {
                 path: path.to_path_buf(),
                 problem: "qualisys_clock imu-start needs an IMU log in the same run".into(),
             })?;
-            Ok(start + offset - first)
+            start
+                .checked_add(offset)
+                .and_then(|t| t.checked_sub(first))
+                .ok_or_else(|| out_of_range(path))
         }
     }
 }

@@ -31,10 +31,11 @@
 //! above. See [`rotation_from_angles_deg`] and the tests.
 //! Orientation should be taken from `Rot`, which does not depend on the setting.
 //!
-//! Untracked frames are kept, never dropped: a body whose fields in a row are empty or NaN, or whose
-//! position and rotation are all zero, gets [`BodySample::tracked`] false and all its values NaN,
-//! and the count goes into [`Qtm6d::warnings`]. A row cut short follows the policy of
-//! [`super::table`]: an error in the middle of the file, dropped with a warning as the last row.
+//! Untracked frames are kept, never dropped: a body whose fields in a row are empty, NaN or
+//! infinite, or whose position and rotation are all zero, gets [`BodySample::tracked`] false and
+//! all its values NaN, and the count goes into [`Qtm6d::warnings`]. A row cut short follows the
+//! policy of [`super::table`]: an error in the middle of the file, dropped with a warning as the
+//! last row.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -507,8 +508,8 @@ fn column_layout(
     })
 }
 
-/// One body's 16 fields of a row; untracked where any is empty or NaN or position and rotation
-/// are all zero.
+/// One body's 16 fields of a row; untracked where any is empty, NaN or infinite, or position and
+/// rotation are all zero.
 fn body_sample(
     fields: &[&str],
     start: usize,
@@ -523,7 +524,7 @@ fn body_sample(
         match parse_number(fields[c], DecimalSeparator::Point)
             .map_err(|p| field_error(path, line, &names[c], p))?
         {
-            Some(x) if !x.is_nan() => *slot = x,
+            Some(x) if x.is_finite() => *slot = x,
             _ => complete = false,
         }
     }

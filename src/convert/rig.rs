@@ -21,6 +21,7 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::text::one_line;
 use super::table::{DecimalSeparator, Delimiter, Epoch, TableOptions, TimeColumn, TimeUnit};
 use crate::simulate::imu::{ImuNoise, ImuSpec, Rig};
 use crate::simulate::kinematics::rotation;
@@ -279,6 +280,13 @@ impl QualisysSetup {
 }
 
 impl LabRig {
+    /// Reads a rig file's JSON (not yet checked: see [`LabRig::validate`]). The error is
+    /// serde_json's on one line: a key or name it quotes from the file has its control characters
+    /// escaped. It does not name the file.
+    pub fn from_json(text: &str) -> Result<Self, String> {
+        serde_json::from_str(text).map_err(|e| one_line(&e.to_string()))
+    }
+
     /// Checks the rig; the message names the field.
     pub fn validate(&self) -> Result<(), String> {
         if self.imus.is_empty() && self.qualisys.is_none() && self.pose_columns.is_none() {
@@ -316,18 +324,18 @@ impl LabRig {
         }
         if let Some(p) = &self.pose_columns {
             let all = [
-                Some(&p.x),
-                Some(&p.y),
-                p.z.as_ref(),
-                p.roll.as_ref(),
-                p.pitch.as_ref(),
-                Some(&p.yaw),
+                ("x", Some(&p.x)),
+                ("y", Some(&p.y)),
+                ("z", p.z.as_ref()),
+                ("roll", p.roll.as_ref()),
+                ("pitch", p.pitch.as_ref()),
+                ("yaw", Some(&p.yaw)),
             ];
-            for c in all.into_iter().flatten() {
-                if pose_scale(&c.unit).is_none() {
+            for (axis, c) in all {
+                if let Some(c) = c.filter(|c| pose_scale(&c.unit).is_none()) {
                     return Err(format!(
-                        "pose_columns ({}).unit: unknown unit {:?} (m, mm, cm, deg or rad)",
-                        c.column, c.unit
+                        "pose_columns.{axis}.unit: unknown unit {:?} (m, mm, cm, deg or rad)",
+                        c.unit
                     ));
                 }
             }

@@ -62,20 +62,30 @@ impl Table {
     }
 }
 
-/// The error for a named column the file lacks, listing the columns it has.
+/// Most columns a missing-column error lists.
+const LISTED_COLUMNS: usize = 50;
+
+/// The error for a named column the file lacks, listing the columns it has (the first
+/// [`LISTED_COLUMNS`] of a wider file). Names are quoted with escapes (a TDMS channel or a rig's
+/// column may hold a line break), so the message stays one line.
 pub(crate) fn missing_column(path: &Path, name: &str, columns: &[String]) -> ConvertError {
     let available = if columns.is_empty() {
         "no columns".to_string()
     } else {
-        columns
+        let mut listed = columns
             .iter()
-            .map(|c| format!("\"{c}\""))
+            .take(LISTED_COLUMNS)
+            .map(|c| format!("{c:?}"))
             .collect::<Vec<_>>()
-            .join(", ")
+            .join(", ");
+        if columns.len() > LISTED_COLUMNS {
+            listed.push_str(&format!(", … ({} columns in all)", columns.len()));
+        }
+        listed
     };
     ConvertError::Format {
         path: path.to_path_buf(),
-        problem: format!("no column \"{name}\"; the file has: {available}"),
+        problem: format!("no column {name:?}; the file has: {available}"),
     }
 }
 
@@ -276,6 +286,8 @@ pub(crate) fn header_names(
         fields.pop();
     }
     let mut names: Vec<String> = Vec::with_capacity(fields.len());
+    // A set, not a scan of the names so far: a row of 10⁵ columns must not take 10¹⁰ steps.
+    let mut seen = std::collections::HashSet::with_capacity(if unique { fields.len() } else { 0 });
     for (i, field) in fields.iter().enumerate() {
         let name = field.trim();
         if name.is_empty() {
@@ -286,7 +298,7 @@ pub(crate) fn header_names(
                 "empty column name",
             ));
         }
-        if unique && names.iter().any(|n| n == name) {
+        if unique && !seen.insert(name) {
             return Err(field_error(path, line.number, name, "column name used twice"));
         }
         names.push(name.to_string());

@@ -24,6 +24,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use crate::convert::error::{ConvertError, Result};
+use crate::text::one_line;
 
 /// Seconds from the TDMS epoch (1904-01-01 00:00 UTC) to the Unix epoch (1970-01-01 00:00 UTC).
 pub const TDMS_EPOCH_TO_UNIX_S: i64 = 2_082_844_800;
@@ -220,7 +221,7 @@ impl Channel {
     /// The start time is taken to the nanosecond below; the offset from it,
     /// `wf_start_offset + k·wf_increment` computed in `f64`, is rounded to the nearest nanosecond.
     /// `None` without `wf_start_time` (a timestamp) and a numeric `wf_increment`, or when the
-    /// offsets are not finite.
+    /// offsets are not finite or the times do not fit in i128 nanoseconds.
     pub fn waveform_time_ns(&self) -> Option<Vec<i128>> {
         let start = self.properties.get("wf_start_time")?.as_timestamp()?;
         let increment = self.properties.get("wf_increment")?.as_f64()?;
@@ -231,8 +232,11 @@ impl Channel {
         let start_ns = start.to_unix_nanos();
         (0..self.data.len())
             .map(|k| {
-                let s = offset + k as f64 * increment;
-                s.is_finite().then(|| start_ns + (s * 1e9).round() as i128)
+                let ns = (offset + k as f64 * increment) * 1e9;
+                // `as` saturates: beyond i128 the sum would overflow.
+                (ns.abs() < i128::MAX as f64)
+                    .then(|| start_ns.checked_add(ns.round() as i128))
+                    .flatten()
             })
             .collect()
     }
@@ -550,10 +554,12 @@ impl<'a> Cursor<'a> {
     }
 }
 
+/// An error at byte `at`. Object paths are the file's own bytes: control characters in them
+/// (a line break) are escaped, so that the message stays one line.
 fn format_error(path: &Path, at: usize, problem: impl std::fmt::Display) -> ConvertError {
     ConvertError::Format {
         path: path.to_path_buf(),
-        problem: format!("TDMS, at byte {at}: {problem}"),
+        problem: format!("TDMS, at byte {at}: {}", one_line(&problem.to_string())),
     }
 }
 

@@ -4,6 +4,7 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::text::one_line;
 use super::case::{stream, CaseConfig, CaseSummary, DpCase, Record, SeaConfig, TRUTH_HZ};
 use super::imu::{ImuNoise, Rig};
 use super::seas::field_sea;
@@ -20,6 +21,10 @@ pub const PRESETS: [&str; 7] = [
     "field",
     "basin-regular",
 ];
+
+/// Most cases a campaign may hold: far more than any campaign runs, and few enough that every
+/// case keeps random streams of its own (`1000 + index` stays below `UNCERTAINTY_STREAM`).
+pub const MAX_CASES: usize = 10_000_000;
 
 /// The presets whose cases carry the vessel, rig and sensor uncertainty by default.
 const UNCERTAIN_PRESETS: [&str; 3] = ["robust", "field", "basin-regular"];
@@ -268,6 +273,13 @@ pub fn preset_count(preset: &str) -> usize {
 }
 
 impl CampaignSpec {
+    /// Reads a campaign file's JSON (not yet checked: see [`CampaignSpec::validate`]). The error
+    /// is serde_json's on one line: a key or name it quotes from the file has its control
+    /// characters escaped. It does not name the file.
+    pub fn from_json(text: &str) -> Result<Self, String> {
+        serde_json::from_str(text).map_err(|e| one_line(&e.to_string()))
+    }
+
     pub fn preset(name: &str, seed: u64) -> Self {
         Self {
             preset: Some(name.into()),
@@ -279,12 +291,13 @@ impl CampaignSpec {
         }
     }
 
-    /// Number of cases in the whole campaign.
+    /// Number of cases in the whole campaign (saturating: [`CampaignSpec::validate`] refuses more
+    /// than [`MAX_CASES`]).
     pub fn len(&self) -> usize {
         self.preset
             .as_deref()
             .map_or(0, |p| self.count.unwrap_or_else(|| preset_count(p)))
-            + self.cases.len()
+            .saturating_add(self.cases.len())
     }
 
     pub fn is_empty(&self) -> bool {
@@ -351,6 +364,12 @@ impl CampaignSpec {
             return Err(CampaignError::Invalid(
                 "no cases: give a preset or a list of cases".into(),
             ));
+        }
+        if self.len() > MAX_CASES {
+            return Err(CampaignError::Invalid(format!(
+                "{} cases: a campaign holds at most {MAX_CASES}",
+                self.len()
+            )));
         }
         Ok(())
     }

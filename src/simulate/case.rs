@@ -228,22 +228,8 @@ impl CaseConfig {
     /// Reads a case file's JSON. The error is serde_json's on one line: a key or name it quotes
     /// from the file has its control characters escaped. It does not name the file.
     pub fn from_json(text: &str) -> Result<Self, String> {
-        serde_json::from_str(text).map_err(|e| one_line(&e.to_string()))
+        serde_json::from_str(text).map_err(|e| crate::text::one_line(&e.to_string()))
     }
-}
-
-/// `text` with its control characters escaped (a line break as `\n`), so that a message quoting
-/// what a file holds stays one line.
-pub(crate) fn one_line(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for c in text.chars() {
-        if c.is_control() {
-            out.extend(c.escape_default());
-        } else {
-            out.push(c);
-        }
-    }
-    out
 }
 
 /// A case that cannot be run, with the field that is wrong.

@@ -214,16 +214,17 @@ impl Spread {
     }
 
     fn check(&self, name: &str) -> Result<(), String> {
+        // The width too must be finite: a uniform draw over [−1e308, 1e308] overflows.
         let ok = match *self {
-            Self::HalfWidth(h) => h.is_finite(),
-            Self::Range([lo, hi]) => lo.is_finite() && hi.is_finite(),
-            Self::Beyond { beyond, to } => beyond.is_finite() && to.is_finite() && beyond >= 0.0 && to >= 0.0,
+            Self::HalfWidth(h) => (2.0 * h).is_finite(),
+            Self::Range([lo, hi]) => (hi - lo).is_finite(),
+            Self::Beyond { beyond, to } => (to - beyond).is_finite() && beyond >= 0.0 && to >= 0.0,
         };
         if ok {
             Ok(())
         } else {
             Err(format!(
-                "uncertainty.{name}: must be finite (and non-negative for beyond/to)"
+                "uncertainty.{name}: must be finite, with a finite width (and non-negative for beyond/to)"
             ))
         }
     }
@@ -565,6 +566,19 @@ impl UncertaintySpec {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    #[test]
+    fn a_spread_too_wide_to_draw_from_is_refused() {
+        // Each bound finite, the width not: the draw would overflow.
+        for s in [
+            Spread::HalfWidth(1e308),
+            Spread::Range([-1e308, 1e308]),
+            Spread::Beyond { beyond: 0.0, to: f64::INFINITY },
+        ] {
+            assert!(s.check("x").unwrap_err().contains("finite width"), "{s:?}");
+        }
+        assert!(Spread::HalfWidth(0.2).check("x").is_ok());
+    }
 
     #[test]
     fn draws_stay_in_their_ranges() {

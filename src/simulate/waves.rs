@@ -14,6 +14,11 @@ use serde::{Deserialize, Serialize};
 /// Standard gravity [m/s²].
 pub const G: f64 = 9.80665;
 
+/// The most frequencies a realisation may ask for (the thesis grid's cells, or the binned
+/// components): a million is far past any use (the thesis takes 40, the realistic sea 200) and
+/// keeps the memory a case file can ask for bounded.
+pub const MAX_GRID: usize = 1_000_000;
+
 /// A one-sided wave spectrum S(ω) [m² s / rad].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "name", rename_all = "kebab-case")]
@@ -37,6 +42,12 @@ pub enum WaveError {
     Gamma(f64),
     #[error("spreading exponent s must be a finite number of at least 1, got {0}")]
     Spreading(f64),
+    #[error("{field} must be at most {max}, got {value}")]
+    TooMany {
+        field: &'static str,
+        max: usize,
+        value: usize,
+    },
     #[error("{field} must be at least {min}, got {value}")]
     TooFew {
         field: &'static str,
@@ -294,6 +305,13 @@ impl Sea {
                         value: grid,
                     });
                 }
+                if grid > MAX_GRID {
+                    return Err(WaveError::TooMany {
+                        field: "grid",
+                        max: MAX_GRID,
+                        value: grid,
+                    });
+                }
                 if components < 1 || components > grid {
                     return Err(WaveError::TooFew {
                         field: "components",
@@ -330,6 +348,13 @@ impl Sea {
                     return Err(WaveError::TooFew {
                         field: "components",
                         min: 1,
+                        value: components,
+                    });
+                }
+                if components > MAX_GRID {
+                    return Err(WaveError::TooMany {
+                        field: "components",
+                        max: MAX_GRID,
                         value: components,
                     });
                 }
@@ -535,6 +560,27 @@ mod tests {
             sum += if i % 2 == 1 { 4.0 } else { 2.0 } * f(i as f64 * h);
         }
         sum * h / 3.0
+    }
+
+    #[test]
+    fn a_realisation_asking_for_too_many_frequencies_is_refused_before_allocating() {
+        let s = Spectrum::Ittc { hs: 0.05, tp: 1.1 };
+        let huge = 1_000_000_000_000;
+        for how in [
+            Realisation::Thesis {
+                grid: huge,
+                components: 5,
+                cutoff: 3.0,
+            },
+            Realisation::Binned {
+                components: huge,
+                lower: 0.5,
+                cutoff: 3.0,
+            },
+        ] {
+            let e = Sea::irregular(&s, how, 0.0, 1).unwrap_err();
+            assert!(e.to_string().contains("must be at most 1000000"), "{e}");
+        }
     }
 
     #[test]

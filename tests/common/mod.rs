@@ -6,6 +6,8 @@
 //! eq. 14.4 with ω = 0), which makes every channel checkable by hand.
 #![allow(dead_code)]
 
+pub mod mutate;
+
 use std::path::Path;
 
 use seastate::messages::*;
@@ -393,4 +395,29 @@ pub fn interop_python() -> std::path::PathBuf {
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/interop-venv"))
         .join("bin/python")
+}
+
+/// Reads everything a stage can read (messages, attachments) and what inspect checks (damaged
+/// chunks, CRCs); the number of messages.
+pub fn read_everything(path: &Path) -> Result<u64, seastate::recording::RecordingError> {
+    let rec = seastate::recording::Recording::open(path)?;
+    let mut n = 0;
+    for m in rec.messages(&seastate::recording::Selection::all())? {
+        m?;
+        n += 1;
+    }
+    for info in rec.attachment_infos() {
+        rec.attachment_data(info)?;
+    }
+    // Stages read past a damaged chunk with a warning; here, as in inspect, it is the error.
+    if let Some(d) = rec.damaged_chunks().into_iter().next() {
+        return Err(seastate::recording::RecordingError::Invalid {
+            path: path.to_path_buf(),
+            detail: d.problem,
+        });
+    }
+    if let Some(e) = rec.check_crcs().into_iter().next() {
+        return Err(e);
+    }
+    Ok(n)
 }

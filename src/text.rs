@@ -1,0 +1,26 @@
+//! Text for a person: every message the tool prints is one line.
+
+/// `text` with its control characters escaped (a line break as `\n`), so that a message
+/// quoting what a file holds (a column name, a key, a serde error) stays one line.
+pub fn one_line(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn control_characters_are_escaped_and_the_rest_kept() {
+        assert_eq!(one_line("a\nb\r\tc – ü"), "a\\nb\\r\\tc – ü");
+        assert_eq!(one_line("plain"), "plain");
+    }
+}
