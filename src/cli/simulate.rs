@@ -238,7 +238,8 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     let case = match &a.case {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
-            CaseConfig::from_json(&text).map_err(|e| anyhow::anyhow!("{}: not a valid case file: {e}", p.display()))?
+            CaseConfig::from_json(&text)
+                .map_err(|e| anyhow::anyhow!("{}: not a valid case file: {e}", p.display()))?
         }
         None => case_from_flags(a)?,
     };
@@ -277,7 +278,8 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
                 PRESETS.join(", ")
             )
         })?;
-        CampaignSpec::from_json(&text).map_err(|e| anyhow::anyhow!("{spec_arg}: not a valid campaign file: {e}"))?
+        CampaignSpec::from_json(&text)
+            .map_err(|e| anyhow::anyhow!("{spec_arg}: not a valid campaign file: {e}"))?
     };
     if let Some(n) = a.count {
         spec.count = Some(n);

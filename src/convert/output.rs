@@ -220,7 +220,9 @@ pub fn convert_run(
             .ok_or_else(|| out_of_range(path))?;
         let imu_end = imus.iter().filter_map(|s| s.t_ns.last().copied()).max();
         let overlap = match (imu_start, imu_end) {
-            (Some(a), Some(b)) => ((i128::from(b.min(q_end)) - i128::from(a.max(start))) as f64 * 1e-9).max(0.0),
+            (Some(a), Some(b)) => {
+                ((i128::from(b.min(q_end)) - i128::from(a.max(start))) as f64 * 1e-9).max(0.0)
+            }
             _ => 0.0,
         };
         if imu_start.is_some() && overlap <= 0.0 {
@@ -302,9 +304,10 @@ fn source(path: &Path, format: &str, rows: usize) -> Source {
 fn out_of_range(path: &Path) -> ConvertError {
     ConvertError::Format {
         path: path.to_path_buf(),
-        problem: "the capture's times with the run's clock_offset_s lie beyond ±292 years of 1970: check the \
+        problem:
+            "the capture's times with the run's clock_offset_s lie beyond ±292 years of 1970: check the \
                   Time column and the clock offset"
-            .into(),
+                .into(),
     }
 }
 

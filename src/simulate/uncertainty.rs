@@ -573,7 +573,10 @@ mod tests {
         for s in [
             Spread::HalfWidth(1e308),
             Spread::Range([-1e308, 1e308]),
-            Spread::Beyond { beyond: 0.0, to: f64::INFINITY },
+            Spread::Beyond {
+                beyond: 0.0,
+                to: f64::INFINITY,
+            },
         ] {
             assert!(s.check("x").unwrap_err().contains("finite width"), "{s:?}");
         }
