@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use crate::recording::{ReadMode, Recording, RecordingError, Selection};
+use crate::recording::{ChunkFigures, ReadMode, Recording, RecordingError, Selection};
 use crate::schema::{self, Validator, MESSAGE_ENCODING, SCHEMA_ENCODING};
 
 /// Numeric leaves summarised per topic at most; wider messages are cut.
@@ -72,6 +72,45 @@ pub struct TopicStats {
     numbers: BTreeMap<String, Moments>,
     strings: BTreeMap<String, BTreeSet<String>>,
     cut_fields: bool,
+}
+
+/// Field paths in the order a person counts: `p[1]` before `p[10]`, digit runs compared as
+/// numbers, the rest as text.
+pub fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
+    fn runs(s: &str) -> impl Iterator<Item = &str> {
+        let mut rest = s;
+        std::iter::from_fn(move || {
+            let first = rest.chars().next()?;
+            let digit = first.is_ascii_digit();
+            let end = rest
+                .find(|c: char| c.is_ascii_digit() != digit)
+                .unwrap_or(rest.len());
+            let (run, tail) = rest.split_at(end);
+            rest = tail;
+            Some(run)
+        })
+    }
+    let (mut x, mut y) = (runs(a), runs(b));
+    loop {
+        match (x.next(), y.next()) {
+            (None, None) => return std::cmp::Ordering::Equal,
+            (None, Some(_)) => return std::cmp::Ordering::Less,
+            (Some(_), None) => return std::cmp::Ordering::Greater,
+            (Some(p), Some(q)) => {
+                let numeric = p.starts_with(|c: char| c.is_ascii_digit())
+                    && q.starts_with(|c: char| c.is_ascii_digit());
+                let order = if numeric {
+                    let (p, q) = (p.trim_start_matches('0'), q.trim_start_matches('0'));
+                    p.len().cmp(&q.len()).then_with(|| p.cmp(q))
+                } else {
+                    p.cmp(q)
+                };
+                if order.is_ne() {
+                    return order;
+                }
+            }
+        }
+    }
 }
 
 fn is_time(map: &serde_json::Map<String, serde_json::Value>) -> bool {
@@ -143,9 +182,16 @@ impl TopicStats {
         }
     }
 
+    /// The numeric fields, in natural order.
+    fn numbers(&self) -> Vec<(&String, &Moments)> {
+        let mut v: Vec<_> = self.numbers.iter().collect();
+        v.sort_by(|a, b| natural_cmp(a.0, b.0));
+        v
+    }
+
     pub fn fields(&self) -> Vec<FieldSummary> {
-        self.numbers
-            .iter()
+        self.numbers()
+            .into_iter()
             .map(|(k, m)| FieldSummary {
                 field: k.clone(),
                 count: m.n,
@@ -171,7 +217,8 @@ impl TopicStats {
                 format!("{k}: {}", v.join("|"))
             })
             .collect();
-        let (varying, constant): (Vec<_>, Vec<_>) = self.numbers.iter().partition(|(_, m)| m.max > m.min);
+        let (varying, constant): (Vec<_>, Vec<_>) =
+            self.numbers().into_iter().partition(|(_, m)| m.max > m.min);
         for (k, m) in varying.iter().take(LINE_LEAVES) {
             // A mean far below the spread is rounding noise of a zero-mean signal.
             let scale = m.min.abs().max(m.max.abs());
@@ -267,6 +314,11 @@ pub struct FileReport {
     pub messages: u64,
     pub start_s: Option<f64>,
     pub end_s: Option<f64>,
+    /// The same in RFC 3339 (UTC), for scripts.
+    pub start_time: Option<String>,
+    pub end_time: Option<String>,
+    /// Chunk count, compressions and sizes (an indexed file).
+    pub chunks: Option<ChunkFigures>,
     pub topics: Vec<TopicReport>,
     pub attachments: Vec<AttachmentReport>,
     pub metadata: Vec<MetadataReport>,
@@ -279,6 +331,50 @@ pub struct FileReport {
 impl FileReport {
     pub fn ok(&self) -> bool {
         self.problems.is_empty()
+    }
+}
+
+/// How `inspect` prints times.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TimeFormat {
+    /// RFC 3339 when the times are wall-clock (after 2000), else seconds.
+    #[default]
+    Auto,
+    /// RFC 3339 in UTC, to the millisecond (as `mcap info`).
+    Rfc3339,
+    /// Seconds since the epoch of the log times.
+    Seconds,
+}
+
+impl std::str::FromStr for TimeFormat {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(Self::Auto),
+            "rfc3339" => Ok(Self::Rfc3339),
+            "seconds" => Ok(Self::Seconds),
+            other => Err(format!("{other:?}: use auto, rfc3339 or seconds")),
+        }
+    }
+}
+
+/// 2000-01-01T00:00:00Z: log times before it are offsets from a start (a simulation's 0), not
+/// dates.
+const WALL_CLOCK_FROM_S: f64 = 946_684_800.0;
+
+/// A log time [s since the Unix epoch] as `format` says.
+pub fn format_time(t_s: f64, format: TimeFormat) -> String {
+    let rfc = match format {
+        TimeFormat::Auto => t_s >= WALL_CLOCK_FROM_S,
+        TimeFormat::Rfc3339 => t_s >= 0.0,
+        TimeFormat::Seconds => false,
+    };
+    if rfc {
+        // To the millisecond shown, rounded (1500537777.28 is 1500537777.2799999 in binary).
+        let t = std::time::UNIX_EPOCH + std::time::Duration::from_millis((t_s * 1e3).round() as u64);
+        humantime::format_rfc3339_millis(t).to_string()
+    } else {
+        format!("{t_s:.3} s")
     }
 }
 
@@ -459,6 +555,9 @@ pub fn inspect_recording(rec: &Recording, validate: bool) -> Result<FileReport, 
         messages: total,
         start_s: start,
         end_s: end,
+        start_time: start.map(|t| format_time(t, TimeFormat::Rfc3339)),
+        end_time: end.map(|t| format_time(t, TimeFormat::Rfc3339)),
+        chunks: rec.chunk_figures(),
         topics,
         attachments,
         metadata,
@@ -468,7 +567,7 @@ pub fn inspect_recording(rec: &Recording, validate: bool) -> Result<FileReport, 
 }
 
 /// The report as a person reads it.
-pub fn render_text(r: &FileReport) -> String {
+pub fn render_text(r: &FileReport, times: TimeFormat) -> String {
     let mut s = String::new();
     let library = r
         .library
@@ -490,8 +589,10 @@ pub fn render_text(r: &FileReport) -> String {
         (Some(a), Some(b)) => {
             let _ = writeln!(
                 s,
-                "  {} messages, {a:.3} s to {b:.3} s ({:.3} s)",
+                "  {} messages, {} to {} ({:.3} s)",
                 r.messages,
+                format_time(a, times),
+                format_time(b, times),
                 b - a
             );
         }
@@ -499,6 +600,39 @@ pub fn render_text(r: &FileReport) -> String {
             let _ = writeln!(s, "  {} messages", r.messages);
         }
     }
+    if let Some(c) = &r.chunks {
+        let names: Vec<&str> = c
+            .compression
+            .iter()
+            .map(|n| if n.is_empty() { "none" } else { n.as_str() })
+            .collect();
+        let ratio = if c.compressed_bytes > 0 {
+            format!(
+                ", ratio {:.2}",
+                c.uncompressed_bytes as f64 / c.compressed_bytes as f64
+            )
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            s,
+            "  {} chunks ({}): {} bytes compressed, {} uncompressed{ratio}",
+            c.count,
+            if names.is_empty() {
+                "none".to_string()
+            } else {
+                names.join(", ")
+            },
+            c.compressed_bytes,
+            c.uncompressed_bytes
+        );
+    }
+    // Topic spans: seconds from the file's start when its times are dates, else as they are.
+    let origin = match (times, r.start_s) {
+        (TimeFormat::Seconds, _) => None,
+        (f, Some(a)) if format_time(a, f).ends_with('Z') => Some(a),
+        _ => None,
+    };
     let width = r.topics.iter().map(|t| t.topic.len()).max().unwrap_or(5).max(5);
     let swidth = r
         .topics
@@ -510,12 +644,21 @@ pub fn render_text(r: &FileReport) -> String {
     let _ = writeln!(
         s,
         "  {:width$}  {:swidth$}  {:>8}  {:>9}  {:>17}",
-        "topic", "schema", "count", "rate [Hz]", "span [s]"
+        "topic",
+        "schema",
+        "count",
+        "rate [Hz]",
+        if origin.is_some() {
+            "span [s from start]"
+        } else {
+            "span [s]"
+        }
     );
     for t in &r.topics {
         let rate = t.rate_hz.map_or("-".into(), |x| format!("{x:.2}"));
+        let o = origin.unwrap_or(0.0);
         let span = match (t.start_s, t.end_s) {
-            (Some(a), Some(b)) => format!("{a:.3} - {b:.3}"),
+            (Some(a), Some(b)) => format!("{:.3} - {:.3}", a - o, b - o),
             _ => "-".into(),
         };
         let schema = t.schema.as_deref().unwrap_or("(none)");
@@ -577,6 +720,32 @@ mod tests {
             t.count(i * 10_000_000);
         }
         assert!((t.rate_hz().unwrap() - 100.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn indexed_fields_sort_as_numbers() {
+        let mut names = ["p[10]", "p[1]", "p[0]", "p[11]", "p[2]", "a9", "a10", "b"];
+        names.sort_by(|a, b| natural_cmp(a, b));
+        assert_eq!(
+            names,
+            ["a9", "a10", "b", "p[0]", "p[1]", "p[2]", "p[10]", "p[11]"]
+        );
+        assert_eq!(natural_cmp("x007", "x7"), std::cmp::Ordering::Equal);
+        let mut t = TopicStats::default();
+        let v = serde_json::json!({"p": (0..12).collect::<Vec<_>>()});
+        t.add_fields(&v);
+        let names: Vec<_> = t.fields().into_iter().map(|f| f.field).collect();
+        assert_eq!(names[..3], ["p[0]", "p[1]", "p[2]"]);
+        assert_eq!(names[10..], ["p[10]", "p[11]"]);
+    }
+
+    #[test]
+    fn times_print_as_rfc_3339_when_they_are_wall_clock() {
+        let t = 1_500_537_777.28;
+        assert_eq!(format_time(t, TimeFormat::Rfc3339), "2017-07-20T08:02:57.280Z");
+        assert_eq!(format_time(t, TimeFormat::Auto), "2017-07-20T08:02:57.280Z");
+        assert_eq!(format_time(12.5, TimeFormat::Auto), "12.500 s");
+        assert_eq!(format_time(t, TimeFormat::Seconds), "1500537777.280 s");
     }
 
     #[test]

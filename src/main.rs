@@ -21,7 +21,10 @@ fn main() -> ExitCode {
     match cli::run() {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("seastate: error: {}", seastate::text::one_line(&format!("{err:#}")));
+            eprintln!(
+                "seastate: error: {}",
+                seastate::text::one_line(&format!("{err:#}"))
+            );
             ExitCode::from(1)
         }
     }

@@ -572,3 +572,66 @@ fn every_body_of_a_qtm_export_is_kept_raw_and_the_vessels_gives_the_pose() {
     // The pose is the vessel's, not the buoy's.
     assert!((poses(&mcap)[0].1[0] - -0.19491974).abs() < 1e-12);
 }
+
+#[test]
+fn implausible_numbers_get_one_warning_each_and_strict_makes_them_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulated(dir.path());
+    let log = dir.path().join("run.txt");
+    export(&sim, "csad", "veristand", &log);
+    // The same rig with the accelerometers declared in mg: gravity then reads 1000 times small.
+    let mut rig = seastate::convert::rig::csad_lab_rig();
+    for imu in &mut rig.imus {
+        imu.accelerometer.unit = "mg".into();
+    }
+    let mg = dir.path().join("mg-rig.json");
+    std::fs::write(&mg, serde_json::to_string(&rig).unwrap()).unwrap();
+    let waves = ["--hs", "0.05", "--tp", "1.1", "--direction", "150"];
+    let out = dir.path().join("out.mcap");
+    let mut args = vec!["--imu", s(&log)];
+    args.extend(waves);
+    let o = convert(s(&mg), &args, &out);
+    let err = stderr(&o);
+    assert!(o.status.success(), "a warning, not an error: {err}");
+    let gravity: Vec<&str> = err
+        .lines()
+        .filter(|l| l.contains("of gravity on average"))
+        .collect();
+    assert_eq!(gravity.len(), 4, "one line per IMU: {err}");
+    assert!(
+        gravity[0].contains("×0.001") && gravity[0].contains("accelerometer.unit"),
+        "{err}"
+    );
+    // The right rig and settings: no such warning.
+    let good = dir.path().join("good.mcap");
+    let o = convert("csad", &args, &good);
+    assert!(
+        o.status.success() && !stderr(&o).contains("of gravity"),
+        "{}",
+        stderr(&o)
+    );
+    // No wave settings: calm water by omission is said.
+    let calm = dir.path().join("calm.mcap");
+    let o = convert("csad", &["--imu", s(&log)], &calm);
+    assert!(stderr(&o).contains("says nothing of the waves"), "{}", stderr(&o));
+    // Hs typed in cm.
+    let cm = dir.path().join("cm.mcap");
+    let o = convert(
+        "csad",
+        &["--imu", s(&log), "--hs", "5", "--tp", "1.1", "--direction", "150"],
+        &cm,
+    );
+    assert!(stderr(&o).contains("higher than a basin makes"), "{}", stderr(&o));
+    // --strict: the run fails, one line, nothing written.
+    let strict = dir.path().join("strict.mcap");
+    let mut strict_args = args.clone();
+    strict_args.push("--strict");
+    let o = convert(s(&mg), &strict_args, &strict);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("of gravity on average") && err.contains("(--strict)"),
+        "{err}"
+    );
+    assert!(!strict.exists());
+}

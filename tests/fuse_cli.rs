@@ -219,3 +219,62 @@ fn bad_rigs_and_options_get_one_clear_line() {
     let o = seastate(&["fuse", s(&input), "-o", s(&input), "--force"]);
     assert!(stderr(&o).contains("replace the input"), "{}", stderr(&o));
 }
+
+#[test]
+fn one_rig_format_for_every_command_csad_or_a_lab_rig_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = simulate(dir.path(), "in.mcap", &[]);
+    // The lab's rig file, as convert reads it (columns, units and all), written from the
+    // built-in CSAD rig; fuse and simulate take its IMU part.
+    let lab = dir.path().join("lab-rig.json");
+    std::fs::write(
+        &lab,
+        serde_json::to_string_pretty(&seastate::convert::rig::csad_lab_rig()).unwrap(),
+    )
+    .unwrap();
+    let mut fused = Vec::new();
+    for (k, rig) in ["csad", s(&lab)].into_iter().enumerate() {
+        let out = dir.path().join(format!("out-{k}.mcap"));
+        let o = seastate(&["fuse", s(&input), "--rig", rig, "-o", s(&out)]);
+        assert!(o.status.success(), "--rig {rig}: {}", stderr(&o));
+        let rec = Recording::open(&out).unwrap();
+        fused.push(
+            rec.read_typed::<BodyAcceleration>("/co/acceleration", (None, None))
+                .unwrap(),
+        );
+    }
+    assert_eq!(fused[0], fused[1], "the same rig either way");
+    let sim = dir.path().join("sim.mcap");
+    let o = seastate(&[
+        "simulate",
+        "--hs",
+        "0.04",
+        "--tp",
+        "1.1",
+        "--duration",
+        "5",
+        "--rig",
+        s(&lab),
+        "-o",
+        s(&sim),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Neither format: one line naming both readings.
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, r#"{"sensors": []}"#).unwrap();
+    let o = seastate(&[
+        "fuse",
+        s(&input),
+        "--rig",
+        s(&bad),
+        "-o",
+        s(&dir.path().join("x.mcap")),
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("as a lab rig:") && err.contains("as an IMU rig:"),
+        "{err}"
+    );
+}

@@ -49,6 +49,10 @@ pub struct Args {
     /// Replace existing output files.
     #[arg(long)]
     force: bool,
+    /// Make the plausibility warnings errors (gravity off after unit conversion, rates no
+    /// vessel turns at, waves no basin makes, calm water by omission): the run fails.
+    #[arg(long)]
+    strict: bool,
     /// Worker threads (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -110,6 +114,7 @@ fn single_run(a: &Args) -> anyhow::Result<Run> {
         imu_file: a.imu.clone(),
         qualisys_file: a.qualisys.clone(),
         waves,
+        waves_given: a.height.is_some() || a.hs.is_some(),
         qualisys_clock,
         clock_offset_s: a.clock_offset,
         fields: Default::default(),
@@ -181,9 +186,8 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         jobs,
         |k| {
             let r = match &runs[k] {
-                Ok(run) => {
-                    convert_run(run, &rig, &rig_value, &target(run), &writer).map_err(|e| e.to_string())
-                }
+                Ok(run) => convert_run(run, &rig, &rig_value, &target(run), &writer, a.strict)
+                    .map_err(|e| e.to_string()),
                 Err(e) => Err(e.clone()),
             };
             bar.inc(1);

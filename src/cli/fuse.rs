@@ -1,13 +1,12 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use seastate::fuse::filter::BiasRemoval;
 use seastate::fuse::fusion::Method;
 use seastate::fuse::output::{fuse_file, FuseFileOptions, FuseSummary};
 use seastate::fuse::{AttitudeSource, FuseConfig};
 use seastate::recording::WriterOptions;
-use seastate::simulate::imu::Rig;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -44,7 +43,8 @@ pub struct Args {
     /// of the record's length.
     #[arg(long)]
     causal: bool,
-    /// IMU rig (JSON, {"imus": [...]}) instead of the recording's rig.json attachment.
+    /// The IMU rig instead of the recording's rig.json attachment: `csad`, a lab rig file
+    /// (docs/convert.md) or an IMU rig ({"imus": [...]}).
     #[arg(long, value_name = "FILE")]
     rig: Option<PathBuf>,
     /// Replace existing output files.
@@ -77,17 +77,7 @@ fn parse_attitude(s: &str) -> anyhow::Result<AttitudeSource> {
 
 /// Fuses every input on all cores; a bad file is reported and the rest go on.
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    let rig = match &args.rig {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
-            let rig: Rig =
-                serde_json::from_str(&text).with_context(|| format!("{}: not a rig file", p.display()))?;
-            rig.validate()
-                .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-            Some(rig)
-        }
-        None => None,
-    };
+    let rig = args.rig.as_deref().map(super::imu_rig).transpose()?;
     if let Some(c) = args.cutoff.filter(|c| !(*c > 0.0 && c.is_finite())) {
         bail!("--cutoff {c}: must be a positive frequency in Hz");
     }

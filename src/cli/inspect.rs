@@ -1,7 +1,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use seastate::inspect::{inspect_recording, render_text};
+use seastate::inspect::{inspect_recording, render_text, TimeFormat};
 use seastate::recording::Recording;
 
 #[derive(Debug, clap::Args)]
@@ -15,6 +15,10 @@ pub struct Args {
     /// Skip checking each JSON message against the schema registered in the file.
     #[arg(long)]
     no_validate: bool,
+    /// How times print: auto (RFC 3339 for wall-clock times, seconds for a simulation's),
+    /// rfc3339 or seconds.
+    #[arg(long, default_value = "auto")]
+    time_format: TimeFormat,
 }
 
 /// Inspects every file; a bad file is reported and the rest go on. Exit 1 if any failed.
@@ -36,7 +40,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
                     if args.json {
                         println!("{}", serde_json::to_string(&r).expect("report serialises"));
                     } else {
-                        print!("{}", render_text(&r));
+                        print!("{}", render_text(&r, args.time_format));
                     }
                     for w in &r.warnings {
                         eprintln!("seastate: warning: {w}");

@@ -100,7 +100,9 @@ pub fn jobs(requested: Option<usize>, work: usize) -> usize {
 /// ([`seastate::output::check_targets`]).
 pub fn targets(inputs: &[PathBuf], output: &Path) -> anyhow::Result<Vec<(PathBuf, PathBuf)>> {
     if output.as_os_str() == "-" {
-        anyhow::bail!("-o -: recordings are written to files, not to standard output; give a file or a folder");
+        anyhow::bail!(
+            "-o -: recordings are written to files, not to standard output; give a file or a folder"
+        );
     }
     let is_file = output.extension().is_some_and(|e| e == "mcap");
     let work = if inputs.len() == 1 && is_file {
@@ -134,6 +136,30 @@ pub fn targets(inputs: &[PathBuf], output: &Path) -> anyhow::Result<Vec<(PathBuf
         work.iter().map(|(i, o)| (o.as_path(), i.as_path())),
     )?;
     Ok(work)
+}
+
+/// The IMU rig of `--rig` for a command that needs only the sensors' geometry (fuse,
+/// simulate): `csad` (the lab's CSAD rig, built in, as for convert and export), or a file, read
+/// as the lab rig of docs/convert.md (its IMU part) or as the simulator's `{"imus": [...]}`.
+pub fn imu_rig(arg: &Path) -> anyhow::Result<seastate::simulate::imu::Rig> {
+    use seastate::convert::rig::{csad_lab_rig, LabRig};
+    if arg.as_os_str() == "csad" && !arg.exists() {
+        return Ok(csad_lab_rig().fuse_rig());
+    }
+    let name = arg.display();
+    let text = std::fs::read_to_string(arg).with_context(|| format!("{name}: cannot read the rig file"))?;
+    let rig = match LabRig::from_json(&text) {
+        Ok(lab) if !lab.imus.is_empty() => lab.fuse_rig(),
+        Ok(_) => anyhow::bail!("{name}: the rig names no IMUs"),
+        Err(as_lab) => serde_json::from_str::<seastate::simulate::imu::Rig>(&text).map_err(|as_imu| {
+            anyhow::anyhow!(
+                "{name}: not a rig file: as a lab rig: {as_lab}; as an IMU rig: {}",
+                seastate::text::one_line(&as_imu.to_string())
+            )
+        })?,
+    };
+    rig.validate().map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+    Ok(rig)
 }
 
 /// Prints each failure and the batch count; exit code 1 when anything failed.

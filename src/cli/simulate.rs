@@ -37,7 +37,8 @@ pub struct Args {
     /// A vessel data file in the layout of vessels/csad.json (default: CSAD, embedded).
     #[arg(long, value_name = "FILE")]
     vessel: Option<PathBuf>,
-    /// An IMU rig file (JSON: {"imus": [...]}; default: Table 10 of the reference thesis).
+    /// The IMU rig: `csad`, a lab rig file (docs/convert.md) or an IMU rig ({"imus": [...]});
+    /// default: Table 10 of the reference thesis.
     #[arg(long, value_name = "FILE")]
     rig: Option<PathBuf>,
     /// Regular wave: height H [m] (crest to trough). Give --period too.
@@ -179,10 +180,7 @@ fn case_from_flags(a: &Args) -> anyhow::Result<CaseConfig> {
         _ => bail!("give either --height and --period (regular wave) or --hs and --tp (irregular sea)"),
     };
     let mut rig = match &a.rig {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
-            serde_json::from_str::<Rig>(&text).with_context(|| format!("{}: not a rig file", p.display()))?
-        }
+        Some(p) => super::imu_rig(p)?,
         None => Rig::thesis_table_10(),
     };
     match a.noise.as_str() {

@@ -8,7 +8,7 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use super::error::{ConvertError, Result};
 use super::qtm::Qtm6d;
-use super::rig::{accel_scale, gyro_scale, pose_scale, LabRig, PoseColumns, QualisysSetup};
+use super::rig::{accel_scale, gyro_scale, pose_scale, LabRig, PoseColumns, QualisysSetup, STANDARD_GRAVITY};
 use super::table::Table;
 use super::tdms::TdmsFile;
 use crate::messages::{
@@ -314,6 +314,87 @@ pub enum WaveSettings {
     },
 }
 
+/// A moored or DP-held model ship in a basin: its specific force averages to gravity, its rates
+/// stay far below this, its waves below these. Beyond them a number is most likely a unit slip
+/// (mg for g, deg/s for rad/s, cm for m), not the sea.
+///
+/// Gravity: |f| = |g + a| with zero-mean wave accelerations a of a few 0.1 m/s² averages to
+/// g·(1 + σ²/(2g²)) ≈ g·(1 + 0.001); sensor bias and scale errors are a few 0.1 %. 5 % is far
+/// outside both and far inside any unit error (a factor of 9.81 or 1000).
+pub const GRAVITY_TOLERANCE: f64 = 0.05;
+/// Angular rate no vessel in waves reaches [rad/s] (about 290 °/s; a 1:90 model rolls at well
+/// under 1 rad/s): a rate read as rad/s that was deg/s is 57 times too large.
+pub const MAX_RATE_RAD_S: f64 = 5.0;
+/// The largest wave height and the period range a model basin makes [m, s] (the deepest
+/// basins make about 0.5 m; a 1:90 model's seas are centimetres at periods of about 0.5–2.5 s).
+pub const MAX_BASIN_WAVE_M: f64 = 0.5;
+pub const BASIN_PERIOD_S: [f64; 2] = [0.2, 10.0];
+
+/// One warning per implausible number of a run: gravity off after the unit conversion, rates
+/// beyond [`MAX_RATE_RAD_S`], wave settings no basin makes, and calm water that the run sheet
+/// only implies by saying nothing of the waves.
+pub fn plausibility(imus: &[ImuStream], waves: &WaveSettings, waves_given: bool) -> Vec<String> {
+    let mut out = Vec::new();
+    for s in imus {
+        let norms: Vec<f64> = s
+            .accel
+            .iter()
+            .map(|a| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt())
+            .filter(|n| n.is_finite())
+            .collect();
+        if !norms.is_empty() {
+            let mean = norms.iter().sum::<f64>() / norms.len() as f64;
+            if (mean / STANDARD_GRAVITY - 1.0).abs() > GRAVITY_TOLERANCE {
+                out.push(format!(
+                    "{}: the accelerometer reads {mean:.4} m/s² of gravity on average, not {STANDARD_GRAVITY} \
+                     (×{:.3}): check the rig's accelerometer.unit (g, mg or m/s2)",
+                    s.id,
+                    mean / STANDARD_GRAVITY
+                ));
+            }
+        }
+        let fastest = s
+            .gyro
+            .iter()
+            .flat_map(|w| w.iter().map(|x| x.abs()))
+            .filter(|x| x.is_finite())
+            .fold(0.0, f64::max);
+        if fastest > MAX_RATE_RAD_S {
+            out.push(format!(
+                "{}: angular rates up to {fastest:.3} rad/s, beyond what a vessel in waves turns at \
+                 ({MAX_RATE_RAD_S} rad/s): check the rig's gyro.unit (deg/s or rad/s)",
+                s.id
+            ));
+        }
+    }
+    let (height, period, what) = match waves {
+        WaveSettings::Calm => (None, None, ""),
+        WaveSettings::Regular {
+            height_m, period_s, ..
+        } => (Some(*height_m), Some(*period_s), "height_m/period_s"),
+        WaveSettings::Irregular { hs_m, tp_s, .. } => (Some(*hs_m), Some(*tp_s), "hs_m/tp_s"),
+    };
+    if let Some(h) = height.filter(|h| *h > MAX_BASIN_WAVE_M) {
+        out.push(format!(
+            "waves: {h} m is higher than a basin makes ({MAX_BASIN_WAVE_M} m); {what} are in metres at model scale (cm typed?)"
+        ));
+    }
+    if let Some(t) = period.filter(|t| !(BASIN_PERIOD_S[0]..=BASIN_PERIOD_S[1]).contains(t)) {
+        out.push(format!(
+            "waves: a period of {t} s is outside what a basin makes ({}–{} s); {what} are in seconds at model scale",
+            BASIN_PERIOD_S[0], BASIN_PERIOD_S[1]
+        ));
+    }
+    if !waves_given {
+        out.push(
+            "waves: the run says nothing of the waves, so it is labelled calm water; say waves=calm \
+             (or give the wave maker's settings)"
+                .into(),
+        );
+    }
+    out
+}
+
 /// The `/sea_state/truth` label of a run, valid over [from, to].
 pub fn wave_maker_label(w: &WaveSettings, from_ns: u64, to_ns: u64) -> Option<SeaState> {
     let (hs, tp, dir, kind, spectrum) = match w {
@@ -472,6 +553,37 @@ fn channel_times(ch: &super::tdms::Channel) -> std::result::Result<Vec<i64>, &'s
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_rate_in_deg_per_s_read_as_rad_per_s_and_a_level_imu_are_told_apart() {
+        let n = 200;
+        let imu = |scale: f64| ImuStream {
+            id: "imu1".into(),
+            t_ns: (0..n).map(|k| k * 10_000_000).collect(),
+            // A roll of 0.2 rad/s amplitude; gravity plus a 0.3 m/s² heave.
+            gyro: (0..n)
+                .map(|k| [scale * 0.2 * (k as f64 * 0.1).sin(), 0.0, 0.0])
+                .collect(),
+            accel: (0..n)
+                .map(|k| [0.0, 0.0, -STANDARD_GRAVITY + 0.3 * (k as f64 * 0.1).cos()])
+                .collect(),
+        };
+        let waves = WaveSettings::Regular {
+            height_m: 0.04,
+            period_s: 1.1,
+            direction_deg: 180.0,
+        };
+        assert!(plausibility(&[imu(1.0)], &waves, true).is_empty());
+        let w = plausibility(&[imu(180.0 / std::f64::consts::PI)], &waves, true);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].contains("gyro.unit"), "{w:?}");
+        let slow = WaveSettings::Regular {
+            height_m: 0.04,
+            period_s: 110.0,
+            direction_deg: 180.0,
+        };
+        assert!(plausibility(&[], &slow, true)[0].contains("period of 110 s"));
+    }
     use crate::convert::rig::csad_lab_rig;
 
     fn table(columns: &[&str], rows: &[&[f64]], t0: i64, dt: i64) -> Table {

@@ -9,8 +9,8 @@ use serde::Serialize;
 
 use super::error::{ConvertError, Result};
 use super::lab::{
-    imu_streams, median_rate, poses_from_columns, qualisys_messages, tdms_table, wave_maker_label, ImuStream,
-    QualisysOut,
+    imu_streams, median_rate, plausibility, poses_from_columns, qualisys_messages, tdms_table,
+    wave_maker_label, ImuStream, QualisysOut,
 };
 use super::qtm::{parse_qtm_6d, Qtm6d};
 use super::rig::LabRig;
@@ -147,6 +147,7 @@ pub fn convert_run(
     rig_file: &serde_json::Value,
     output: &Path,
     writer: &WriterOptions,
+    strict: bool,
 ) -> std::result::Result<(PathBuf, RunReport), ConvertRunError> {
     let mut report = RunReport {
         run: run.id.clone(),
@@ -186,6 +187,21 @@ pub fn convert_run(
             poses = p;
         }
     }
+    let implausible = plausibility(&imus, &run.waves, run.waves_given);
+    if strict {
+        if let Some(first) = implausible.first() {
+            return Err(ConvertError::Format {
+                path: run
+                    .imu_file
+                    .clone()
+                    .or_else(|| run.qualisys_file.clone())
+                    .unwrap_or_else(|| PathBuf::from(&run.id)),
+                problem: format!("{first} (--strict)"),
+            }
+            .into());
+        }
+    }
+    report.warnings.extend(implausible);
     let imu_start = imus.iter().filter_map(|s| s.t_ns.first().copied()).min();
     let mut qualisys = QualisysOut::default();
     if let Some(path) = &run.qualisys_file {

@@ -21,10 +21,10 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::text::one_line;
 use super::table::{DecimalSeparator, Delimiter, Epoch, TableOptions, TimeColumn, TimeUnit};
 use crate::simulate::imu::{ImuNoise, ImuSpec, Rig};
 use crate::simulate::kinematics::rotation;
+use crate::text::one_line;
 
 /// Standard gravity, the g of accelerometer data sheets [m/s²] (CGPM 1901).
 pub const STANDARD_GRAVITY: f64 = 9.806_65;

@@ -42,6 +42,9 @@ pub struct Run {
     pub imu_file: Option<PathBuf>,
     pub qualisys_file: Option<PathBuf>,
     pub waves: WaveSettings,
+    /// Whether the row says what the waves were (`waves`, or their heights); calm water by
+    /// omission is warned about.
+    pub waves_given: bool,
     pub qualisys_clock: QualisysClock,
     pub clock_offset_s: f64,
     /// Every field of the row as written, by column name.
@@ -194,6 +197,7 @@ fn parse_row(header: &[String], fields: &[String], line: usize, path: &Path, bas
     };
     let direction =
         || -> Result<f64> { number("direction_deg")?.ok_or_else(|| err("direction_deg", "missing".into())) };
+    let waves_given = text("waves").is_some() || text("height_m").is_some() || text("hs_m").is_some();
     let kind = match text("waves") {
         Some(k) => k,
         None if text("height_m").is_some() => "regular".into(),
@@ -232,6 +236,7 @@ fn parse_row(header: &[String], fields: &[String], line: usize, path: &Path, bas
         imu_file,
         qualisys_file,
         waves,
+        waves_given,
         qualisys_clock,
         clock_offset_s: number("clock_offset_s")?.unwrap_or(0.0),
         fields: map

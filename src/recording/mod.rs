@@ -18,8 +18,8 @@ mod writer;
 pub use copy::{copy_recording, copy_recording_with, CopyReport};
 pub use error::{RecordingError, Result};
 pub use reader::{
-    AttachmentInfo, ChannelInfo, DamagedChunk, Messages, RawMessage, ReadMode, Recording, SchemaInfo, Selection,
-    Stamped,
+    AttachmentInfo, ChannelInfo, ChunkFigures, DamagedChunk, Messages, RawMessage, ReadMode, Recording,
+    SchemaInfo, Selection, Stamped,
 };
 pub use writer::{ChannelHandle, RecordingWriter, WriterOptions, TOOL_METADATA_NAME};
 

@@ -92,6 +92,16 @@ pub struct DamagedChunk {
     pub problem: String,
 }
 
+/// The chunks of an indexed file, from its chunk indexes.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct ChunkFigures {
+    pub count: usize,
+    /// The compressions used, each once ("" is none).
+    pub compression: Vec<String>,
+    pub compressed_bytes: u64,
+    pub uncompressed_bytes: u64,
+}
+
 /// Which messages to read: topics (all when empty) and log times in `[start, end)`.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Selection {
@@ -307,6 +317,22 @@ impl Recording {
             },
             None => e,
         }
+    }
+
+    /// Count, compressions and sizes of the chunks, when the file is indexed.
+    pub fn chunk_figures(&self) -> Option<ChunkFigures> {
+        if self.mode != ReadMode::Indexed {
+            return None;
+        }
+        let mut compression: Vec<String> = self.chunk_indexes.iter().map(|c| c.compression.clone()).collect();
+        compression.sort();
+        compression.dedup();
+        Some(ChunkFigures {
+            count: self.chunk_indexes.len(),
+            compression,
+            compressed_bytes: self.chunk_indexes.iter().map(|c| c.compressed_size).sum(),
+            uncompressed_bytes: self.chunk_indexes.iter().map(|c| c.uncompressed_size).sum(),
+        })
     }
 
     /// The damaged chunks met so far, in file order.

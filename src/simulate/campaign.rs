@@ -4,12 +4,12 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::text::one_line;
 use super::case::{stream, CaseConfig, CaseSummary, DpCase, Record, SeaConfig, TRUTH_HZ};
 use super::imu::{ImuNoise, Rig};
 use super::seas::field_sea;
 use super::uncertainty::UncertaintySpec;
 use super::waves::{Realisation, Spectrum, THESIS_SEA_STATES};
+use crate::text::one_line;
 
 /// The campaigns the project knows by name.
 pub const PRESETS: [&str; 7] = [
