@@ -257,6 +257,58 @@ struct Vector3Single {
     z: f32,
 }
 
+/// `foxglove.FrameTransform` on `/tf`: where a child frame sits in its parent, so Foxglove's 3D
+/// panel connects the frames: `ned` (simulation) or `basin` (lab) → `body` (CO, from the pose)
+/// → each IMU's sensor frame (from the rig: lever arm l and the zyx mounting angles).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrameTransform {
+    pub timestamp: Time,
+    pub parent_frame_id: String,
+    pub child_frame_id: String,
+    pub translation: Vector3,
+    pub rotation: Quaternion,
+}
+impl MessageType for FrameTransform {
+    const SCHEMA: &'static str = "foxglove.FrameTransform";
+}
+
+impl FrameTransform {
+    /// The body frame in the pose's frame: the transform Foxglove needs to place the vessel.
+    pub fn of_pose(p: &PoseInFrame) -> Self {
+        Self {
+            timestamp: p.timestamp,
+            parent_frame_id: p.frame_id.clone(),
+            child_frame_id: BODY_FRAME.into(),
+            translation: p.pose.position,
+            rotation: p.pose.orientation,
+        }
+    }
+
+    /// Each IMU's sensor frame {s} in the body frame {b}: translation l, rotation R_bs of its
+    /// zyx mounting angles (the rig as described, reference thesis Table 10).
+    pub fn of_rig(rig: &crate::simulate::imu::Rig, t: Time) -> Vec<Self> {
+        rig.imus
+            .iter()
+            .map(|i| {
+                let [phi, theta, psi] = i.orientation_deg.map(f64::to_radians);
+                Self {
+                    timestamp: t,
+                    parent_frame_id: BODY_FRAME.into(),
+                    child_frame_id: i.id.clone(),
+                    translation: Vector3::from_arr(i.position_m),
+                    rotation: Quaternion::from_euler_zyx(phi, theta, psi),
+                }
+            })
+            .collect()
+    }
+}
+
+/// The frame of the vessel's body axes at CO ({b}: x forward, y starboard, z down).
+pub const BODY_FRAME: &str = "body";
+
+/// Foxglove's topic of frame transforms.
+pub const TF_TOPIC: &str = "/tf";
+
 /// `foxglove.PoseInFrame`: pose of CO in NED (simulation) or the basin frame (lab).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PoseInFrame {

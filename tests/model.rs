@@ -250,3 +250,62 @@ fn the_demo_runs_the_pipeline_and_leaves_the_recordings() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+/// The value at a Foxglove message path (`.a.b[2].c`) of a message's JSON, if there is one.
+fn at_path<'a>(mut v: &'a serde_json::Value, path: &str) -> Option<&'a serde_json::Value> {
+    for part in path.split('.').filter(|p| !p.is_empty()) {
+        let (name, index) = match part.split_once('[') {
+            Some((n, i)) => (n, Some(i.trim_end_matches(']').parse::<usize>().ok()?)),
+            None => (part, None),
+        };
+        v = v.get(name)?;
+        if let Some(i) = index {
+            v = v.get(i)?;
+        }
+    }
+    Some(v)
+}
+
+#[test]
+fn the_shipped_foxglove_layouts_plot_what_the_demo_records() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let o = seastate(&["demo", "-o", s(&out), "--duration", "45"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let annotated = out.join("annotated/demo-head-moderate.mcap");
+    let rec = seastate::recording::Recording::open(&annotated).unwrap();
+    let first = |topic: &str| -> Option<serde_json::Value> {
+        let m = rec
+            .messages(&seastate::recording::Selection::topics([topic]))
+            .ok()?
+            .next()?
+            .ok()?;
+        serde_json::from_slice(&m.data).ok()
+    };
+    let layouts = Path::new(env!("CARGO_MANIFEST_DIR")).join("foxglove/layouts");
+    for name in ["sea-state.json", "lab-run.json"] {
+        let layout: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(layouts.join(name)).unwrap()).unwrap();
+        let panels = layout["configById"].as_object().unwrap();
+        for (id, config) in panels {
+            for p in config["paths"].as_array().into_iter().flatten() {
+                let path = p["value"].as_str().unwrap();
+                let (topic, field) = path.split_at(path.find('.').unwrap());
+                let message = first(topic).unwrap_or_else(|| panic!("{name} {id}: no {topic} in the demo"));
+                let v = at_path(&message, field);
+                assert!(v.is_some_and(|v| v.is_number()), "{name} {id}: {path} is not a number");
+            }
+            if let Some(t) = config["followTf"].as_str() {
+                let tf: Vec<_> = rec
+                    .read_typed::<seastate::messages::FrameTransform>("/tf", (None, None))
+                    .unwrap();
+                assert!(tf.iter().any(|f| f.message.child_frame_id == t), "{name}: no frame {t}");
+            }
+        }
+        // Every panel the layout tree names is configured.
+        let tree = layout["layout"].to_string();
+        for id in panels.keys() {
+            assert!(tree.contains(&format!("\"{id}\"")), "{name}: {id} is not placed");
+        }
+    }
+}

@@ -199,3 +199,102 @@ fn a_campaign_goes_on_past_a_bad_case_and_shards_split_it() {
         stderr(&o)
     );
 }
+
+#[test]
+fn frames_for_foxglove_connect_ned_the_body_and_every_imu() {
+    use seastate::messages::{FrameTransform, PoseInFrame, BODY_FRAME, TF_TOPIC};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("tf.mcap");
+    let o = seastate(&[
+        "simulate",
+        "--hs",
+        "0.05",
+        "--tp",
+        "1.1",
+        "--direction",
+        "150",
+        "--duration",
+        "4",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rec = Recording::open(&out).unwrap();
+    let tf: Vec<FrameTransform> = rec
+        .read_typed::<FrameTransform>(TF_TOPIC, (None, None))
+        .unwrap()
+        .into_iter()
+        .map(|m| m.message)
+        .collect();
+    let poses = rec
+        .read_typed::<PoseInFrame>("/vessel/pose", (None, None))
+        .unwrap();
+    // Every IMU of the rig once, in the body, where Table 10 puts it (mm → m).
+    let rig = seastate::simulate::imu::Rig::thesis_table_10();
+    for imu in &rig.imus {
+        let f: Vec<_> = tf.iter().filter(|f| f.child_frame_id == imu.id).collect();
+        assert_eq!(f.len(), 1, "{}", imu.id);
+        assert_eq!(f[0].parent_frame_id, BODY_FRAME);
+        assert_eq!(f[0].translation.to_array(), imu.position_m);
+        let q = &f[0].rotation;
+        assert!(
+            ((q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z) - 1.0).abs() < 1e-12,
+            "unit"
+        );
+    }
+    // The body in NED with every pose, equal to it.
+    let body: Vec<_> = tf.iter().filter(|f| f.child_frame_id == BODY_FRAME).collect();
+    assert_eq!(body.len(), poses.len());
+    for (f, p) in body.iter().zip(&poses) {
+        assert_eq!(f.parent_frame_id, "ned");
+        assert_eq!(f.timestamp, p.message.timestamp);
+        assert_eq!(f.translation, p.message.pose.position);
+        assert_eq!(f.rotation, p.message.pose.orientation);
+    }
+}
+
+#[test]
+fn a_record_starts_at_the_wall_clock_epoch_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dated.mcap");
+    let o = seastate(&[
+        "simulate",
+        "--hs",
+        "0.05",
+        "--tp",
+        "1.1",
+        "--duration",
+        "2",
+        "--epoch",
+        "2026-12-15T09:00:00Z",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let start = 1_797_325_200_000_000_000u64; // 2026-12-15T09:00:00Z
+    let rec = Recording::open(&out).unwrap();
+    assert_eq!(rec.time_span().unwrap().0, start);
+    let o = seastate(&["inspect", out.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("2026-12-15T09:00:00.000Z to 2026-12-15T09:00:02.000Z"),
+        "{text}"
+    );
+    let o = seastate(&[
+        "simulate",
+        "--hs",
+        "0.05",
+        "--tp",
+        "1.1",
+        "--epoch",
+        "yesterday",
+        "-o",
+        "x.mcap",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("--epoch yesterday: neither seconds nor RFC 3339"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -13,6 +13,7 @@ PACKAGE="@foxglove/schemas"
 VERSION="2.1.0"
 # Foxglove schema names to vendor; each becomes <Name>.json in this directory.
 NAMES=(
+  FrameTransform
   PoseInFrame
 )
 # ---------------------------------------------------------------------------

@@ -50,6 +50,8 @@ fn demo_case(seed: u64, k: usize, duration: f64) -> anyhow::Result<CaseConfig> {
     let mut case = preset_case("realistic", seed, k)?;
     case.id = format!("demo-{name}");
     case.duration_s = duration;
+    // The pose too, so Foxglove's 3D panel moves the vessel (/vessel/pose and /tf at 10 Hz).
+    case.record.pose_hz = 10.0;
     case.sea = SeaConfig::Irregular {
         spectrum: Spectrum::Jonswap { hs, tp, gamma: 3.3 },
         realisation: Realisation::REALISTIC,

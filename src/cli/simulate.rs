@@ -78,6 +78,11 @@ pub struct Args {
     /// Seed of every random choice.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Wall-clock time of the record's start (also of every case of a campaign): RFC 3339
+    /// (`2026-12-15T09:00:00Z`) or seconds since 1970. Default 0: log times are then seconds
+    /// from the start, and viewers show 1970-01-01.
+    #[arg(long, value_name = "TIME")]
+    epoch: Option<String>,
     /// IMU sample rate [Hz].
     #[arg(long, default_value_t = 100.0)]
     imu_rate: f64,
@@ -229,11 +234,31 @@ pub fn load_vessel(path: Option<&PathBuf>) -> anyhow::Result<VesselModel> {
     VesselModel::prepare(vessel).map_err(anyhow::Error::msg)
 }
 
+/// `--epoch` in nanoseconds since 1970.
+fn epoch_ns(a: &Args) -> anyhow::Result<Option<u64>> {
+    let Some(text) = &a.epoch else { return Ok(None) };
+    if let Ok(s) = text.parse::<f64>() {
+        if !(s.is_finite() && (0.0..1.8e10).contains(&s)) {
+            bail!("--epoch {text}: seconds since 1970 must lie between 0 and 1.8e10");
+        }
+        return Ok(Some(seastate::messages::seconds_to_nanos(s)));
+    }
+    let t = humantime::parse_rfc3339(text)
+        .map_err(|e| anyhow::anyhow!("--epoch {text}: neither seconds nor RFC 3339 ({e})"))?;
+    let d = t
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_err(|_| anyhow::anyhow!("--epoch {text}: before 1970"))?;
+    Ok(Some(
+        u64::try_from(d.as_nanos()).map_err(|_| anyhow::anyhow!("--epoch {text}: too far ahead"))?,
+    ))
+}
+
 pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     if let Some(spec) = &a.campaign {
         return run_campaign(a, spec);
     }
-    let case = match &a.case {
+    let epoch = epoch_ns(a)?;
+    let mut case = match &a.case {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
             CaseConfig::from_json(&text)
@@ -241,6 +266,9 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         }
         None => case_from_flags(a)?,
     };
+    if let Some(e) = epoch {
+        case.epoch_ns = e;
+    }
     let model = load_vessel(a.vessel.as_ref())?;
     let summary = simulate_to_file(
         &model,
@@ -329,11 +357,12 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
         ..WriterOptions::stage("simulate").force(a.force)
     };
     let kept = std::sync::atomic::AtomicUsize::new(0);
+    let epoch = epoch_ns(a)?;
     let rows = seastate::batch::for_each(
         indices.len(),
         jobs,
         |k| {
-            let row = campaign_case(&spec, indices[k], dir, &model, &options, &kept, &bar);
+            let row = campaign_case(&spec, indices[k], epoch, dir, &model, &options, &kept, &bar);
             bar.inc(1);
             row
         },
@@ -385,19 +414,24 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
 
 /// One case of a campaign: kept when its file is already there, whole and of this case (a run
 /// that was stopped and is resumed), else simulated.
+#[allow(clippy::too_many_arguments)]
 fn campaign_case(
     spec: &CampaignSpec,
     index: usize,
+    epoch: Option<u64>,
     dir: &std::path::Path,
     model: &VesselModel,
     options: &WriterOptions,
     kept: &std::sync::atomic::AtomicUsize,
     bar: &indicatif::ProgressBar,
 ) -> ManifestRow {
-    let case = match spec.case(index) {
+    let mut case = match spec.case(index) {
         Ok(c) => c,
         Err(e) => return ManifestRow::failed(index, "", "", 0, &e.to_string()),
     };
+    if let Some(e) = epoch {
+        case.epoch_ns = e;
+    }
     let file = format!("{}.mcap", case.id);
     let path = dir.join(&file);
     if path.exists() && !options.force {

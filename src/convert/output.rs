@@ -18,7 +18,7 @@ use super::runsheet::{QualisysClock, Run};
 use super::table::{decode_text, parse_table, Table, TableOptions};
 use super::tdms::parse_tdms;
 use super::veristand::{parse_veristand, ABSOLUTE_TIME};
-use crate::messages::{Imu, PoseInFrame, QualisysBody, SeaState};
+use crate::messages::{FrameTransform, Imu, PoseInFrame, QualisysBody, SeaState, TF_TOPIC};
 use crate::recording::{RecordingError, RecordingWriter, WriterOptions};
 
 #[derive(Debug, thiserror::Error)]
@@ -411,6 +411,9 @@ fn write_run(
     let pose_ch = (!poses.is_empty())
         .then(|| w.channel::<PoseInFrame>("/vessel/pose"))
         .transpose()?;
+    // The frames for Foxglove: each IMU in the body (the rig), once at the first message; the
+    // body in the basin with every pose.
+    let tf_ch = w.channel::<FrameTransform>(TF_TOPIC)?;
     let mut items: Vec<(u64, u8, Item)> = Vec::new();
     if let Some(l) = &report.label {
         items.push((l.timestamp.nanos(), 0, Item::Label(l)));
@@ -426,6 +429,11 @@ fn write_run(
     items.extend(raw.iter().map(|(t, m)| (*t, 2, Item::Raw(m))));
     items.extend(poses.iter().map(|p| (p.timestamp.nanos(), 3, Item::Pose(p))));
     items.sort_by_key(|(t, order, _)| (*t, *order));
+    if let Some(&(t0, ..)) = items.first() {
+        for f in FrameTransform::of_rig(&rig.fuse_rig(), crate::messages::Time::from_nanos(t0)) {
+            w.write(tf_ch, t0, &f)?;
+        }
+    }
     for (t, _, item) in items {
         match item {
             Item::Label(l) => w.write(label_ch, t, l)?,
@@ -440,7 +448,10 @@ fn write_run(
                 w.write(imu_ch[i], t, &m)?
             }
             Item::Raw(m) => w.write(raw_ch[&m.body], t, m)?,
-            Item::Pose(p) => w.write(pose_ch.expect("declared"), t, p)?,
+            Item::Pose(p) => {
+                w.write(pose_ch.expect("declared"), t, p)?;
+                w.write(tf_ch, t, &FrameTransform::of_pose(p))?
+            }
         }
     }
     w.finish()

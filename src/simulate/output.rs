@@ -56,6 +56,7 @@ struct Channels {
     guidance: ChannelHandle,
     observer: ChannelHandle,
     thrust: ChannelHandle,
+    tf: ChannelHandle,
 }
 
 /// The attachment written last, with what the run reports (the realised Hs and Tp, the DP
@@ -136,11 +137,19 @@ pub fn simulate_to_file(
         guidance: w.channel::<DpGuidance>("/dp/guidance")?,
         observer: w.channel::<DpObserver>("/dp/observer")?,
         thrust: w.channel::<DpThrust>("/dp/thrust")?,
+        tf: w.channel::<FrameTransform>(TF_TOPIC)?,
     };
+    // The frames for Foxglove: each IMU in the body (the rig as described), once at the start;
+    // the body in NED with every pose.
+    for f in FrameTransform::of_rig(&rig.nominal(), Time::from_nanos(case.epoch_ns)) {
+        w.write(ch.tf, case.epoch_ns, &f)?;
+    }
     let summary = run_case(model, case, |t, m| match m {
         Emitted::Label(x) => w.write(ch.label, t, &x),
         Emitted::Imu(i, x) => w.write(ch.imus[i], t, &x),
-        Emitted::Pose(x) => w.write(ch.pose, t, &x),
+        Emitted::Pose(x) => w
+            .write(ch.pose, t, &x)
+            .and_then(|()| w.write(ch.tf, t, &FrameTransform::of_pose(&x))),
         Emitted::Measurement(x) => w.write(ch.measurement, t, &x),
         Emitted::Motion(x) => w.write(ch.motion, t, &x),
         Emitted::CoAcceleration(x) => w.write(ch.acc, t, &x),
