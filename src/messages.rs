@@ -303,6 +303,171 @@ impl FrameTransform {
     }
 }
 
+/// `foxglove.SceneUpdate` on `/scene`: what Foxglove's 3D panel draws besides the frames: the
+/// hull as a box of the vessel's length, breadth and draught in `body`, and an arrow in `body`
+/// that points where the waves go (relative direction β: 0 following, 90 towards starboard).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneUpdate {
+    pub deletions: Vec<serde_json::Value>,
+    pub entities: Vec<SceneEntity>,
+}
+impl MessageType for SceneUpdate {
+    const SCHEMA: &'static str = "foxglove.SceneUpdate";
+}
+
+/// One entity of a [`SceneUpdate`]; the primitives seastate draws are boxes, arrows and text.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneEntity {
+    pub timestamp: Time,
+    pub frame_id: String,
+    pub id: String,
+    /// How long it stays; zero is for ever.
+    pub lifetime: Time,
+    pub frame_locked: bool,
+    pub metadata: Vec<serde_json::Value>,
+    pub arrows: Vec<ArrowPrimitive>,
+    pub cubes: Vec<CubePrimitive>,
+    pub spheres: Vec<serde_json::Value>,
+    pub cylinders: Vec<serde_json::Value>,
+    pub lines: Vec<serde_json::Value>,
+    pub triangles: Vec<serde_json::Value>,
+    pub texts: Vec<TextPrimitive>,
+    pub models: Vec<serde_json::Value>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Color {
+    pub r: f64,
+    pub g: f64,
+    pub b: f64,
+    pub a: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CubePrimitive {
+    pub pose: Pose,
+    pub size: Vector3,
+    pub color: Color,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArrowPrimitive {
+    pub pose: Pose,
+    pub shaft_length: f64,
+    pub shaft_diameter: f64,
+    pub head_length: f64,
+    pub head_diameter: f64,
+    pub color: Color,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TextPrimitive {
+    pub pose: Pose,
+    pub billboard: bool,
+    pub font_size: f64,
+    pub scale_invariant: bool,
+    pub color: Color,
+    pub text: String,
+}
+
+impl SceneEntity {
+    fn new(t: Time, id: &str) -> Self {
+        Self {
+            timestamp: t,
+            frame_id: BODY_FRAME.into(),
+            id: id.into(),
+            lifetime: Time::from_nanos(0),
+            frame_locked: true,
+            metadata: Vec::new(),
+            arrows: Vec::new(),
+            cubes: Vec::new(),
+            spheres: Vec::new(),
+            cylinders: Vec::new(),
+            lines: Vec::new(),
+            triangles: Vec::new(),
+            texts: Vec::new(),
+            models: Vec::new(),
+        }
+    }
+}
+
+impl SceneUpdate {
+    /// The hull (a box Lpp × B × 2T centred on CO: the draught below the waterline, as much
+    /// above) and, when the sea has a direction, an arrow of length Lpp starting 1.5 Lpp
+    /// upstream of CO and pointing where the waves go, with `label` at its start.
+    pub fn vessel(
+        t: Time,
+        lpp: f64,
+        breadth: f64,
+        draught: f64,
+        direction_deg: Option<f64>,
+        label: &str,
+    ) -> Self {
+        let level = Quaternion::from_euler_zyx(0.0, 0.0, 0.0);
+        let mut hull = SceneEntity::new(t, "hull");
+        hull.cubes.push(CubePrimitive {
+            pose: Pose {
+                position: Vector3::new(0.0, 0.0, 0.0),
+                orientation: level,
+            },
+            size: Vector3::new(lpp, breadth, 2.0 * draught),
+            color: Color {
+                r: 0.55,
+                g: 0.57,
+                b: 0.6,
+                a: 0.8,
+            },
+        });
+        let mut entities = vec![hull];
+        if let Some(beta) = direction_deg {
+            // The arrow runs along (cos β, sin β) in {b}, from 1.5 Lpp upstream of CO.
+            let b = beta.to_radians();
+            let start = Vector3::new(-1.5 * lpp * b.cos(), -1.5 * lpp * b.sin(), 0.0);
+            let mut waves = SceneEntity::new(t, "waves");
+            waves.arrows.push(ArrowPrimitive {
+                pose: Pose {
+                    position: start,
+                    orientation: Quaternion::from_euler_zyx(0.0, 0.0, b),
+                },
+                shaft_length: 0.8 * lpp,
+                shaft_diameter: 0.05 * lpp,
+                head_length: 0.2 * lpp,
+                head_diameter: 0.12 * lpp,
+                color: Color {
+                    r: 0.14,
+                    g: 0.56,
+                    b: 1.0,
+                    a: 1.0,
+                },
+            });
+            waves.texts.push(TextPrimitive {
+                pose: Pose {
+                    position: start,
+                    orientation: level,
+                },
+                billboard: true,
+                font_size: 14.0,
+                scale_invariant: true,
+                color: Color {
+                    r: 1.0,
+                    g: 1.0,
+                    b: 1.0,
+                    a: 1.0,
+                },
+                text: label.into(),
+            });
+            entities.push(waves);
+        }
+        Self {
+            deletions: Vec::new(),
+            entities,
+        }
+    }
+}
+
+/// Foxglove's topic of scene entities.
+pub const SCENE_TOPIC: &str = "/scene";
+
 /// The frame of the vessel's body axes at CO ({b}: x forward, y starboard, z down).
 pub const BODY_FRAME: &str = "body";
 

@@ -32,6 +32,7 @@ macro_rules! embedded {
 embedded! {
     "foxglove.PoseInFrame" => "foxglove/PoseInFrame.json",
     "foxglove.FrameTransform" => "foxglove/FrameTransform.json",
+    "foxglove.SceneUpdate" => "foxglove/SceneUpdate.json",
     "seastate.Imu" => "seastate/Imu.json",
     "seastate.BodyAcceleration" => "seastate/BodyAcceleration.json",
     "seastate.VesselMotion" => "seastate/VesselMotion.json",

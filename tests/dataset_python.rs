@@ -73,3 +73,58 @@ fn pyarrow_reads_the_table_as_the_training_recipe_does() {
     let (_, meta) = seastate::dataset::table::read_table(&table).unwrap();
     assert_eq!(v["sha256"], meta.unwrap()["dataset_sha256"]);
 }
+
+#[test]
+fn the_python_example_reads_the_estimates_as_seastate_wrote_them() {
+    use seastate::messages::{SeaState, SeaStateEstimate};
+    let dir = tempfile::tempdir().unwrap();
+    let c = case("py-est", 0.05, 1.2, 90.0, 90.0, 3);
+    let fused = simulated_and_fused(dir.path(), &c);
+    let annotated = dir.path().join("annotated.mcap");
+    let o = common::seastate(&[
+        "annotate",
+        fused.to_str().unwrap(),
+        "-o",
+        annotated.to_str().unwrap(),
+        "--stride",
+        "10",
+    ]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let o = Command::new(python())
+        .arg(repo().join("docs/examples/estimates.py"))
+        .arg(&annotated)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let got: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // The same from the recording, in Rust.
+    let rec = seastate::recording::Recording::open(&annotated).unwrap();
+    let est = rec
+        .read_typed::<SeaStateEstimate>("/sea_state/estimate", (None, None))
+        .unwrap();
+    let truth = &rec
+        .read_typed::<SeaState>("/sea_state/truth", (None, None))
+        .unwrap()[0]
+        .message;
+    let mape = 100.0
+        * est
+            .iter()
+            .map(|e| (e.message.hs - truth.hs).abs() / truth.hs)
+            .sum::<f64>()
+        / est.len() as f64;
+    let covered = est
+        .iter()
+        .filter(|e| {
+            e.message
+                .hs_interval_90
+                .is_some_and(|[lo, hi]| lo <= truth.hs && truth.hs <= hi)
+        })
+        .count();
+    assert_eq!(got["windows"], est.len());
+    assert_eq!(got["labelled"], est.len(), "one label covers the record");
+    assert!(
+        (got["hs_mape_pct"].as_f64().unwrap() - mape).abs() < 1e-9,
+        "{got}"
+    );
+    assert_eq!(got["hs_in_interval_90"], covered);
+}

@@ -293,13 +293,19 @@ fn the_shipped_foxglove_layouts_plot_what_the_demo_records() {
                 let (topic, field) = path.split_at(path.find('.').unwrap());
                 let message = first(topic).unwrap_or_else(|| panic!("{name} {id}: no {topic} in the demo"));
                 let v = at_path(&message, field);
-                assert!(v.is_some_and(|v| v.is_number()), "{name} {id}: {path} is not a number");
+                assert!(
+                    v.is_some_and(|v| v.is_number()),
+                    "{name} {id}: {path} is not a number"
+                );
             }
             if let Some(t) = config["followTf"].as_str() {
                 let tf: Vec<_> = rec
                     .read_typed::<seastate::messages::FrameTransform>("/tf", (None, None))
                     .unwrap();
-                assert!(tf.iter().any(|f| f.message.child_frame_id == t), "{name}: no frame {t}");
+                assert!(
+                    tf.iter().any(|f| f.message.child_frame_id == t),
+                    "{name}: no frame {t}"
+                );
             }
         }
         // Every panel the layout tree names is configured.

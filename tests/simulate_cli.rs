@@ -298,3 +298,49 @@ fn a_record_starts_at_the_wall_clock_epoch_given() {
         stderr(&o)
     );
 }
+
+#[test]
+fn the_scene_shows_the_hull_and_where_the_waves_go() {
+    use seastate::messages::{SceneUpdate, SCENE_TOPIC};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("scene.mcap");
+    let o = seastate(&[
+        "simulate",
+        "--hs",
+        "0.05",
+        "--tp",
+        "1.1",
+        "--direction",
+        "90",
+        "--duration",
+        "12",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rec = Recording::open(&out).unwrap();
+    let scenes = rec.read_typed::<SceneUpdate>(SCENE_TOPIC, (None, None)).unwrap();
+    assert_eq!(scenes.len(), 2, "at 0 s and 10 s");
+    let v = seastate::simulate::vessel::Vessel::csad();
+    let s = &scenes[0].message;
+    let hull = &s.entities[0].cubes[0];
+    assert_eq!(hull.size.to_array(), [v.lpp, v.breadth, 2.0 * v.draught]);
+    // Waves going towards starboard: the arrow starts 1.5 Lpp to port and its x axis, rotated
+    // by the quaternion, is +y of the body.
+    let arrow = &s.entities[1].arrows[0];
+    let p = arrow.pose.position.to_array();
+    assert!(
+        (p[0]).abs() < 1e-12 && (p[1] + 1.5 * v.lpp).abs() < 1e-12,
+        "{p:?}"
+    );
+    let q = arrow.pose.orientation;
+    let x_axis = [
+        1.0 - 2.0 * (q.y * q.y + q.z * q.z),
+        2.0 * (q.x * q.y + q.w * q.z),
+        2.0 * (q.x * q.z - q.w * q.y),
+    ];
+    assert!(
+        (x_axis[0]).abs() < 1e-12 && (x_axis[1] - 1.0).abs() < 1e-12,
+        "{x_axis:?}"
+    );
+}

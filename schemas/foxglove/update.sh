@@ -14,6 +14,7 @@ VERSION="2.1.0"
 # Foxglove schema names to vendor; each becomes <Name>.json in this directory.
 NAMES=(
   FrameTransform
+  SceneUpdate
   PoseInFrame
 )
 # ---------------------------------------------------------------------------

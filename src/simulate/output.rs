@@ -57,6 +57,31 @@ struct Channels {
     observer: ChannelHandle,
     thrust: ChannelHandle,
     tf: ChannelHandle,
+    scene: ChannelHandle,
+}
+
+/// How often the scene (hull and wave arrow) is repeated [s], so that a viewer that starts
+/// playing in the middle of a record finds it.
+const SCENE_PERIOD_S: f64 = 10.0;
+
+/// The hull of the vessel and the direction of its sea, for Foxglove's 3D panel.
+fn scene(model: &VesselModel, case: &CaseConfig, t_ns: u64) -> SceneUpdate {
+    let v = &model.vessel;
+    let (direction, label) = match &case.sea {
+        super::case::SeaConfig::Calm {} => (None, String::new()),
+        sea => (
+            Some(sea.direction_deg()),
+            format!("waves to {:.0}° (relative)", sea.direction_deg()),
+        ),
+    };
+    SceneUpdate::vessel(
+        Time::from_nanos(t_ns),
+        v.lpp,
+        v.breadth,
+        v.draught,
+        direction,
+        &label,
+    )
 }
 
 /// The attachment written last, with what the run reports (the realised Hs and Tp, the DP
@@ -138,18 +163,27 @@ pub fn simulate_to_file(
         observer: w.channel::<DpObserver>("/dp/observer")?,
         thrust: w.channel::<DpThrust>("/dp/thrust")?,
         tf: w.channel::<FrameTransform>(TF_TOPIC)?,
+        scene: w.channel::<SceneUpdate>(SCENE_TOPIC)?,
     };
     // The frames for Foxglove: each IMU in the body (the rig as described), once at the start;
     // the body in NED with every pose.
     for f in FrameTransform::of_rig(&rig.nominal(), Time::from_nanos(case.epoch_ns)) {
         w.write(ch.tf, case.epoch_ns, &f)?;
     }
+    let period_ns = seconds_to_nanos(SCENE_PERIOD_S);
+    let mut next_scene = case.epoch_ns;
     let summary = run_case(model, case, |t, m| match m {
         Emitted::Label(x) => w.write(ch.label, t, &x),
         Emitted::Imu(i, x) => w.write(ch.imus[i], t, &x),
-        Emitted::Pose(x) => w
-            .write(ch.pose, t, &x)
-            .and_then(|()| w.write(ch.tf, t, &FrameTransform::of_pose(&x))),
+        Emitted::Pose(x) => {
+            w.write(ch.pose, t, &x)?;
+            w.write(ch.tf, t, &FrameTransform::of_pose(&x))?;
+            if t >= next_scene {
+                next_scene = t + period_ns;
+                w.write(ch.scene, t, &scene(model, case, t))?;
+            }
+            Ok(())
+        }
         Emitted::Measurement(x) => w.write(ch.measurement, t, &x),
         Emitted::Motion(x) => w.write(ch.motion, t, &x),
         Emitted::CoAcceleration(x) => w.write(ch.acc, t, &x),
