@@ -602,14 +602,20 @@ fn implausible_numbers_get_one_warning_each_and_strict_makes_them_errors() {
         gravity[0].contains("×0.001") && gravity[0].contains("accelerometer.unit"),
         "{err}"
     );
-    // The right rig and settings: no such warning.
+    // The right rig and settings: no such warning; --json gives the run as one object.
     let good = dir.path().join("good.mcap");
-    let o = convert("csad", &args, &good);
+    let mut json_args = args.clone();
+    json_args.push("--json");
+    let o = convert("csad", &json_args, &good);
     assert!(
         o.status.success() && !stderr(&o).contains("of gravity"),
         "{}",
         stderr(&o)
     );
+    let row: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(row["run"], "run");
+    assert_eq!(row["output"], s(&good));
+    assert!(row["status"].as_str().unwrap().starts_with("converted"), "{row}");
     // No wave settings: calm water by omission is said.
     let calm = dir.path().join("calm.mcap");
     let o = convert("csad", &["--imu", s(&log)], &calm);

@@ -278,3 +278,37 @@ fn one_rig_format_for_every_command_csad_or_a_lab_rig_file() {
         "{err}"
     );
 }
+
+#[test]
+fn batch_commands_give_one_json_object_per_input_for_scripts() {
+    let dir = tempfile::tempdir().unwrap();
+    // 45 s: one 40-s window for annotate.
+    let good = common::simulate_cli(dir.path(), "good.mcap", &["--duration", "45"]);
+    let bad = dir.path().join("bad.mcap");
+    std::fs::write(&bad, b"not a recording").unwrap();
+    let out = dir.path().join("fused");
+    let o = seastate(&["fuse", "--json", s(&good), s(&bad), "-o", s(&out)]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    let ok = lines.iter().find(|l| l["input"] == s(&good)).unwrap();
+    assert_eq!(ok["samples"], 4501);
+    assert_eq!(ok["report"]["method"], "gyro-aided");
+    let failed = lines.iter().find(|l| l["input"] == s(&bad)).unwrap();
+    assert!(
+        failed["error"].as_str().unwrap().contains("not an MCAP file"),
+        "{failed}"
+    );
+
+    let annotated = dir.path().join("annotated.mcap");
+    let fused = out.join("good.mcap");
+    let o = seastate(&["annotate", "--json", s(&fused), "-o", s(&annotated)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["smoothed"]["hs"].as_f64().unwrap() > 0.0, "{v}");
+    assert_eq!(v["truth"]["hs"], 0.05);
+    assert!(v["windows"].as_u64().unwrap() >= 1);
+}

@@ -34,6 +34,10 @@ pub struct Args {
     /// Replace existing output files.
     #[arg(long)]
     force: bool,
+    /// One JSON object per input on stdout (input, output, windows, the flags counted, the last
+    /// smoothed estimate with its intervals, the label, warnings; or the error), for scripts.
+    #[arg(long)]
+    json: bool,
     /// Worker threads (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -69,8 +73,10 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         |model, k| {
             let (input, output) = &work[k];
             let r = annotate_file(input, output, model, &opts).map_err(|e| e.to_string());
-            if let Ok(s) = &r {
-                bar.suspend(|| report(input, s, &kind));
+            match (&r, a.json) {
+                (Ok(s), false) => bar.suspend(|| report(input, s, &kind)),
+                (r, true) => bar.suspend(|| println!("{}", json_line(input, r))),
+                _ => {}
             }
             bar.inc(1);
             r
@@ -129,6 +135,30 @@ fn domain_note(s: &AnnotateSummary, kind: &str) -> String {
         s.estimates.len(),
         list.join(", ")
     )
+}
+
+/// One input's outcome as one JSON object.
+fn json_line(input: &Path, r: &Result<AnnotateSummary, String>) -> serde_json::Value {
+    match r {
+        Ok(s) => {
+            let flags: std::collections::BTreeMap<String, usize> = s
+                .flag_counts()
+                .into_iter()
+                .map(|(f, n)| (f.code().to_string(), n))
+                .collect();
+            serde_json::json!({
+                "input": input,
+                "output": s.output,
+                "windows": s.estimates.len(),
+                "flagged": s.flagged(),
+                "flags": flags,
+                "smoothed": s.smoothed.last(),
+                "truth": s.truth,
+                "warnings": s.warnings,
+            })
+        }
+        Err(e) => serde_json::json!({ "input": input, "error": e }),
+    }
 }
 
 /// One line per file: the last smoothed estimate against the label.

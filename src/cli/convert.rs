@@ -53,6 +53,9 @@ pub struct Args {
     /// vessel turns at, waves no basin makes, calm water by omission): the run fails.
     #[arg(long)]
     strict: bool,
+    /// One JSON object per run on stdout (run, status, output, warnings, reason), for scripts.
+    #[arg(long)]
+    json: bool,
     /// Worker threads (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -203,7 +206,13 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     );
     bar.finish_and_clear();
     let rows = summary_rows(&runs, &results);
-    print_summary(&rows);
+    if a.json {
+        for r in &rows {
+            println!("{}", serde_json::to_string(r)?);
+        }
+    } else {
+        print_summary(&rows);
+    }
     if let Some(p) = &summary {
         write_summary(p, &rows, a.force)?;
     }
@@ -224,6 +233,8 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     }
 }
 
+/// One run of the batch, as the summary, summary.csv and `--json` give it.
+#[derive(serde::Serialize)]
 struct Row {
     run: String,
     status: &'static str,

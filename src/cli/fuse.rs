@@ -50,6 +50,10 @@ pub struct Args {
     /// Replace existing output files.
     #[arg(long)]
     force: bool,
+    /// One JSON object per input on stdout (input, output, samples and the fusion report, or
+    /// the error), for scripts.
+    #[arg(long)]
+    json: bool,
     /// Worker threads (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -114,8 +118,10 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         |k| {
             let (input, output) = &work[k];
             let r = fuse_file(input, output, &opts).map_err(|e| format!("{e}"));
-            if let Ok(s) = &r {
-                bar.suspend(|| report(input, s));
+            match (&r, args.json) {
+                (Ok(s), false) => bar.suspend(|| report(input, s)),
+                (r, true) => bar.suspend(|| println!("{}", json_line(input, r))),
+                _ => {}
             }
             bar.inc(1);
             r
@@ -128,6 +134,16 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     bar.finish_and_clear();
     let failed: Vec<String> = results.into_iter().filter_map(Result::err).collect();
     Ok(super::batch_exit(&failed, work.len(), "files"))
+}
+
+/// One input's outcome as one JSON object.
+fn json_line(input: &Path, r: &Result<FuseSummary, String>) -> serde_json::Value {
+    match r {
+        Ok(s) => serde_json::json!({
+            "input": input, "output": s.output, "samples": s.samples, "report": s.report,
+        }),
+        Err(e) => serde_json::json!({ "input": input, "error": e }),
+    }
 }
 
 fn report(input: &Path, s: &FuseSummary) {
