@@ -12,6 +12,13 @@ use std::process::ExitCode;
 static ONNX_RUNTIME: &[u8] = include_bytes!(env!("SEASTATE_ORT_DYLIB"));
 
 fn main() -> ExitCode {
+    // Rust starts with SIGPIPE ignored, so a closed pipe (`| head`) makes println! panic; a
+    // filter should end quietly instead. SIG_DFL is the default action, set before any thread.
+    #[cfg(unix)]
+    // SAFETY: signal() with SIG_DFL installs no handler code; nothing else runs yet.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     seastate::batch::install_panic_hook();
     #[cfg(seastate_embed_ort)]
     seastate::annotate::onnx::embed_runtime(ONNX_RUNTIME);

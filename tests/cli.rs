@@ -183,3 +183,33 @@ fn a_corrupt_chunk_and_an_orphan_channel_get_one_clear_line() {
         "refers to schema id 9, which the file does not define",
     );
 }
+
+#[test]
+fn completions_and_man_pages_come_from_the_command_definitions() {
+    for shell in ["bash", "zsh", "fish"] {
+        let o = seastate(&["completions", shell]);
+        assert!(o.status.success(), "{shell}");
+        let text = stdout(&o);
+        // Every command is offered.
+        for cmd in [
+            "inspect", "simulate", "convert", "fuse", "annotate", "dataset", "doctor",
+        ] {
+            assert!(text.contains(cmd), "{shell}: {cmd}");
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let man = dir.path().join("man");
+    let o = seastate(&["man", "-o", man.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let fuse = std::fs::read_to_string(man.join("seastate-fuse.1")).unwrap();
+    assert!(
+        fuse.starts_with(".ie") || fuse.contains(".TH seastate-fuse"),
+        "{}",
+        &fuse[..200.min(fuse.len())]
+    );
+    assert!(fuse.contains("cutoff"));
+    assert!(man.join("seastate.1").is_file());
+    // Not replaced without --force.
+    let o = seastate(&["man", "-o", man.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+}
