@@ -312,3 +312,27 @@ fn batch_commands_give_one_json_object_per_input_for_scripts() {
     assert_eq!(v["truth"]["hs"], 0.05);
     assert!(v["windows"].as_u64().unwrap() >= 1);
 }
+
+#[test]
+fn shards_split_a_batch_into_parts_that_together_are_the_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let inputs: Vec<PathBuf> = (0..3)
+        .map(|k| simulate(dir.path(), &format!("in-{k}.mcap"), &["--seed", &k.to_string()]))
+        .collect();
+    let out = dir.path().join("fused");
+    let mut seen = Vec::new();
+    for shard in ["1/2", "2/2"] {
+        let mut args = vec!["fuse", "--shard", shard, "-o", s(&out)];
+        args.extend(inputs.iter().map(|p| s(p)));
+        let o = seastate(&args);
+        assert!(o.status.success(), "{shard}: {}", stderr(&o));
+        seen.push(String::from_utf8_lossy(&o.stdout).lines().count());
+    }
+    assert_eq!(seen, [2, 1], "inputs 0 and 2, then input 1");
+    for k in 0..3 {
+        assert!(out.join(format!("in-{k}.mcap")).is_file(), "in-{k}");
+    }
+    let o = seastate(&["fuse", "--shard", "3/2", s(&inputs[0]), "-o", s(&out)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("shard 3/2"), "{}", stderr(&o));
+}

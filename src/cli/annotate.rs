@@ -38,6 +38,10 @@ pub struct Args {
     /// smoothed estimate with its intervals, the label, warnings; or the error), for scripts.
     #[arg(long)]
     json: bool,
+    /// Work on shard K of N only: the inputs at i with i mod N = K − 1, in the order given
+    /// (a Slurm array task, a Kubernetes indexed job), as `simulate --shard`.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -48,7 +52,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     if !(a.stride > 0.0 && a.horizon > 0.0 && a.batch > 0) {
         bail!("--stride, --horizon and --batch must be positive");
     }
-    let work = super::targets(&a.inputs, &a.output)?;
+    let work = super::shard(super::targets(&a.inputs, &a.output)?, a.shard.as_deref())?;
     let (bytes, name) = model_bytes(a.model.as_deref())?;
     // Load once up front so a bad model or a missing runtime is one clear line before any work.
     let first = OnnxModel::from_bytes(&bytes, &name, 1)?;

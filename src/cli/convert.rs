@@ -56,6 +56,10 @@ pub struct Args {
     /// One JSON object per run on stdout (run, status, output, warnings, reason), for scripts.
     #[arg(long)]
     json: bool,
+    /// Work on shard K of N only: the runs at i with i mod N = K − 1, in the sheet's order; the summary is then summary-K-of-N.csv
+    /// (a Slurm array task, a Kubernetes indexed job), as `simulate --shard`.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -151,6 +155,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
             }
         }
     };
+    let runs = super::shard(runs, a.shard.as_deref())?;
     let target = |r: &Run| match &folder {
         Some(f) => f.join(format!("{}.mcap", r.id)),
         None => a.output.clone(),
@@ -180,7 +185,14 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         })
         .collect();
     seastate::output::check_targets(inputs, targets.iter().map(|(o, i)| (o.as_path(), *i)))?;
-    let summary = folder.as_ref().map(|f| f.join("summary.csv"));
+    let summary_name = match &a.shard {
+        Some(k_of_n) => {
+            let (k, n) = k_of_n.split_once('/').unwrap_or((k_of_n, ""));
+            format!("summary-{}-of-{}.csv", k.trim(), n.trim())
+        }
+        None => "summary.csv".into(),
+    };
+    let summary = folder.as_ref().map(|f| f.join(&summary_name));
     if let Some(p) = &summary {
         seastate::output::check_target(p, a.force)?;
     }

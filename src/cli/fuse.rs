@@ -54,6 +54,10 @@ pub struct Args {
     /// the error), for scripts.
     #[arg(long)]
     json: bool,
+    /// Work on shard K of N only: the inputs at i with i mod N = K − 1, in the order given
+    /// (a Slurm array task, a Kubernetes indexed job), as `simulate --shard`.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -106,7 +110,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         rig,
         writer: WriterOptions::stage("fuse").force(args.force),
     };
-    let work = super::targets(&args.inputs, &args.output)?;
+    let work = super::shard(super::targets(&args.inputs, &args.output)?, args.shard.as_deref())?;
     let jobs = super::jobs(args.jobs, work.len());
     let bar = super::progress(work.len() as u64, "fuse");
     if work.len() < 2 {

@@ -17,7 +17,7 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 
 /// Sea state (Hs, Tp, wave direction) around a DP vessel, estimated from its own motion.
 #[derive(Debug, Parser)]
@@ -55,6 +55,20 @@ enum Command {
     /// Say which ONNX Runtime library this installation uses and whether it and the built-in
     /// models load.
     Doctor(doctor::Args),
+    /// Print a shell's completion script: `seastate completions bash > ~/.local/share/bash-completion/completions/seastate`.
+    Completions {
+        /// bash, zsh, fish, elvish or powershell.
+        shell: clap_complete::Shell,
+    },
+    /// Write the man pages (seastate.1 and one per command) into a folder.
+    Man {
+        /// The folder (created if missing).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Replace existing pages.
+        #[arg(long)]
+        force: bool,
+    },
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -72,7 +86,37 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Export(args) => export::run(&args),
         Command::Dataset(args) => dataset::run(&args),
         Command::Doctor(args) => doctor::run(&args),
+        Command::Completions { shell } => {
+            clap_complete::generate(shell, &mut Cli::command(), "seastate", &mut std::io::stdout());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Man { output, force } => man_pages(&output, force),
     }
+}
+
+/// seastate.1 and seastate-COMMAND.1 for every command, from the clap definitions.
+fn man_pages(dir: &Path, force: bool) -> anyhow::Result<ExitCode> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let root = Cli::command();
+    let mut pages = vec![("seastate".to_string(), root.clone())];
+    for sub in root.get_subcommands() {
+        let name = format!("seastate-{}", sub.get_name());
+        pages.push((
+            name.clone(),
+            sub.clone().display_name(name.clone()).bin_name(name),
+        ));
+    }
+    for (name, _) in &pages {
+        seastate::output::check_target(&dir.join(format!("{name}.1")), force)?;
+    }
+    for (name, cmd) in pages {
+        let mut page = Vec::new();
+        clap_mangen::Man::new(cmd).render(&mut page)?;
+        let path = dir.join(format!("{name}.1"));
+        seastate::output::write_file(&path, &page, force)?;
+        println!("{}", path.display());
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// A progress bar on stderr for `len` items of work; hidden when stderr is not a terminal.
@@ -160,6 +204,19 @@ pub fn imu_rig(arg: &Path) -> anyhow::Result<seastate::simulate::imu::Rig> {
     };
     rig.validate().map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
     Ok(rig)
+}
+
+/// The items of shard `spec` ("K/N": those at i with i mod N = K − 1, in the order given, as
+/// `simulate --shard`), or all of them.
+pub fn shard<T>(items: Vec<T>, spec: Option<&str>) -> anyhow::Result<Vec<T>> {
+    let Some(s) = spec else { return Ok(items) };
+    let shard = seastate::simulate::campaign::Shard::parse(s)?;
+    Ok(items
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| shard.holds(*i))
+        .map(|(_, x)| x)
+        .collect())
 }
 
 /// Prints each failure and the batch count; exit code 1 when anything failed.
