@@ -434,3 +434,23 @@ fn one_rule_for_outputs_a_file_for_one_input_a_folder_for_several_never_stdout()
         );
     }
 }
+
+#[test]
+fn quiet_keeps_the_results_and_errors_and_drops_the_warnings() {
+    let dir = tempfile::tempdir().unwrap();
+    let files = inputs(dir.path(), 1);
+    let bytes = std::fs::read(&files[0]).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let out = dir.path().join("fused.mcap");
+    let loud = seastate(&["fuse", s(&cut), "-o", s(&out)]);
+    assert!(stderr(&loud).contains("warning"), "{}", stderr(&loud));
+    let quiet = seastate(&["fuse", "-q", s(&cut), "-o", s(&out), "--force"]);
+    assert!(quiet.status.success());
+    assert!(stderr(&quiet).is_empty(), "{}", stderr(&quiet));
+    assert_eq!(quiet.stdout, loud.stdout, "the result line stays");
+    // Errors are not warnings.
+    let o = seastate(&["-q", "fuse", s(&cut), "-o", s(&out)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("already exists"), "{}", stderr(&o));
+}

@@ -192,6 +192,6 @@ fn report(input: &Path, s: &AnnotateSummary, kind: &str) {
         domain_note(s, kind),
     );
     for w in &s.warnings {
-        eprintln!("seastate: warning: {w}");
+        super::warn(w);
     }
 }

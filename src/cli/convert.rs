@@ -30,11 +30,13 @@ pub struct Args {
     /// One run: regular waves of this height [m] (with --period, --direction).
     #[arg(long)]
     height: Option<f64>,
+    /// One run: the regular waves' period [s].
     #[arg(long)]
     period: Option<f64>,
     /// One run: irregular waves of this significant height [m] (with --tp, --direction).
     #[arg(long)]
     hs: Option<f64>,
+    /// One run: the irregular waves' peak period [s] (labelled a JONSWAP sea, as in run sheets).
     #[arg(long)]
     tp: Option<f64>,
     /// Relative wave direction [deg], waves going to (0 following, 90 towards starboard, 180 head).
@@ -234,7 +236,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     }
     for r in &rows {
         for w in &r.warnings {
-            eprintln!("seastate: warning: {}: {w}", r.run);
+            super::warn(&format!("{}: {w}", r.run));
         }
     }
     if failed > 0 {

@@ -225,11 +225,11 @@ fn tell(o: &FileOutcome) {
     let p = o.path.display();
     match &o.skip {
         Some(s) if s.is_error() => eprintln!("seastate: error: {p}: {}", s.message()),
-        Some(s) => eprintln!("seastate: warning: {p}: skipped: {}", s.message()),
+        Some(s) => super::warn(&format!("{p}: skipped: {}", s.message())),
         None => {}
     }
     for w in &o.warnings {
-        eprintln!("seastate: warning: {p}: {w}");
+        super::warn(&format!("{p}: {w}"));
     }
 }
 

@@ -80,10 +80,10 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     let extra = serde_json::json!({"skipped": skipped, "files": a.inputs.len(), "failed": failed});
     write_report(a, what, &pairs, &floor, extra)?;
     if skipped.no_label + skipped.label_changes_in_window > 0 {
-        eprintln!(
-            "seastate: warning: {} estimates without a label, {} across a label change, left out",
+        super::warn(&format!(
+            "{} estimates without a label, {} across a label change, left out",
             skipped.no_label, skipped.label_changes_in_window
-        );
+        ));
     }
     Ok(if failed > 0 {
         ExitCode::from(1)

@@ -172,6 +172,6 @@ fn report(input: &Path, s: &FuseSummary) {
         skew
     );
     for w in &r.warnings {
-        eprintln!("seastate: warning: {}: {w}", input.display());
+        super::warn(&format!("{}: {w}", input.display()));
     }
 }

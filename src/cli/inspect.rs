@@ -43,7 +43,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
                         print!("{}", render_text(&r, args.time_format));
                     }
                     for w in &r.warnings {
-                        eprintln!("seastate: warning: {w}");
+                        super::warn(w);
                     }
                     for p in &r.problems {
                         eprintln!("seastate: error: {}: {p}", r.file);

@@ -23,8 +23,20 @@ use clap::{CommandFactory, Parser, Subcommand};
 #[derive(Debug, Parser)]
 #[command(name = "seastate", version, about, long_about = None)]
 pub struct Cli {
+    /// Print results and errors only: no warnings, no progress bars.
+    #[arg(short, long, global = true)]
+    quiet: bool,
     #[command(subcommand)]
     command: Command,
+}
+
+static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// A warning for a person, on one line on stderr (not with `--quiet`).
+pub fn warn(message: &str) {
+    if !QUIET.load(std::sync::atomic::Ordering::Relaxed) {
+        eprintln!("seastate: warning: {}", seastate::text::one_line(message));
+    }
 }
 
 #[derive(Debug, Subcommand)]
@@ -74,6 +86,7 @@ enum Command {
 /// Parses the command line and runs the chosen subcommand.
 pub fn run() -> anyhow::Result<ExitCode> {
     let cli = Cli::parse();
+    QUIET.store(cli.quiet, std::sync::atomic::Ordering::Relaxed);
     match cli.command {
         Command::Demo(args) => demo::run(&args),
         Command::Model(args) => model::run(&args),
@@ -121,6 +134,9 @@ fn man_pages(dir: &Path, force: bool) -> anyhow::Result<ExitCode> {
 
 /// A progress bar on stderr for `len` items of work; hidden when stderr is not a terminal.
 pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
+    if QUIET.load(std::sync::atomic::Ordering::Relaxed) {
+        return indicatif::ProgressBar::hidden();
+    }
     let bar = indicatif::ProgressBar::new(len);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({eta})")

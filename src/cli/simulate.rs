@@ -277,7 +277,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         &WriterOptions::stage("simulate").force(a.force),
     )?;
     for w in &summary.warnings {
-        eprintln!("seastate: warning: {}: {w}", a.output.display());
+        super::warn(&format!("{}: {w}", a.output.display()));
     }
     println!(
         "{}: {} steps, Hs {} m, Tp {} s, direction {}° (sector {}), max position error {:.4} m",
