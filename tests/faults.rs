@@ -454,3 +454,26 @@ fn quiet_keeps_the_results_and_errors_and_drops_the_warnings() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("already exists"), "{}", stderr(&o));
 }
+
+#[test]
+fn a_folder_stands_for_its_recordings_in_every_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let files = inputs(dir.path(), 2);
+    let folder = files[0].parent().unwrap();
+    let fused = dir.path().join("fused");
+    let o = seastate(&["fuse", s(folder), "-o", s(&fused)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(mcap_files(&fused).len(), 2);
+    let o = seastate(&["inspect", "--json", s(&fused)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 2);
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let o = seastate(&["inspect", s(&empty)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("a folder without .mcap files"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -9,7 +9,7 @@ use seastate::recording::WriterOptions;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Recordings with `/co/acceleration` (or IMUs, with --fuse).
+    /// Recordings with `/co/acceleration` (or IMUs, with --fuse), or folders of them.
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
     /// Output: a .mcap file for one input, else a folder (one file per input, same name).
@@ -52,7 +52,10 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     if !(a.stride > 0.0 && a.horizon > 0.0 && a.batch > 0) {
         bail!("--stride, --horizon and --batch must be positive");
     }
-    let work = super::shard(super::targets(&a.inputs, &a.output)?, a.shard.as_deref())?;
+    let work = super::shard(
+        super::targets(&super::expand(&a.inputs)?, &a.output)?,
+        a.shard.as_deref(),
+    )?;
     let (bytes, name) = model_bytes(a.model.as_deref())?;
     // Load once up front so a bad model or a missing runtime is one clear line before any work.
     let first = OnnxModel::from_bytes(&bytes, &name, 1)?;

@@ -149,28 +149,6 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     }
 }
 
-/// Inputs with folders expanded into their *.mcap files (sorted).
-fn expand(inputs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
-    let mut out = Vec::new();
-    for p in inputs {
-        if p.is_dir() {
-            let mut files: Vec<PathBuf> = std::fs::read_dir(p)
-                .with_context(|| format!("{}: cannot list", p.display()))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| f.extension().is_some_and(|e| e == "mcap") && f.is_file())
-                .collect();
-            files.sort();
-            if files.is_empty() {
-                bail!("{}: a folder without .mcap files", p.display());
-            }
-            out.extend(files);
-        } else {
-            out.push(p.clone());
-        }
-    }
-    Ok(out)
-}
-
 fn options(c: &Common, keep_unlabelled: bool, balance_sectors: bool) -> anyhow::Result<BuildOptions> {
     let channels = c
         .channels
@@ -299,7 +277,7 @@ fn with_progress<T>(n: usize, what: &str, body: impl FnOnce(&(dyn Fn(&FileOutcom
 
 fn run_build(a: &BuildArgs) -> anyhow::Result<ExitCode> {
     let opts = options(&a.common, a.keep_unlabelled, a.balance_sectors)?;
-    let inputs = expand(&a.inputs)?;
+    let inputs = super::expand(&a.inputs)?;
     let summary = with_progress(inputs.len(), "dataset", |on_file| {
         build_dataset(&inputs, &a.common.output, &opts, on_file)
     })?;
@@ -325,7 +303,7 @@ fn run_curate(a: &CurateArgs) -> anyhow::Result<ExitCode> {
         },
         limit: a.limit,
     };
-    let inputs = expand(&a.inputs)?;
+    let inputs = super::expand(&a.inputs)?;
     let summary = with_progress(inputs.len(), "curate", |on_file| {
         curate(&inputs, &a.common.output, &opts, on_file)
     })?;

@@ -10,7 +10,7 @@ use seastate::evaluate::{report, summary_line, Pair};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Annotated recordings (`/sea_state/estimate` and `/sea_state/truth`).
+    /// Annotated recordings (`/sea_state/estimate` and `/sea_state/truth`), or folders of them.
     #[arg(required_unless_present = "dataset", conflicts_with = "dataset")]
     inputs: Vec<PathBuf>,
     /// Score a model on a dataset table's split instead (the windows as training saw them).
@@ -54,8 +54,9 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     let mut floor = Vec::new();
     let mut skipped = Skipped::default();
     let mut failed = 0usize;
-    let bar = super::progress(a.inputs.len() as u64, "evaluate");
-    for input in &a.inputs {
+    let inputs = super::expand(&a.inputs)?;
+    let bar = super::progress(inputs.len() as u64, "evaluate");
+    for input in &inputs {
         match recording_pairs(input, a.smoothed, a.min_span, &mut skipped) {
             Ok((p, f)) => {
                 pairs.extend(p);
@@ -70,14 +71,14 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     }
     bar.finish_and_clear();
     if pairs.is_empty() {
-        bail!("no estimate with a label to score in {} files", a.inputs.len());
+        bail!("no estimate with a label to score in {} files", inputs.len());
     }
     let what = if a.smoothed {
         "smoothed estimates"
     } else {
         "per-window estimates"
     };
-    let extra = serde_json::json!({"skipped": skipped, "files": a.inputs.len(), "failed": failed});
+    let extra = serde_json::json!({"skipped": skipped, "files": inputs.len(), "failed": failed});
     write_report(a, what, &pairs, &floor, extra)?;
     if skipped.no_label + skipped.label_changes_in_window > 0 {
         super::warn(&format!(

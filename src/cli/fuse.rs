@@ -10,7 +10,8 @@ use seastate::recording::WriterOptions;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Recordings with IMU channels (`/imu/<id>`) and, unless --rig is given, a rig.json attachment.
+    /// Recordings with IMU channels (`/imu/<id>`) and, unless --rig is given, a rig.json
+    /// attachment; or folders of them.
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
     /// Output: a .mcap file for one input, else a folder that receives one file per input under
@@ -110,7 +111,10 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         rig,
         writer: WriterOptions::stage("fuse").force(args.force),
     };
-    let work = super::shard(super::targets(&args.inputs, &args.output)?, args.shard.as_deref())?;
+    let work = super::shard(
+        super::targets(&super::expand(&args.inputs)?, &args.output)?,
+        args.shard.as_deref(),
+    )?;
     let jobs = super::jobs(args.jobs, work.len());
     let bar = super::progress(work.len() as u64, "fuse");
     if work.len() < 2 {

@@ -6,7 +6,7 @@ use seastate::recording::Recording;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// MCAP files to inspect (written by seastate or by any other tool).
+    /// MCAP files to inspect (written by seastate or by any other tool), or folders of them.
     #[arg(required = true)]
     files: Vec<PathBuf>,
     /// One JSON object per file on stdout, for scripts.
@@ -23,12 +23,13 @@ pub struct Args {
 
 /// Inspects every file; a bad file is reported and the rest go on. Exit 1 if any failed.
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    let bar = super::progress(args.files.len() as u64, "inspect");
-    if args.files.len() < 2 {
+    let files = super::expand(&args.files)?;
+    let bar = super::progress(files.len() as u64, "inspect");
+    if files.len() < 2 {
         bar.finish_and_clear();
     }
     let mut failed = 0usize;
-    for path in &args.files {
+    for path in &files {
         let report = Recording::open(path).and_then(|rec| inspect_recording(&rec, !args.no_validate));
         bar.inc(1);
         match report {
@@ -58,7 +59,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     }
     bar.finish_and_clear();
     if failed > 0 {
-        eprintln!("seastate: {failed} of {} files failed", args.files.len());
+        eprintln!("seastate: {failed} of {} files failed", files.len());
         Ok(ExitCode::from(1))
     } else {
         Ok(ExitCode::SUCCESS)

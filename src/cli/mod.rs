@@ -154,6 +154,28 @@ pub fn jobs(requested: Option<usize>, work: usize) -> usize {
         .clamp(1, work.max(1))
 }
 
+/// Inputs with folders expanded into their *.mcap files (sorted).
+pub fn expand(inputs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in inputs {
+        if p.is_dir() {
+            let mut files: Vec<PathBuf> = std::fs::read_dir(p)
+                .with_context(|| format!("{}: cannot list", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.extension().is_some_and(|e| e == "mcap") && f.is_file())
+                .collect();
+            files.sort();
+            if files.is_empty() {
+                anyhow::bail!("{}: a folder without .mcap files", p.display());
+            }
+            out.extend(files);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    Ok(out)
+}
+
 /// Where each input of a recording-to-recording stage goes: `output` itself for one input and
 /// a `.mcap` output, else `output/<input's file name>` (the folder is created). Refused before
 /// any work: an output that would replace an input, and two inputs with one file name
