@@ -104,13 +104,16 @@ fn the_carried_library_is_written_once_and_rewritten_when_changed() {
         p
     );
     assert_eq!(std::fs::metadata(&p).unwrap().modified().unwrap(), written);
-    // A damaged copy is replaced; other bytes go to another folder.
-    std::fs::write(&p, b"tampered").unwrap();
-    assert_eq!(
-        seastate::annotate::onnx::extract_runtime(&bytes, dir.path()).unwrap(),
-        p
-    );
-    assert_eq!(std::fs::read(&p).unwrap(), bytes);
+    // A damaged copy is replaced, whatever its size; other bytes go to another folder.
+    for tampered in [
+        &b"tampered"[..],
+        &b"not really a shared library, but bytes to carrY"[..],
+    ] {
+        std::fs::write(&p, tampered).unwrap();
+        let again = seastate::annotate::onnx::extract_runtime(&bytes, dir.path()).unwrap();
+        assert_eq!(again, p);
+        assert_eq!(std::fs::read(&p).unwrap(), bytes);
+    }
     let other = seastate::annotate::onnx::extract_runtime(b"other bytes", dir.path()).unwrap();
     assert_ne!(other.parent(), p.parent());
 }

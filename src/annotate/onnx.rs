@@ -61,11 +61,10 @@ fn cache_dir() -> PathBuf {
         .join("seastate")
 }
 
-/// Where `bytes` live once written under `dir`: named by version and content, so two builds
-/// never share a file.
+/// Where `bytes` live once written under `dir`: named by version and size (cheap to know on
+/// every start; the bytes themselves are compared before the copy is used).
 fn extracted_path(bytes: &[u8], dir: &Path) -> PathBuf {
-    let hash = sha256_hex(bytes);
-    dir.join(format!("onnxruntime-{ORT_VERSION}-{}", &hash[..16]))
+    dir.join(format!("onnxruntime-{ORT_VERSION}-{}", bytes.len()))
         .join(LIBRARY_NAME)
 }
 
