@@ -397,6 +397,18 @@ fn a_run_sheet_batch_converts_every_good_run_and_reports_the_rest() {
         "{summary}"
     );
     assert!(rows[3].contains("failed") && rows[4].contains("failed") && rows[5].contains("failed"));
+    // A bad row is named by its run, and its reason is in the summary on stdout too.
+    assert!(
+        rows[3].starts_with("lost-3,failed,") && rows[4].starts_with("bad-4,failed,"),
+        "{summary}"
+    );
+    let printed = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        printed
+            .lines()
+            .any(|l| l.starts_with("bad-4") && l.contains("\"tall\"")),
+        "{printed}"
+    );
     let rec = Recording::open(out.join("irr-2.mcap")).unwrap();
     let label = rec
         .read_typed::<SeaState>("/sea_state/truth", (None, None))

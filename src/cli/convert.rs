@@ -5,7 +5,7 @@ use anyhow::{bail, Context};
 use seastate::convert::lab::WaveSettings;
 use seastate::convert::output::{convert_run, RunReport};
 use seastate::convert::rig::{csad_lab_rig, LabRig};
-use seastate::convert::runsheet::{parse_run_sheet, QualisysClock, Run};
+use seastate::convert::runsheet::{parse_run_sheet, run_names, QualisysClock, Run};
 use seastate::recording::WriterOptions;
 
 #[derive(Debug, clap::Args)]
@@ -135,29 +135,35 @@ fn single_run(a: &Args) -> anyhow::Result<Run> {
 pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     let (rig, rig_value) = load_rig(&a.rig)?;
     let writer = WriterOptions::stage("convert").force(a.force);
-    let (runs, folder): (Vec<Result<Run, String>>, Option<PathBuf>) = match &a.run_sheet {
+    // Each run with the name a person knows it by (a bad row by its `run` field).
+    type Named = (Option<String>, Result<Run, String>);
+    let (named, folder): (Vec<Named>, Option<PathBuf>) = match &a.run_sheet {
         Some(sheet) => {
             let bytes = std::fs::read(sheet).with_context(|| format!("{}: cannot read", sheet.display()))?;
             let runs = parse_run_sheet(&bytes, sheet)?;
+            let mut names = run_names(&bytes).into_iter();
             std::fs::create_dir_all(&a.output)
                 .with_context(|| format!("{}: cannot create", a.output.display()))?;
             (
-                runs.into_iter().map(|r| r.map_err(|e| e.to_string())).collect(),
+                runs.into_iter()
+                    .map(|r| (names.next().flatten(), r.map_err(|e| e.to_string())))
+                    .collect(),
                 Some(a.output.clone()),
             )
         }
         None => {
             let run = single_run(a)?;
             if a.output.extension().is_some_and(|e| e == "mcap") {
-                (vec![Ok(run)], None)
+                (vec![(None, Ok(run))], None)
             } else {
                 std::fs::create_dir_all(&a.output)
                     .with_context(|| format!("{}: cannot create", a.output.display()))?;
-                (vec![Ok(run)], Some(a.output.clone()))
+                (vec![(None, Ok(run))], Some(a.output.clone()))
             }
         }
     };
-    let runs = super::shard(runs, a.shard.as_deref())?;
+    let (names, runs): (Vec<Option<String>>, Vec<Result<Run, String>>) =
+        super::shard(named, a.shard.as_deref())?.into_iter().unzip();
     let target = |r: &Run| match &folder {
         Some(f) => f.join(format!("{}.mcap", r.id)),
         None => a.output.clone(),
@@ -219,7 +225,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         },
     );
     bar.finish_and_clear();
-    let rows = summary_rows(&runs, &results);
+    let rows = summary_rows(&names, &runs, &results);
     if a.json {
         for r in &rows {
             println!("{}", serde_json::to_string(r)?);
@@ -257,14 +263,20 @@ struct Row {
     reason: String,
 }
 
-fn summary_rows(runs: &[Result<Run, String>], results: &[Result<(PathBuf, RunReport), String>]) -> Vec<Row> {
+fn summary_rows(
+    names: &[Option<String>],
+    runs: &[Result<Run, String>],
+    results: &[Result<(PathBuf, RunReport), String>],
+) -> Vec<Row> {
     runs.iter()
         .zip(results)
         .enumerate()
         .map(|(k, (run, res))| {
-            let name = run
-                .as_ref()
-                .map_or_else(|_| format!("row {}", k + 1), |r| r.id.clone());
+            let name = match (run, &names[k]) {
+                (Ok(r), _) => r.id.clone(),
+                (Err(_), Some(n)) => n.clone(),
+                (Err(_), None) => format!("row {}", k + 1),
+            };
             match res {
                 Ok((path, report)) => Row {
                     run: name,
@@ -292,7 +304,7 @@ fn summary_rows(runs: &[Result<Run, String>], results: &[Result<(PathBuf, RunRep
 fn print_summary(rows: &[Row]) {
     for r in rows {
         let detail = if r.status == "failed" {
-            "(the reason follows)".to_string()
+            r.reason.clone()
         } else {
             r.output.clone()
         };

@@ -88,6 +88,24 @@ fn split_csv(line: &str) -> Vec<String> {
     out.into_iter().map(|f| f.trim().to_string()).collect()
 }
 
+/// The `run` field of each row, in the order [`parse_run_sheet`] gives the rows (even of a row
+/// that is an error), so that a bad row is named by its run; None where a row has none.
+pub fn run_names(bytes: &[u8]) -> Vec<Option<String>> {
+    let text = decode_text(bytes);
+    let mut lines = text
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let Some(header) = lines.next().map(split_csv) else {
+        return Vec::new();
+    };
+    let Some(col) = header.iter().position(|h| h == "run") else {
+        return Vec::new();
+    };
+    lines
+        .map(|l| split_csv(l).get(col).filter(|f| !f.is_empty()).cloned())
+        .collect()
+}
+
 /// Reads a run sheet. A problem with the sheet as a whole (no `run` column, neither file column)
 /// is an error; a problem with one row (a number that is not one, a file that does not exist)
 /// makes that row an error and leaves the others usable.
