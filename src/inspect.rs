@@ -362,14 +362,18 @@ impl std::str::FromStr for TimeFormat {
 /// dates.
 const WALL_CLOCK_FROM_S: f64 = 946_684_800.0;
 
-/// A log time [s since the Unix epoch] as `format` says.
-pub fn format_time(t_s: f64, format: TimeFormat) -> String {
-    let rfc = match format {
+/// Whether `format` prints the log time `t_s` as a date (else as seconds).
+fn shows_date(t_s: f64, format: TimeFormat) -> bool {
+    match format {
         TimeFormat::Auto => t_s >= WALL_CLOCK_FROM_S,
         TimeFormat::Rfc3339 => t_s >= 0.0,
         TimeFormat::Seconds => false,
-    };
-    if rfc {
+    }
+}
+
+/// A log time [s since the Unix epoch] as `format` says.
+pub fn format_time(t_s: f64, format: TimeFormat) -> String {
+    if shows_date(t_s, format) {
         // To the millisecond shown, rounded (1500537777.28 is 1500537777.2799999 in binary).
         let t = std::time::UNIX_EPOCH + std::time::Duration::from_millis((t_s * 1e3).round() as u64);
         humantime::format_rfc3339_millis(t).to_string()
@@ -628,11 +632,7 @@ pub fn render_text(r: &FileReport, times: TimeFormat) -> String {
         );
     }
     // Topic spans: seconds from the file's start when its times are dates, else as they are.
-    let origin = match (times, r.start_s) {
-        (TimeFormat::Seconds, _) => None,
-        (f, Some(a)) if format_time(a, f).ends_with('Z') => Some(a),
-        _ => None,
-    };
+    let origin = r.start_s.filter(|&a| shows_date(a, times));
     let width = r.topics.iter().map(|t| t.topic.len()).max().unwrap_or(5).max(5);
     let swidth = r
         .topics

@@ -282,6 +282,18 @@ pub fn write_file(target: &Path, bytes: &[u8], force: bool) -> Result<PathBuf, O
     out.finish()
 }
 
+/// Writes a set of files that belong together (a report and its plots): every target is
+/// checked before any is written, so a refused run leaves the old set whole.
+pub fn write_files(files: &[(PathBuf, Vec<u8>)], force: bool) -> Result<(), OutputError> {
+    for (path, _) in files {
+        check_target(path, force)?;
+    }
+    for (path, bytes) in files {
+        write_file(path, bytes, force)?;
+    }
+    Ok(())
+}
+
 /// The path as it will be once written: absolute, with `.` and `..` resolved through the
 /// folder that exists, so `a/../b.mcap` and `b.mcap` compare equal.
 fn resolved(path: &Path) -> PathBuf {

@@ -54,8 +54,8 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     }
     let work = super::shard(
         super::targets(&super::expand(&a.inputs)?, &a.output)?,
-        a.shard.as_deref(),
-    )?;
+        super::parse_shard(a.shard.as_deref())?,
+    );
     let (bytes, name) = model_bytes(a.model.as_deref())?;
     // Load once up front so a bad model or a missing runtime is one clear line before any work.
     let first = OnnxModel::from_bytes(&bytes, &name, 1)?;
@@ -80,11 +80,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         |model, k| {
             let (input, output) = &work[k];
             let r = annotate_file(input, output, model, &opts).map_err(|e| e.to_string());
-            match (&r, a.json) {
-                (Ok(s), false) => bar.suspend(|| report(input, s, &kind)),
-                (r, true) => bar.suspend(|| println!("{}", json_line(input, r))),
-                _ => {}
-            }
+            bar.suspend(|| super::tell(input, &r, a.json, |s| report(input, s, &kind), json_fields));
             bar.inc(1);
             r
         },
@@ -144,28 +140,22 @@ fn domain_note(s: &AnnotateSummary, kind: &str) -> String {
     )
 }
 
-/// One input's outcome as one JSON object.
-fn json_line(input: &Path, r: &Result<AnnotateSummary, String>) -> serde_json::Value {
-    match r {
-        Ok(s) => {
-            let flags: std::collections::BTreeMap<String, usize> = s
-                .flag_counts()
-                .into_iter()
-                .map(|(f, n)| (f.code().to_string(), n))
-                .collect();
-            serde_json::json!({
-                "input": input,
-                "output": s.output,
-                "windows": s.estimates.len(),
-                "flagged": s.flagged(),
-                "flags": flags,
-                "smoothed": s.smoothed.last(),
-                "truth": s.truth,
-                "warnings": s.warnings,
-            })
-        }
-        Err(e) => serde_json::json!({ "input": input, "error": e }),
-    }
+/// A success's fields for `--json` ([`super::tell`] adds the input).
+fn json_fields(s: &AnnotateSummary) -> serde_json::Value {
+    let flags: std::collections::BTreeMap<String, usize> = s
+        .flag_counts()
+        .into_iter()
+        .map(|(f, n)| (f.code().to_string(), n))
+        .collect();
+    serde_json::json!({
+        "output": s.output,
+        "windows": s.estimates.len(),
+        "flagged": s.flagged(),
+        "flags": flags,
+        "smoothed": s.smoothed.last(),
+        "truth": s.truth,
+        "warnings": s.warnings,
+    })
 }
 
 /// One line per file: the last smoothed estimate against the label.

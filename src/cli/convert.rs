@@ -162,8 +162,9 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
             }
         }
     };
+    let shard = super::parse_shard(a.shard.as_deref())?;
     let (names, runs): (Vec<Option<String>>, Vec<Result<Run, String>>) =
-        super::shard(named, a.shard.as_deref())?.into_iter().unzip();
+        super::shard(named, shard).into_iter().unzip();
     let target = |r: &Run| match &folder {
         Some(f) => f.join(format!("{}.mcap", r.id)),
         None => a.output.clone(),
@@ -193,12 +194,10 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         })
         .collect();
     seastate::output::check_targets(inputs, targets.iter().map(|(o, i)| (o.as_path(), *i)))?;
-    let summary_name = match &a.shard {
-        Some(k_of_n) => {
-            let (k, n) = k_of_n.split_once('/').unwrap_or((k_of_n, ""));
-            format!("summary-{}-of-{}.csv", k.trim(), n.trim())
-        }
-        None => "summary.csv".into(),
+    let summary_name = if shard.n == 1 {
+        "summary.csv".to_string()
+    } else {
+        format!("summary-{}-of-{}.csv", shard.k, shard.n)
     };
     let summary = folder.as_ref().map(|f| f.join(&summary_name));
     if let Some(p) = &summary {

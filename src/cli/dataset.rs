@@ -372,14 +372,10 @@ fn run_stats(a: &StatsArgs) -> anyhow::Result<ExitCode> {
             .map_or("dataset".to_string(), |s| s.to_string_lossy().into_owned());
         let plots: Vec<_> = charts(&t.report, &t.rows)
             .into_iter()
-            .map(|(name, chart)| (dir.join(format!("{stem}-{name}.png")), chart))
+            .map(|(name, chart)| (dir.join(format!("{stem}-{name}.png")), chart.draw().png()))
             .collect();
-        // All refused before any is written, so a second run does not leave a mixed set.
+        seastate::output::write_files(&plots, a.force)?;
         for (path, _) in &plots {
-            seastate::output::check_target(path, a.force)?;
-        }
-        for (path, chart) in plots {
-            seastate::output::write_file(&path, &chart.draw().png(), a.force)?;
             println!("histogram {}", path.display());
         }
     }

@@ -138,18 +138,15 @@ fn write_report(
     if let (Some(b), serde_json::Value::Object(e)) = (body.as_object_mut(), extra) {
         b.extend(e);
     }
-    let plots = r.overall.sector.as_ref().map_or_else(Vec::new, |sec| {
-        seastate::evaluate::plots::all(pairs, &sec.confusion)
-    });
-    // Everything refused before anything is written, so a report is never half replaced.
-    seastate::output::check_target(&json, a.force)?;
-    for (name, _) in &plots {
-        seastate::output::check_target(&a.output.join(name), a.force)?;
+    let mut files = vec![(json, serde_json::to_vec_pretty(&body)?)];
+    if let Some(sec) = &r.overall.sector {
+        files.extend(
+            seastate::evaluate::plots::all(pairs, &sec.confusion)
+                .into_iter()
+                .map(|(name, png)| (a.output.join(name), png)),
+        );
     }
-    seastate::output::write_file(&json, &serde_json::to_vec_pretty(&body)?, a.force)?;
-    for (name, png) in plots {
-        seastate::output::write_file(&a.output.join(name), &png, a.force)?;
-    }
+    seastate::output::write_files(&files, a.force)?;
     println!("{} pairs ({what}): {}", pairs.len(), summary_line(&r.overall));
     for (state, s) in &r.by_sea_state {
         println!("  sea state {state}: {}", summary_line(s));

@@ -113,8 +113,8 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     };
     let work = super::shard(
         super::targets(&super::expand(&args.inputs)?, &args.output)?,
-        args.shard.as_deref(),
-    )?;
+        super::parse_shard(args.shard.as_deref())?,
+    );
     let jobs = super::jobs(args.jobs, work.len());
     let bar = super::progress(work.len() as u64, "fuse");
     if work.len() < 2 {
@@ -126,11 +126,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         |k| {
             let (input, output) = &work[k];
             let r = fuse_file(input, output, &opts).map_err(|e| format!("{e}"));
-            match (&r, args.json) {
-                (Ok(s), false) => bar.suspend(|| report(input, s)),
-                (r, true) => bar.suspend(|| println!("{}", json_line(input, r))),
-                _ => {}
-            }
+            bar.suspend(|| super::tell(input, &r, args.json, |s| report(input, s), json_fields));
             bar.inc(1);
             r
         },
@@ -144,14 +140,9 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     Ok(super::batch_exit(&failed, work.len(), "files"))
 }
 
-/// One input's outcome as one JSON object.
-fn json_line(input: &Path, r: &Result<FuseSummary, String>) -> serde_json::Value {
-    match r {
-        Ok(s) => serde_json::json!({
-            "input": input, "output": s.output, "samples": s.samples, "report": s.report,
-        }),
-        Err(e) => serde_json::json!({ "input": input, "error": e }),
-    }
+/// A success's fields for `--json` ([`super::tell`] adds the input).
+fn json_fields(s: &FuseSummary) -> serde_json::Value {
+    serde_json::json!({ "output": s.output, "samples": s.samples, "report": s.report })
 }
 
 fn report(input: &Path, s: &FuseSummary) {

@@ -18,6 +18,7 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 
 use clap::{CommandFactory, Parser, Subcommand};
+use seastate::simulate::campaign::Shard;
 
 /// Sea state (Hs, Tp, wave direction) around a DP vessel, estimated from its own motion.
 #[derive(Debug, Parser)]
@@ -119,14 +120,14 @@ fn man_pages(dir: &Path, force: bool) -> anyhow::Result<ExitCode> {
             sub.clone().display_name(name.clone()).bin_name(name),
         ));
     }
-    for (name, _) in &pages {
-        seastate::output::check_target(&dir.join(format!("{name}.1")), force)?;
-    }
+    let mut files = Vec::new();
     for (name, cmd) in pages {
         let mut page = Vec::new();
         clap_mangen::Man::new(cmd).render(&mut page)?;
-        let path = dir.join(format!("{name}.1"));
-        seastate::output::write_file(&path, &page, force)?;
+        files.push((dir.join(format!("{name}.1")), page));
+    }
+    seastate::output::write_files(&files, force)?;
+    for (path, _) in &files {
         println!("{}", path.display());
     }
     Ok(ExitCode::SUCCESS)
@@ -246,15 +247,42 @@ pub fn imu_rig(arg: &Path) -> anyhow::Result<seastate::simulate::imu::Rig> {
 
 /// The items of shard `spec` ("K/N": those at i with i mod N = K − 1, in the order given, as
 /// `simulate --shard`), or all of them.
-pub fn shard<T>(items: Vec<T>, spec: Option<&str>) -> anyhow::Result<Vec<T>> {
-    let Some(s) = spec else { return Ok(items) };
-    let shard = seastate::simulate::campaign::Shard::parse(s)?;
-    Ok(items
+pub fn shard<T>(items: Vec<T>, shard: Shard) -> Vec<T> {
+    items
         .into_iter()
         .enumerate()
         .filter(|(i, _)| shard.holds(*i))
         .map(|(_, x)| x)
-        .collect())
+        .collect()
+}
+
+/// `--shard K/N`, or the whole when it is not given.
+pub fn parse_shard(spec: Option<&str>) -> anyhow::Result<Shard> {
+    Ok(spec.map(Shard::parse).transpose()?.unwrap_or(Shard::ALL))
+}
+
+/// Says on stdout how one input of a batch went: `line` for a success, or with `--json` one
+/// object, `{"input", ..fields}` or `{"input", "error"}`. (Failures' text goes to stderr with
+/// the batch count, [`batch_exit`].)
+pub fn tell<T>(
+    input: &Path,
+    r: &Result<T, String>,
+    json: bool,
+    line: impl FnOnce(&T),
+    fields: impl FnOnce(&T) -> serde_json::Value,
+) {
+    match (r, json) {
+        (Ok(s), false) => line(s),
+        (Err(_), false) => {}
+        (Ok(s), true) => {
+            let mut object = serde_json::json!({ "input": input });
+            if let (Some(o), serde_json::Value::Object(f)) = (object.as_object_mut(), fields(s)) {
+                o.extend(f);
+            }
+            println!("{object}");
+        }
+        (Err(e), true) => println!("{}", serde_json::json!({ "input": input, "error": e })),
+    }
 }
 
 /// Prints each failure and the batch count; exit code 1 when anything failed.

@@ -3,7 +3,7 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use seastate::recording::WriterOptions;
-use seastate::simulate::campaign::{CampaignSpec, ManifestRow, Shard, PRESETS};
+use seastate::simulate::campaign::{CampaignSpec, ManifestRow, PRESETS};
 use seastate::simulate::case::{CaseConfig, DpCase, Record, SeaConfig, VesselModel};
 use seastate::simulate::imu::{ImuNoise, Rig};
 use seastate::simulate::output::{recorded_summary, simulate_to_file};
@@ -311,10 +311,7 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
         spec.count = Some(n);
     }
     spec.validate()?;
-    let shard = match &a.shard {
-        Some(s) => Shard::parse(s)?,
-        None => Shard::ALL,
-    };
+    let shard = super::parse_shard(a.shard.as_deref())?;
     let dir = &a.output;
     match dir.parent() {
         Some(p) if !p.as_os_str().is_empty() && !p.is_dir() => {

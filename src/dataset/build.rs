@@ -48,6 +48,17 @@ pub fn for_each_file<R: Send>(
     )
 }
 
+/// Refuses, before any work, a table that exists (unless `force`) or would replace one of the
+/// recordings it is made from.
+fn check_output(inputs: &[PathBuf], output: &Path, force: bool) -> Result<(), DatasetError> {
+    crate::output::check_target(output, force)?;
+    crate::output::check_targets(
+        inputs.iter().map(PathBuf::as_path),
+        inputs.first().map(|i| (output, i.as_path())),
+    )?;
+    Ok(())
+}
+
 /// What became of one input.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FileOutcome {
@@ -381,12 +392,7 @@ pub fn build_dataset(
     opts: &BuildOptions,
     on_file: &(dyn Fn(&FileOutcome) + Sync),
 ) -> Result<BuildSummary, DatasetError> {
-    crate::output::check_target(output, opts.force)?;
-    // The table never replaces one of the recordings it is made from.
-    crate::output::check_targets(
-        inputs.iter().map(PathBuf::as_path),
-        inputs.first().map(|i| (output, i.as_path())),
-    )?;
+    check_output(inputs, output, opts.force)?;
     let results = for_each_file(
         inputs,
         opts.jobs,
@@ -491,12 +497,7 @@ pub fn curate(
     opts: &CurateOptions,
     on_file: &(dyn Fn(&FileOutcome) + Sync),
 ) -> Result<BuildSummary, DatasetError> {
-    crate::output::check_target(output, opts.build.force)?;
-    // The table never replaces one of the recordings it is made from.
-    crate::output::check_targets(
-        inputs.iter().map(PathBuf::as_path),
-        inputs.first().map(|i| (output, i.as_path())),
-    )?;
+    check_output(inputs, output, opts.build.force)?;
     let results = for_each_file(
         inputs,
         opts.build.jobs,

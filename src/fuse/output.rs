@@ -182,13 +182,6 @@ pub fn read_pose(rec: &Recording) -> Result<Option<PoseTrack>, FuseFileError> {
     Ok(Some(track))
 }
 
-/// The input's recovery warning (a truncated file read up to its cut), without the file name
-/// the report's reader already has.
-fn recovery_note(rec: &Recording) -> Option<String> {
-    let parts: Vec<String> = rec.mode_note().into_iter().chain(rec.damage_note()).collect();
-    (!parts.is_empty()).then(|| parts.join("; "))
-}
-
 /// Options of [`fuse_file`].
 #[derive(Debug, Clone, Default)]
 pub struct FuseFileOptions {
@@ -231,7 +224,7 @@ fn fuse_recording(
     let series = read_imu_series(rec, &rig)?;
     let pose = read_pose(rec)?;
     let mut fused = fuse_offline(&series, &mounting, pose.as_ref(), &cfg).map_err(fail)?;
-    fused.report.warnings.extend(recovery_note(rec));
+    fused.report.warnings.extend(rec.recovery_note());
     drop(series);
     let mut w = RecordingWriter::create(output, &opts.writer)?;
     let ch = OutputChannels::declare(&mut w)?;
@@ -470,7 +463,7 @@ fn fuse_file_causal(
             st.dropped_out_of_order
         ));
     }
-    report.warnings.extend(recovery_note(rec));
+    report.warnings.extend(rec.recovery_note());
     if st.non_finite > 0 {
         report.warnings.push(format!(
             "{} IMU samples with NaN or infinite values: the previous sample was held",

@@ -258,10 +258,15 @@ impl Recording {
     /// damaged chunks were skipped (ask after reading: a damaged chunk found through the index
     /// is known once it has been read).
     pub fn recovery_warning(&self) -> Option<String> {
-        let mode = self.mode_note();
-        let damage = self.damage_note();
-        let parts: Vec<String> = mode.into_iter().chain(damage).collect();
-        (!parts.is_empty()).then(|| format!("{}: {}", self.path.display(), parts.join("; ")))
+        self.recovery_note()
+            .map(|note| format!("{}: {note}", self.path.display()))
+    }
+
+    /// [`recovery_warning`](Self::recovery_warning) without the file name, for a report that
+    /// already names the file.
+    pub fn recovery_note(&self) -> Option<String> {
+        let parts: Vec<String> = self.mode_note().into_iter().chain(self.damage_note()).collect();
+        (!parts.is_empty()).then(|| parts.join("; "))
     }
 
     /// How the file was read when not through its index (truncated, or without a summary), as
