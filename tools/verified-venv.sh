@@ -36,6 +36,18 @@ hash_mismatch() {
   echo "SHA-256 mismatch for ${url##*/}: got $got, not one listed in $REQS"
 }
 
+# When the disk is nearly full pip's own message may not even reach the log: say so.
+disk_note() {
+  local where free
+  for where in "$(dirname "$VENV")" "${TMPDIR:-/tmp}"; do
+    free="$(df -Pm "$where" 2>/dev/null | awk 'NR == 2 { print $4 }')"
+    if [[ -n "$free" && "$free" -lt 2048 ]]; then
+      echo " (only $free MB free on the disk of $where)"
+      return
+    fi
+  done
+}
+
 command -v python3 >/dev/null 2>&1 || fail "'python3' not found on PATH"
 reqs_hash() { python3 -c 'import hashlib, sys; print(hashlib.sha256(open(sys.argv[1], "rb").read()).hexdigest())' "$REQS"; }
 py_version() { "$1" -c 'import sys; print("%d.%d" % sys.version_info[:2])'; }
@@ -55,8 +67,35 @@ if [[ ! -x "$VENV/bin/python" ]]; then
   mkdir -p "$(dirname "$VENV")"
   python3 -m venv "$VENV" >>"$LOG" 2>&1 || fail "python3 -m venv $VENV (is the python3-venv package installed?)"
 fi
-"$VENV/bin/python" -m pip install --disable-pip-version-check --no-input -q --require-hashes "$@" -r "$REQS" \
-  >>"$LOG" 2>&1 || fail "$(hash_mismatch || echo "pip install --require-hashes $* -r $REQS")"
+# pip keeps every wheel it downloads until its install ends, so one call for the training
+# recipe's 4.8 GB environment needs 7.4 GB of disk at its peak. A file installed with --no-deps
+# lists every package by itself, so it is installed a few packages at a time: the peak is the
+# environment plus one batch's downloads.
+batches="$(mktemp -d "${TMPDIR:-/tmp}/seastate-$NAME-reqs.XXXXXX")"
+trap 'rm -f "$LOG"; rm -rf "$batches"' EXIT
+per_batch=1000000
+if [[ " $* " == *" --no-deps "* ]]; then per_batch=6; fi
+python3 - "$REQS" "$batches" "$per_batch" <<'PY' || fail "cannot read $REQS"
+import sys
+reqs, out, per_batch = sys.argv[1], sys.argv[2], int(sys.argv[3])
+entries, entry = [], ""
+for line in open(reqs):
+    line = line.split(" #")[0].strip() if not line.lstrip().startswith("#") else ""
+    if not line:
+        continue
+    entry += line.rstrip("\\").strip() + " "
+    if not line.endswith("\\"):
+        entries.append(entry.strip())
+        entry = ""
+for k in range(0, len(entries), per_batch):
+    with open(f"{out}/{k // per_batch:03d}.txt", "w") as f:
+        f.write("\n".join(entries[k:k + per_batch]) + "\n")
+PY
+for batch in "$batches"/*.txt; do
+  "$VENV/bin/python" -m pip install --disable-pip-version-check --no-input --no-cache-dir -q \
+    --require-hashes "$@" -r "$batch" >>"$LOG" 2>&1 \
+    || fail "$(hash_mismatch || echo "pip install --require-hashes $* -r $REQS$(disk_note)")"
+done
 "$VENV/bin/python" -c "$IMPORTS" >>"$LOG" 2>&1 || fail "installed Python packages do not import"
 printf '%s' "$want" > "$stamp"
 echo "installed requirements into $VENV"
