@@ -10,6 +10,7 @@ pub mod convert;
 pub mod dataset;
 pub mod evaluate;
 pub mod fuse;
+pub mod hydro;
 pub mod inspect;
 pub mod messages;
 pub mod output;

@@ -1,7 +1,8 @@
 //! Fuzzing every reader with mutations of real and generated inputs (docs/fuzzing.md).
 //!
 //! Each reader gets seeds (the lab's files in `fixtures/lab/`, the rig and run sheet in
-//! `fixtures/fuzz/`, the campaigns in `campaigns/`, and files the library's own writers make)
+//! `fixtures/fuzz/`, the campaigns in `campaigns/`, the test vessel's Capytaine and WAMIT files
+//! in `fixtures/vessels/`, and files the library's own writers make)
 //! and a mutator for its kind of input (text, TDMS, JSON, MCAP). Every mutated input goes
 //! through the reader in-process, as the command line would use it, inside
 //! `seastate::batch::isolated` on a thread of its own, and must
@@ -132,6 +133,9 @@ struct Parsed {
     /// Messages the recording could not hold (a pose that is not finite, an IMU sample beyond
     /// single precision): each is a failure.
     unfit: Vec<String>,
+    /// Contract failures the reader's own check found (an error naming none of several
+    /// files): each is a failure.
+    broken: Vec<String>,
 }
 
 /// Notes in `p` every pose that is not finite.
@@ -267,7 +271,7 @@ impl Config {
 }
 
 /// Weight of each in-process reader in the inputs (the text and binary lab formats get more).
-const READERS: [(&str, usize); 9] = [
+const READERS: [(&str, usize); 12] = [
     ("qtm", 2),
     ("veristand", 2),
     ("csv", 2),
@@ -277,6 +281,9 @@ const READERS: [(&str, usize); 9] = [
     ("case", 1),
     ("campaign", 1),
     ("mcap", 1),
+    ("capytaine", 2),
+    ("wamit", 1),
+    ("particulars", 1),
 ];
 
 fn share(reader: &str, inputs: usize) -> usize {
@@ -312,7 +319,8 @@ fn contract(seed: &Seed, r: &Result<Parsed, String>) -> Option<String> {
                 p.unfit
                     .first()
                     .map(|u| format!("a message the recording cannot hold: {u}"))
-            }),
+            })
+            .or_else(|| p.broken.first().cloned()),
     }
 }
 
@@ -1368,6 +1376,115 @@ fn mcap_seeds(dir: &Path) -> Vec<Seed> {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Hydrodynamic data (seastate vessel import)
+
+fn vessel_fixture(name: &str) -> Vec<u8> {
+    read_fixture(&format!("vessels/{name}"))
+}
+
+/// Capytaine's NetCDF-3 and NetCDF-4 (HDF5) datasets, read as `vessel import` reads them.
+fn capytaine_seeds() -> Vec<Seed> {
+    ["barge.nc", "barge.nc4.nc"]
+        .iter()
+        .map(|f| {
+            let path = named(f);
+            let name = path.display().to_string();
+            let read: Read = Arc::new(move |b: &[u8]| {
+                seastate::hydro::capytaine::read(&name, b.to_vec())
+                    .map(|h| Parsed {
+                        items: h.omega.len() as u64,
+                        ..Parsed::default()
+                    })
+                    .map_err(|e| e.to_string())
+            });
+            Seed {
+                name: f.to_string(),
+                bytes: vessel_fixture(f),
+                path: Some(path),
+                read,
+                mutate: mutate_binary,
+            }
+        })
+        .collect()
+}
+
+/// A WAMIT run: each of its files mutated in turn, the others as written. An error may name
+/// any of the run's files (a period of the .1 missing from the .3 is the .3's error).
+fn wamit_seeds() -> Vec<Seed> {
+    use seastate::hydro::wamit::{read, RunReport, WamitFiles};
+    let file = |f: &str| {
+        (
+            named(f).display().to_string(),
+            String::from_utf8(vessel_fixture(f)).unwrap(),
+        )
+    };
+    let base = WamitFiles {
+        radiation: file("barge.1"),
+        excitation: file("barge.3"),
+        hydrostatics: Some(file("barge.hst")),
+        ..WamitFiles::default()
+    };
+    let given = RunReport {
+        gravity: 9.81,
+        length_scale: 1.0,
+        water_depth: None,
+    };
+    let seed = |f: &'static str, set: fn(&mut WamitFiles, String)| {
+        let base = base.clone();
+        let read: Read = Arc::new(move |b: &[u8]| {
+            let mut files = base.clone();
+            set(&mut files, String::from_utf8_lossy(b).into_owned());
+            match read(&files, 1025.0, Some(given)) {
+                Ok(h) => Ok(Parsed {
+                    items: h.omega.len() as u64,
+                    ..Parsed::default()
+                }),
+                Err(e) => {
+                    let e = e.to_string();
+                    let names = ["barge.1", "barge.3", "barge.hst"].map(|n| named(n).display().to_string());
+                    if names.iter().any(|n| e.starts_with(n.as_str())) {
+                        Err(e)
+                    } else {
+                        Ok(Parsed {
+                            broken: vec![format!("the error names none of the run's files: {e}")],
+                            ..Parsed::default()
+                        })
+                    }
+                }
+            }
+        });
+        Seed {
+            name: f.to_string(),
+            bytes: vessel_fixture(f),
+            path: None,
+            read,
+            mutate: mutate_text,
+        }
+    };
+    vec![
+        seed("barge.1", |w, t| w.radiation.1 = t),
+        seed("barge.3", |w, t| w.excitation.1 = t),
+        seed("barge.hst", |w, t| w.hydrostatics.as_mut().unwrap().1 = t),
+    ]
+}
+
+fn particulars_seeds() -> Vec<Seed> {
+    let read: Read = Arc::new(|b: &[u8]| {
+        seastate::hydro::particulars::Particulars::from_json("p.json", &String::from_utf8_lossy(b))
+            .map(|p| Parsed {
+                items: p.thrusters.k.len() as u64,
+                ..Parsed::default()
+            })
+            .map_err(|e| e.to_string())
+    });
+    vec![json_seed(
+        "barge.particulars.json",
+        vessel_fixture("barge.particulars.json"),
+        read,
+    )]
+}
+
+// ---------------------------------------------------------------------------------------------
 // The readers
 
 #[test]
@@ -1408,6 +1525,21 @@ fn simulate_case_files() {
 #[test]
 fn campaign_files() {
     fuzz("campaign", campaign_seeds());
+}
+
+#[test]
+fn capytaine_datasets() {
+    fuzz("capytaine", capytaine_seeds());
+}
+
+#[test]
+fn wamit_runs() {
+    fuzz("wamit", wamit_seeds());
+}
+
+#[test]
+fn vessel_particulars() {
+    fuzz("particulars", particulars_seeds());
 }
 
 #[test]

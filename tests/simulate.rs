@@ -2,7 +2,11 @@
 //! against the vessel data's motion RAOs, free-decay periods, the statistics of a long
 //! irregular sea, the IMU against the motion it measures, symmetry, and station keeping.
 
+mod common;
+
 use std::sync::OnceLock;
+
+use common::harmonic;
 
 use seastate::simulate::case::{run_case, CaseConfig, DpCase, Emitted, Record, SeaConfig, VesselModel};
 use seastate::simulate::vessel::Vessel;
@@ -63,20 +67,6 @@ fn run(c: &CaseConfig) -> (Track, Vec<Emitted>) {
     .unwrap()
     .unwrap();
     (track, other)
-}
-
-/// Least-squares fit of x(t) ≈ c + a cos ωt + b sin ωt; returns the complex amplitude a − ib
-/// (so that x = Re{X e^{iωt}} + c).
-fn harmonic(ts: &[f64], xs: &[f64], omega: f64) -> nalgebra::Complex<f64> {
-    let mut ata = nalgebra::Matrix3::<f64>::zeros();
-    let mut atb = nalgebra::Vector3::<f64>::zeros();
-    for (&t, &x) in ts.iter().zip(xs) {
-        let row = nalgebra::Vector3::new(1.0, (omega * t).cos(), (omega * t).sin());
-        ata += row * row.transpose();
-        atb += row * x;
-    }
-    let s = ata.lu().solve(&atb).unwrap();
-    nalgebra::Complex::new(s[1], -s[2])
 }
 
 #[test]

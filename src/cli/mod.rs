@@ -11,6 +11,7 @@ mod fuse;
 mod inspect;
 mod model;
 mod simulate;
+mod vessel;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -65,6 +66,9 @@ enum Command {
     Dataset(Box<dataset::Args>),
     /// Inspect an ONNX model's card, or check it against its training framework's outputs.
     Model(model::Args),
+    /// Bring your own vessel: import hydrodynamic data (Capytaine, WAMIT) into a vessel file,
+    /// or show one.
+    Vessel(vessel::Args),
     /// Say which ONNX Runtime library this installation uses and whether it and the built-in
     /// models load.
     Doctor(doctor::Args),
@@ -100,6 +104,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Export(args) => export::run(&args),
         Command::Dataset(args) => dataset::run(&args),
         Command::Doctor(args) => doctor::run(&args),
+        Command::Vessel(args) => vessel::run(&args),
         Command::Completions { shell } => {
             clap_complete::generate(shell, &mut Cli::command(), "seastate", &mut std::io::stdout());
             Ok(ExitCode::SUCCESS)

@@ -421,3 +421,17 @@ pub fn read_everything(path: &Path) -> Result<u64, seastate::recording::Recordin
     }
     Ok(n)
 }
+
+/// Least-squares fit of x(t) ≈ c + a cos ωt + b sin ωt; returns the complex amplitude a − ib
+/// (so that x = Re{X e^{iωt}} + c), the steady state of a regular wave's response.
+pub fn harmonic(ts: &[f64], xs: &[f64], omega: f64) -> nalgebra::Complex<f64> {
+    let mut ata = nalgebra::Matrix3::<f64>::zeros();
+    let mut atb = nalgebra::Vector3::<f64>::zeros();
+    for (&t, &x) in ts.iter().zip(xs) {
+        let row = nalgebra::Vector3::new(1.0, (omega * t).cos(), (omega * t).sin());
+        ata += row * row.transpose();
+        atb += row * x;
+    }
+    let s = ata.lu().solve(&atb).unwrap();
+    nalgebra::Complex::new(s[1], -s[2])
+}
