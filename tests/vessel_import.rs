@@ -513,3 +513,59 @@ fn mass_properties_from_the_particulars_complete_a_wamit_run() {
         }
     }
 }
+
+#[test]
+fn vessel_check_passes_good_data_and_names_what_is_off() {
+    // CSAD: its force RAOs reproduce its motion RAOs in heave and pitch (design notes), so the
+    // check passes, and says its grid is coarse in the wave band and how much of a Table 3
+    // sea lies above its highest frequency (9.36 rad/s: 40 % of an ITTC sea of Tp 0.84 s).
+    let o = seastate(&["vessel", "check", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let c: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(c["failures"], serde_json::json!([]));
+    assert!(
+        c["raos"][2]["max_error"].as_f64().unwrap() < 0.01,
+        "{}",
+        c["raos"][2]
+    );
+    let outside = c["coverage"]["energy_outside"].as_f64().unwrap();
+    assert!(
+        (outside - (1.0 - (-1.25f64 * (7.479 / 9.364f64).powi(4)).exp())).abs() < 1e-3,
+        "{outside}"
+    );
+    let e = stderr(&o);
+    assert!(
+        e.contains("coarse in the wave band") && e.contains("40 % of the energy"),
+        "{e}"
+    );
+    // The imported barge passes too.
+    let dir = tempfile::tempdir().unwrap();
+    let (path, _) = imported_barge(dir.path());
+    let o = seastate(&["vessel", "check", path.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("natural periods  heave 1.006 s") && text.contains("heave–heave"),
+        "{text}"
+    );
+    // A file whose heave RAOs were scaled by 3 % no longer follows from its forces.
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    for per_freq in v["motion_rao"]["amplitude"][2].as_array_mut().unwrap() {
+        for a in per_freq.as_array_mut().unwrap() {
+            *a = (a.as_f64().unwrap() * 1.03).into();
+        }
+    }
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, v.to_string()).unwrap();
+    let o = seastate(&["vessel", "check", bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(
+        e.contains("bad.json: heave RAO through the equation of motion is 2.9 % off"),
+        "{e}"
+    );
+    // Bad --tp is refused by name.
+    let o = seastate(&["vessel", "check", "--tp", "2:1"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--tp 2:1"), "{}", stderr(&o));
+}

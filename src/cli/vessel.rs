@@ -32,6 +32,20 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Check a vessel file against its physics: the force RAOs through the equation of motion
+    /// against the motion RAOs, natural periods, the fluid-memory fit per DOF pair, the grid's
+    /// coverage of the sea states' wave band (exit 1 when heave or pitch is off by over 1 %).
+    Check {
+        /// The vessel file; default: the built-in CSAD.
+        vessel: Option<PathBuf>,
+        /// Peak periods of the sea states to cover, MIN:MAX [s] (default: Table 3's, Froude-
+        /// scaled to the vessel's length).
+        #[arg(long, value_name = "MIN:MAX")]
+        tp: Option<String>,
+        /// One JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
     /// Print a vessel file's particulars, grid and natural periods.
     Show {
         /// The vessel file; default: the built-in CSAD.
@@ -48,6 +62,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
             force,
         } => import(data, particulars, output, *force),
         Command::Show { vessel } => show(vessel.as_deref()),
+        Command::Check { vessel, tp, json } => check(vessel.as_deref(), tp.as_deref(), *json),
     }
 }
 
@@ -94,14 +109,120 @@ fn import(data: &Path, particulars: &Path, output: &Path, force: bool) -> anyhow
     Ok(ExitCode::SUCCESS)
 }
 
-fn show(path: Option<&Path>) -> anyhow::Result<ExitCode> {
-    let v = match path {
+/// The vessel file at `path`, or the built-in CSAD.
+fn read_vessel(path: Option<&Path>) -> anyhow::Result<Vessel> {
+    Ok(match path {
         None => Vessel::csad(),
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
             Vessel::from_json(&text).with_context(|| format!("{}", p.display()))?
         }
+    })
+}
+
+/// `MIN:MAX` peak periods [s].
+fn parse_tp(text: &str) -> anyhow::Result<(f64, f64)> {
+    let parsed = text
+        .split_once(':')
+        .and_then(|(a, b)| Some((a.trim().parse::<f64>().ok()?, b.trim().parse::<f64>().ok()?)));
+    match parsed {
+        Some((lo, hi)) if lo.is_finite() && hi.is_finite() && 0.0 < lo && lo <= hi => Ok((lo, hi)),
+        _ => anyhow::bail!("--tp {text}: expected MIN:MAX peak periods in seconds, 0 < MIN <= MAX"),
+    }
+}
+
+fn check(path: Option<&Path>, tp: Option<&str>, json: bool) -> anyhow::Result<ExitCode> {
+    use seastate::hydro::check::{check, table_3_periods_for, RAO_TOLERANCE};
+    let v = read_vessel(path)?;
+    let tp = match tp {
+        Some(t) => parse_tp(t)?,
+        None => table_3_periods_for(v.lpp),
     };
+    let name = path.map_or_else(|| "CSAD (built in)".to_string(), |p| p.display().to_string());
+    let model =
+        seastate::simulate::case::VesselModel::prepare(v).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+    let c = check(&model, tp);
+    let failures = c.failures();
+    if json {
+        let mut value = serde_json::to_value(&c)?;
+        value["failures"] = serde_json::json!(failures);
+        println!("{}", serde_json::to_string_pretty(&value)?);
+    } else {
+        println!("vessel   {}", c.vessel);
+        println!("motion RAOs from the force RAOs through the equation of motion (largest difference / the largest RAO at that frequency):");
+        for r in &c.raos {
+            println!(
+                "  {:<6} {:>7.3} %  at {:.3} rad/s, {:.0} deg",
+                r.dof,
+                100.0 * r.max_error,
+                r.at_rad_s,
+                r.at_deg
+            );
+        }
+        println!(
+            "  (heave and pitch must agree within {:.0} %; roll with the simulator's calibrated roll damping {:.4} + {:.4}·ω|H44|; surge, sway and yaw have no restoring and are shown only)",
+            100.0 * RAO_TOLERANCE,
+            c.roll_damping_added.0,
+            c.roll_damping_added.1
+        );
+        let periods: Vec<String> = c
+            .natural_periods_s
+            .iter()
+            .map(|(d, t)| format!("{d} {t:.3} s"))
+            .collect();
+        println!("natural periods  {}", periods.join(", "));
+        println!("fluid memory (K(iω) of the fit against B(ω) + iω(A(ω) − A∞)):");
+        for m in &c.memory {
+            println!(
+                "  {:<13} order {}  error {:>6.2} %, wave band at most {:>6.2} %{}",
+                format!("{}–{}", m.pair.0, m.pair.1),
+                m.order,
+                100.0 * m.error,
+                100.0 * m.max_error_wave_band,
+                m.passivity
+                    .map_or(String::new(), |p| format!(", passivity {p:.3}"))
+            );
+        }
+        let g = &c.coverage;
+        println!(
+            "grid     {} frequencies in the wave band {:.2}–{:.2} rad/s of Tp {:.2}–{:.2} s; widest step {:.0} % ({:.2} to {:.2} rad/s); {:.1} % of an ITTC sea's energy outside the data",
+            g.points,
+            g.band_rad_s.0,
+            g.band_rad_s.1,
+            g.tp_s.0,
+            g.tp_s.1,
+            100.0 * g.widest_step,
+            g.widest_between_rad_s.0,
+            g.widest_between_rad_s.1,
+            100.0 * g.energy_outside
+        );
+    }
+    if c.coverage.is_coarse() {
+        super::warn(&format!(
+            "{name}: the frequency grid is coarse in the wave band (steps up to {:.0} % of ω): between grid points the force RAOs are interpolated, a modelling choice (docs/vessels.md)",
+            100.0 * c.coverage.widest_step
+        ));
+    }
+    if c.coverage.energy_outside > 0.01 {
+        super::warn(&format!(
+            "{name}: {:.0} % of the energy of the sea states asked for lies outside the data's frequencies ({:.2}–{:.2} rad/s); the simulator leaves those wave components out",
+            100.0 * c.coverage.energy_outside,
+            model.vessel.omega[0],
+            model.vessel.omega[model.vessel.omega.len() - 1]
+        ));
+    }
+    for f in &failures {
+        eprintln!("seastate: {name}: {}", seastate::text::one_line(f));
+    }
+    Ok(if failures.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn show(path: Option<&Path>) -> anyhow::Result<ExitCode> {
+    let v = read_vessel(path)?;
     println!("vessel       {}", v.name);
     if let Some(s) = v.scale {
         println!("scale        1:{s}");

@@ -1,7 +1,8 @@
 //! Hydrodynamic data from the solvers hydrodynamicists use, turned into this project's vessel
 //! file: Capytaine's NetCDF dataset ([`capytaine`]) and WAMIT's numeric outputs ([`wamit`]),
 //! with the main particulars, viscous damping and thrusters from a small JSON the user writes
-//! ([`particulars`]). [`vessel_file`] builds the vessel file.
+//! ([`particulars`]). [`vessel_file`] builds the vessel file; [`check`] tests a vessel file against the
+//! physics.
 //!
 //! Every reader returns a [`Hydrodynamics`] already in this project's conventions
 //! (vessels/README.md, docs/vessels.md):
@@ -16,6 +17,7 @@
 //!   measure it from +x towards +y (port), so β = −β_solver (mod 2π).
 
 pub mod capytaine;
+pub mod check;
 pub mod files;
 pub mod particulars;
 pub mod vessel_file;
