@@ -180,7 +180,7 @@ fn check(path: Option<&Path>, tp: Option<&str>, json: bool) -> anyhow::Result<Ex
                 100.0 * m.error,
                 100.0 * m.max_error_wave_band,
                 m.passivity
-                    .map_or(String::new(), |p| format!(", passivity {p:.3}"))
+                    .map_or(String::new(), |p| format!(", min Re K / max B {p:+.4}"))
             );
         }
         let g = &c.coverage;
