@@ -1226,6 +1226,7 @@ fn campaign_seeds() -> Vec<Seed> {
         duration_s: Some(30.0),
         uncertainty: None,
         cases,
+        sea_scale: Some(0.8),
     };
     seeds.push(json_seed(
         "explicit-cases.json",

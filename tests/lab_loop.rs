@@ -5,31 +5,10 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-use common::{seastate, stderr};
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn ok(o: &std::process::Output, what: &str) {
-    assert!(o.status.success(), "{what}: {}", stderr(o));
-}
-
-/// The training recipe's pinned Python (training/setup.sh, once).
-fn training_python(repo: &Path) -> PathBuf {
-    let o = Command::new("bash")
-        .arg(repo.join("training/setup.sh"))
-        .output()
-        .unwrap();
-    ok(&o, "training/setup.sh");
-    std::env::var_os("SEASTATE_TRAINING_VENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| repo.join("target/training-venv"))
-        .join("bin/python")
-}
+use common::{ok, s, seastate, training_python};
 
 #[test]
 fn a_run_sheet_becomes_a_fine_tuned_model_that_annotates_the_runs_again() {

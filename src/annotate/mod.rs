@@ -51,6 +51,8 @@ pub struct ModelCard {
     /// Indices into [`CHANNELS`], in the model's input order.
     pub channels: Vec<usize>,
     pub vessel: Option<String>,
+    /// SHA-256 of the vessel file the model was trained for (`seastate.vessel_sha256`).
+    pub vessel_sha256: Option<String>,
     pub dataset_sha256: Option<String>,
     pub code_version: Option<String>,
     pub test_metrics: Option<serde_json::Value>,
@@ -167,6 +169,7 @@ impl ModelCard {
             window_samples,
             channels,
             vessel: meta.get("seastate.vessel").cloned(),
+            vessel_sha256: meta.get("seastate.vessel_sha256").cloned(),
             dataset_sha256: meta.get("seastate.dataset_sha256").cloned(),
             code_version: meta.get("seastate.code_version").cloned(),
             test_metrics: meta

@@ -208,6 +208,23 @@ pub fn annotate_file(
     annotate_fused(input, input, output, model, opts)
 }
 
+/// A warning when the recording was simulated with another vessel than the model was trained
+/// for (both name their vessel file's SHA-256): its estimates are of a vessel it never saw.
+fn other_vessel(rec: &Recording, card: &super::ModelCard) -> Option<String> {
+    let want = card.vessel_sha256.as_deref()?;
+    let got = crate::simulate::output::recorded_vessel(rec).ok()??;
+    let sha = got.sha256.as_deref()?;
+    (sha != want).then(|| {
+        format!(
+            "simulated with vessel '{}' (vessel file {}…), but the model was trained for '{}' ({}…): train or fine-tune a model for this vessel (docs/vessels.md)",
+            got.name,
+            &sha[..sha.len().min(12)],
+            card.vessel.as_deref().unwrap_or("?"),
+            &want[..want.len().min(12)]
+        )
+    })
+}
+
 fn annotate_fused(
     path: &Path,
     shown: &Path,
@@ -329,6 +346,10 @@ fn annotate_recording(
         smoothed,
         truth,
         has_domain: card.domain.is_some(),
-        warnings: rec.recovery_warning().into_iter().collect(),
+        warnings: rec
+            .recovery_warning()
+            .into_iter()
+            .chain(other_vessel(rec, &card).map(|w| format!("{}: {w}", shown.display())))
+            .collect(),
     })
 }

@@ -59,7 +59,10 @@ fn show(path: Option<&PathBuf>, json: bool) -> anyhow::Result<ExitCode> {
         c.window_s
     );
     let or_none = |v: &Option<String>| v.clone().unwrap_or_else(|| "(not given)".into());
-    println!("vessel     {}", or_none(&c.vessel));
+    match &c.vessel_sha256 {
+        Some(sha) => println!("vessel     {} (vessel file sha256 {sha})", or_none(&c.vessel)),
+        None => println!("vessel     {}", or_none(&c.vessel)),
+    }
     println!("dataset    {}", or_none(&c.dataset_sha256));
     println!("code       {}", or_none(&c.code_version));
     println!("seas       {}", c.kind);

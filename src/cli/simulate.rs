@@ -37,6 +37,11 @@ pub struct Args {
     /// A vessel data file in the layout of vessels/csad.json (default: CSAD, embedded).
     #[arg(long, value_name = "FILE")]
     vessel: Option<PathBuf>,
+    /// Froude scale λ of a preset campaign's seas and rig: heights and lever arms × λ, periods
+    /// × √λ (default: the vessel's length over CSAD's, so Table 3 fits the vessel; 1 keeps
+    /// Table 3 as it is).
+    #[arg(long, value_name = "LAMBDA")]
+    sea_scale: Option<f64>,
     /// The IMU rig: `csad`, a lab rig file (docs/convert.md) or an IMU rig ({"imus": [...]});
     /// default: Table 10 of the reference thesis.
     #[arg(long, value_name = "FILE")]
@@ -340,6 +345,23 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
     }
     let indices: Vec<usize> = (0..spec.len()).filter(|&i| shard.holds(i)).collect();
     let model = load_vessel(a.vessel.as_ref())?;
+    if let Some(l) = a.sea_scale {
+        if !(l.is_finite() && l > 0.0) {
+            bail!("--sea-scale {l}: must be a positive number");
+        }
+        spec.sea_scale = Some(l);
+    } else if spec.sea_scale.is_none() && spec.preset.is_some() {
+        let l = seastate::simulate::waves::froude_scale(model.vessel.lpp);
+        if l != 1.0 {
+            super::warn(&format!(
+                "{}: Lpp {} m, so the preset's seas and rig are Froude-scaled by {l:.4} (Hs × {l:.4}, Tp × {:.4}; --sea-scale 1 keeps Table 3)",
+                model.vessel.name,
+                model.vessel.lpp,
+                l.sqrt()
+            ));
+            spec.sea_scale = Some(l);
+        }
+    }
     let jobs = super::jobs(a.jobs, indices.len());
     let bar = super::progress(indices.len() as u64, "simulate");
     // Case files are renamed into place unflushed (24 000 fsyncs cost a fifth of a campaign);

@@ -224,6 +224,10 @@ fn check(path: Option<&Path>, tp: Option<&str>, json: bool) -> anyhow::Result<Ex
 fn show(path: Option<&Path>) -> anyhow::Result<ExitCode> {
     let v = read_vessel(path)?;
     println!("vessel       {}", v.name);
+    println!(
+        "sha256       {} (of the vessel file: models and recordings name it so)",
+        v.sha256
+    );
     if let Some(s) = v.scale {
         println!("scale        1:{s}");
     }

@@ -68,6 +68,8 @@ pub struct FileOutcome {
     pub dropped: Counts,
     pub skip: Option<Skip>,
     pub fused: bool,
+    /// The vessel it was simulated with, where it says.
+    pub vessel: Option<crate::simulate::output::VesselId>,
     pub warnings: Vec<String>,
 }
 
@@ -79,6 +81,7 @@ impl FileOutcome {
             dropped: Counts::new(),
             skip: None,
             fused: false,
+            vessel: None,
             warnings: Vec::new(),
         }
     }
@@ -182,6 +185,9 @@ pub struct Metadata {
     pub acceleration_topic: String,
     /// Recordings fused in memory (`--fuse`).
     pub fused_on_the_fly: usize,
+    /// The vessels the recordings that gave windows were simulated with (none for lab
+    /// recordings): a model trained on the table is a model of these.
+    pub vessels: Vec<crate::simulate::output::VesselId>,
     pub resampling: ResamplingInfo,
     /// Windows cut but not kept, by reason.
     pub dropped_windows: Counts,
@@ -278,6 +284,16 @@ fn metadata(opts: &BuildOptions, windows: &[Window], outcomes: &[FileOutcome], d
         cases: cases.len(),
         acceleration_topic: opts.source.topic.clone(),
         fused_on_the_fly: outcomes.iter().filter(|o| o.fused).count(),
+        vessels: {
+            let mut v: Vec<crate::simulate::output::VesselId> = outcomes
+                .iter()
+                .filter(|o| o.windows > 0)
+                .filter_map(|o| o.vessel.clone())
+                .collect();
+            v.sort();
+            v.dedup();
+            v
+        },
         resampling: ResamplingInfo::default(),
         dropped_windows: dropped,
         dedup: opts.dedup,
@@ -298,6 +314,7 @@ fn windows_of_file(path: &Path, opts: &BuildOptions) -> (Vec<Window>, FileOutcom
         source::read(&rec, &opts.source)
             .and_then(|src| {
                 outcome.fused = src.fused;
+                outcome.vessel = src.vessel.clone();
                 outcome.warnings = src.warnings;
                 super::window::windows_of(&src.data, &opts.window)
             })
@@ -432,6 +449,7 @@ fn picks_of_file(path: &Path, opts: &CurateOptions) -> (Vec<Window>, usize, File
             n_estimates = estimates.len();
             let src = source::read(&rec, &opts.build.source)?;
             outcome.fused = src.fused;
+            outcome.vessel = src.vessel.clone();
             outcome.warnings = src.warnings;
             let spec = opts.build.window.spec;
             let (segs, source_hz, _) = resampled_segments(&src.data.series, spec.rate_hz)?;

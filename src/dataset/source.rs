@@ -12,6 +12,7 @@ use crate::fuse::output::{read_imu_series, read_pose, recording_rig};
 use crate::fuse::{fuse_offline, FuseConfig, Mounting};
 use crate::messages::{BodyAcceleration, SeaState, SeaStateEstimate};
 use crate::recording::{Recording, RecordingError, Selection};
+use crate::simulate::output::recorded_vessel;
 
 /// The fused acceleration of CO that windows are cut from (by default).
 pub const CO_ACCELERATION: &str = "/co/acceleration";
@@ -46,6 +47,8 @@ pub struct SourceData {
     pub data: RecordingData,
     /// The acceleration was fused in memory (`--fuse`).
     pub fused: bool,
+    /// The vessel the recording was simulated with (its `vessel.json`), where it says.
+    pub vessel: Option<crate::simulate::output::VesselId>,
     pub warnings: Vec<String>,
 }
 
@@ -222,7 +225,9 @@ pub fn read(rec: &Recording, opts: &SourceOptions) -> Result<SourceData, Skip> {
     }
     // A truncated file, or chunks skipped as damaged, once everything has been read.
     warnings.extend(rec.recovery_warning());
+    let vessel = recorded_vessel(rec).map_err(unreadable(rec.path()))?;
     Ok(SourceData {
+        vessel,
         data: RecordingData {
             source_file: rec.path().display().to_string(),
             case_id,

@@ -149,8 +149,7 @@ impl VesselCheck {
 /// Table 3's peak periods (model scale of CSAD, Lpp 2.578 m) Froude-scaled to a vessel of
 /// length `lpp`: periods scale with √(length) (Froude similarity).
 pub fn table_3_periods_for(lpp: f64) -> (f64, f64) {
-    const CSAD_LPP_M: f64 = 2.578;
-    let s = (lpp / CSAD_LPP_M).sqrt();
+    let s = crate::simulate::waves::froude_scale(lpp).sqrt();
     let lo = THESIS_SEA_STATES
         .iter()
         .map(|r| r.tp.0)
@@ -268,8 +267,7 @@ mod tests {
         let heave = &c.raos[2];
         assert!(heave.max_error < RAO_TOLERANCE, "{heave:?}");
         assert!(c.coverage.is_coarse(), "{:?}", c.coverage);
-        // CSAD's Lpp is 2.5780001 m in the data: Table 3 itself, to 1e-7.
-        assert!((c.coverage.tp_s.0 - 0.84).abs() < 1e-6 && (c.coverage.tp_s.1 - 1.44).abs() < 1e-6);
+        assert_eq!(c.coverage.tp_s, (0.84, 1.44));
     }
 
     #[test]
@@ -294,7 +292,7 @@ mod tests {
 
     #[test]
     fn froude_scaling_of_the_periods_goes_with_the_root_of_length() {
-        let (lo, hi) = table_3_periods_for(4.0 * 2.578);
-        assert!((lo - 1.68).abs() < 1e-9 && (hi - 2.88).abs() < 1e-9);
+        let (lo, hi) = table_3_periods_for(4.0 * crate::simulate::waves::CSAD_LPP_M);
+        assert!((lo - 1.68).abs() < 1e-12 && (hi - 2.88).abs() < 1e-12);
     }
 }

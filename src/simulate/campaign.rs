@@ -50,6 +50,11 @@ pub struct CampaignSpec {
     /// Explicit cases (used as they are, after any preset cases).
     #[serde(default)]
     pub cases: Vec<CaseConfig>,
+    /// Froude scale λ of the preset cases' seas and rig for a vessel of another size than
+    /// CSAD: heights and lever arms × λ, periods × √λ (`simulate --vessel` sets it from the
+    /// vessel's length, [`super::waves::froude_scale`]). Absent: Table 3 as it is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sea_scale: Option<f64>,
 }
 
 /// Why a campaign cannot be expanded.
@@ -288,6 +293,7 @@ impl CampaignSpec {
             duration_s: None,
             uncertainty: None,
             cases: Vec::new(),
+            sea_scale: None,
         }
     }
 
@@ -324,6 +330,14 @@ impl CampaignSpec {
             }
             c
         };
+        if let (Some(lambda), true) = (self.sea_scale, index < from_preset) {
+            c.sea = c.sea.froude_scaled(lambda);
+            if let Some(rig) = &mut c.rig {
+                for imu in &mut rig.imus {
+                    imu.position_m = imu.position_m.map(|x| x * lambda);
+                }
+            }
+        }
         if let Some(d) = self.duration_s {
             c.duration_s = d;
         }
@@ -485,6 +499,54 @@ impl ManifestRow {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_froude_scaled_campaign_is_table_3_at_the_vessel_size() {
+        // λ = 4: every Hs and IMU lever arm four times the unscaled case's, every Tp twice;
+        // directions, seeds and everything else the same.
+        let plain = CampaignSpec::preset("robust", 3);
+        let scaled = CampaignSpec {
+            sea_scale: Some(4.0),
+            ..plain.clone()
+        };
+        for i in 0..20 {
+            let (a, b) = (plain.case(i).unwrap(), scaled.case(i).unwrap());
+            let (SeaConfig::Irregular { spectrum: sa, .. }, SeaConfig::Irregular { spectrum: sb, .. }) =
+                (&a.sea, &b.sea)
+            else {
+                panic!("robust cases are irregular seas");
+            };
+            let (
+                Spectrum::Jonswap { hs, tp, gamma },
+                Spectrum::Jonswap {
+                    hs: hs4,
+                    tp: tp4,
+                    gamma: g4,
+                },
+            ) = (*sa, *sb)
+            else {
+                panic!("JONSWAP");
+            };
+            assert!((hs4 / hs - 4.0).abs() < 1e-12 && (tp4 / tp - 2.0).abs() < 1e-12 && gamma == g4);
+            assert_eq!(a.sea.direction_deg(), b.sea.direction_deg());
+            for (x, y) in a
+                .rig
+                .as_ref()
+                .unwrap()
+                .imus
+                .iter()
+                .zip(&b.rig.as_ref().unwrap().imus)
+            {
+                for k in 0..3 {
+                    assert!((y.position_m[k] - 4.0 * x.position_m[k]).abs() < 1e-12);
+                }
+            }
+            assert_eq!(
+                (a.seed, a.duration_s, a.vessel_perturbation.clone()),
+                (b.seed, b.duration_s, b.vessel_perturbation.clone())
+            );
+        }
+    }
 
     #[test]
     fn shards_partition_the_campaign_whatever_their_number() {

@@ -17,7 +17,7 @@ use super::memory::{fit_radiation, FitOptions, FitReport, FluidMemory, Retardati
 use super::seas::{self, WaveSystem};
 use super::uncertainty::{congruence, pair_factor, DpGains, RaoInterpolation, VesselPerturbation};
 use super::vessel::{RollCalibration, Vessel};
-use super::waves::{thesis_sea_state, Realisation, Sea, Spectrum, WaveError};
+use super::waves::{froude_scale, thesis_sea_state, Realisation, Sea, Spectrum, WaveError};
 use crate::messages::{
     self, BodyAcceleration, DpGuidance, DpObserver, DpThrust, Imu, LabelSource, Pose, PoseInFrame,
     Quaternion, SeaKind, SeaState, SpectrumLabel, Time, Vector3, VesselMotion, WaveElevation,
@@ -83,6 +83,28 @@ fn realistic() -> Realisation {
 }
 
 impl SeaConfig {
+    /// The sea Froude-scaled by λ: heights × λ, periods × √λ, directions and phases kept.
+    pub fn froude_scaled(&self, lambda: f64) -> Self {
+        let mut s = self.clone();
+        match &mut s {
+            Self::Calm {} => {}
+            Self::Regular {
+                height_m, period_s, ..
+            } => {
+                *height_m *= lambda;
+                *period_s *= lambda.sqrt();
+            }
+            Self::Irregular { spectrum, .. } | Self::ShortCrested { spectrum, .. } => {
+                *spectrum = spectrum.froude_scaled(lambda);
+            }
+            Self::TwoPeaked { wind_sea, swell, .. } => {
+                wind_sea.spectrum = wind_sea.spectrum.froude_scaled(lambda);
+                swell.spectrum = swell.spectrum.froude_scaled(lambda);
+            }
+        }
+        s
+    }
+
     pub fn direction_deg(&self) -> f64 {
         match self {
             Self::Regular { direction_deg, .. }
@@ -795,7 +817,8 @@ pub fn run_case<E>(
         kind,
         spectrum: spectrum_label,
         sea_state: match kind {
-            SeaKind::Irregular => thesis_sea_state(hs),
+            // Table 3's classes, Froude-scaled to this vessel (1 for CSAD).
+            SeaKind::Irregular => thesis_sea_state(hs / froude_scale(model.vessel.lpp)),
             SeaKind::Regular => None,
         },
         seed: match kind {

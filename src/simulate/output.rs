@@ -22,6 +22,8 @@ pub enum SimulateError {
 #[derive(Debug, Serialize)]
 struct VesselAttachment<'a> {
     name: &'a str,
+    /// SHA-256 of the vessel file (the identity models are checked against).
+    sha256: &'a str,
     scale: Option<f64>,
     lpp_m: f64,
     breadth_m: f64,
@@ -32,6 +34,30 @@ struct VesselAttachment<'a> {
     added_mass_infinite: Vec<Vec<f64>>,
     fluid_memory_fit: Vec<FitSummary>,
     thrusters: &'a super::vessel::ThrusterData,
+}
+
+/// A vessel by name and the SHA-256 of its vessel file, as a simulated recording's
+/// `vessel.json` names it.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, serde::Deserialize)]
+pub struct VesselId {
+    /// The vessel's name.
+    pub name: String,
+    /// SHA-256 of its vessel file; absent in recordings made before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sha256: Option<String>,
+}
+
+/// The vessel a recording's `vessel.json` attachment names, if it has one (lab recordings
+/// have none).
+pub fn recorded_vessel(rec: &crate::recording::Recording) -> Result<Option<VesselId>, RecordingError> {
+    let Some(v) = rec.attachment_json("vessel.json")? else {
+        return Ok(None);
+    };
+    let text = |k: &str| v.get(k).and_then(|x| x.as_str()).map(str::to_string);
+    Ok(text("name").map(|name| VesselId {
+        name,
+        sha256: text("sha256"),
+    }))
 }
 
 /// One fluid-memory model's fit, as recorded in the file.
@@ -100,6 +126,7 @@ fn attach_description(
     let v = &model.vessel;
     let vessel = VesselAttachment {
         name: &v.name,
+        sha256: &v.sha256,
         scale: v.scale,
         lpp_m: v.lpp,
         breadth_m: v.breadth,

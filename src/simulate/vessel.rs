@@ -312,6 +312,8 @@ impl DriftTable {
 #[derive(Debug, Clone)]
 pub struct Vessel {
     pub name: String,
+    /// SHA-256 (hex) of the vessel file's text: the vessel's identity in recordings and models.
+    pub sha256: String,
     pub scale: Option<f64>,
     pub rho: f64,
     pub g: f64,
@@ -494,6 +496,7 @@ impl Vessel {
         }
         let vessel = Self {
             name: f.name,
+            sha256: crate::annotate::onnx::sha256_hex(text.as_bytes()),
             scale: f.scale,
             rho: f.rho,
             g: f.g,

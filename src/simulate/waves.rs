@@ -536,6 +536,34 @@ pub const THESIS_SEA_STATES: [SeaStateRange; 4] = [
     },
 ];
 
+/// CSAD's length between perpendiculars in its data file (vessels/csad.json, 2.578 m as the
+/// data's single precision holds it): the length Table 3's sea states belong to.
+pub const CSAD_LPP_M: f64 = 2.5780001;
+
+/// The Froude scale λ of a vessel of length `lpp` against CSAD: its seas are Table 3's with
+/// lengths (Hs) × λ and times (Tp) × √λ (Froude similarity; Journée & Massie 2001, §3.3).
+/// Exactly 1 for CSAD.
+pub fn froude_scale(lpp: f64) -> f64 {
+    lpp / CSAD_LPP_M
+}
+
+impl Spectrum {
+    /// The spectrum Froude-scaled by λ: Hs × λ, Tp × √λ (γ unchanged).
+    pub fn froude_scaled(&self, lambda: f64) -> Self {
+        match *self {
+            Self::Ittc { hs, tp } => Self::Ittc {
+                hs: hs * lambda,
+                tp: tp * lambda.sqrt(),
+            },
+            Self::Jonswap { hs, tp, gamma } => Self::Jonswap {
+                hs: hs * lambda,
+                tp: tp * lambda.sqrt(),
+                gamma,
+            },
+        }
+    }
+}
+
 /// The Table 3 sea state whose Hs range holds `hs` (a shared bound belongs to the higher one).
 pub fn thesis_sea_state(hs: f64) -> Option<u8> {
     let last = THESIS_SEA_STATES.len() - 1;

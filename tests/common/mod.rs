@@ -435,3 +435,26 @@ pub fn harmonic(ts: &[f64], xs: &[f64], omega: f64) -> nalgebra::Complex<f64> {
     let s = ata.lu().solve(&atb).unwrap();
     nalgebra::Complex::new(s[1], -s[2])
 }
+
+/// A path as a command-line argument.
+pub fn s(p: &std::path::Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Asserts a command succeeded, with its standard error in the message.
+pub fn ok(o: &std::process::Output, what: &str) {
+    assert!(o.status.success(), "{what}: {}", stderr(o));
+}
+
+/// The training recipe's pinned Python (training/setup.sh, which is quick once installed).
+pub fn training_python(repo: &std::path::Path) -> std::path::PathBuf {
+    let o = std::process::Command::new("bash")
+        .arg(repo.join("training/setup.sh"))
+        .output()
+        .unwrap();
+    ok(&o, "training/setup.sh");
+    std::env::var_os("SEASTATE_TRAINING_VENV")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| repo.join("target/training-venv"))
+        .join("bin/python")
+}

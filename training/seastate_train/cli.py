@@ -36,6 +36,23 @@ def ints(text: str) -> tuple[int, ...]:
     return values
 
 
+def vessel_metadata(given, vessels):
+    """The model's vessel: `--vessel` when given; else the one vessel the dataset's recordings
+    were simulated with, and its vessel file's SHA-256 (annotate warns on recordings of
+    another vessel)."""
+    if given is not None:
+        return {"seastate.vessel": given}
+    if len(vessels) == 1:
+        out = {"seastate.vessel": vessels[0]["name"]}
+        if vessels[0].get("sha256"):
+            out["seastate.vessel_sha256"] = vessels[0]["sha256"]
+        return out
+    if len(vessels) > 1:
+        print(f"note: the dataset holds recordings of {len(vessels)} vessels; the model names {VESSEL!r} "
+              "(give --vessel)", file=sys.stderr)
+    return {"seastate.vessel": VESSEL}
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="train.py",
@@ -84,7 +101,9 @@ def parser() -> argparse.ArgumentParser:
     m.add_argument("--dropout", type=float, default=0.1, help="dropout before the heads (default 0.1; the thesis used 0.5)")
     m.add_argument("--trunk", choices=("shared", "separate"), default="separate",
                    help="one trunk per quantity (Hs, Tp, direction) as the thesis' parallel networks, or one for every head (default separate)")
-    p.add_argument("--vessel", default=VESSEL, help=f"vessel named in the model metadata (default {VESSEL!r})")
+    p.add_argument("--vessel", default=None,
+                   help="vessel named in the model metadata (default: the one vessel the dataset's recordings were "
+                        f"simulated with, else {VESSEL!r})")
     p.add_argument("--quiet", action="store_true", help="no per-epoch lines")
     return p
 
@@ -213,7 +232,7 @@ def run(args: argparse.Namespace):
         "seastate.window_samples": str(ds.window_samples),
         "seastate.channels": json.dumps(ds.channels),
         "seastate.units": json.dumps({c: units.get(c, "") for c in ds.channels}),
-        "seastate.vessel": args.vessel,
+        **vessel_metadata(args.vessel, ds.metadata.get("vessels") or []),
         "seastate.dataset_sha256": ds.sha256,
         "seastate.code_version": code_version(REPO),
         "seastate.test_metrics": json.dumps(summary(test)),
