@@ -1385,7 +1385,7 @@ fn vessel_fixture(name: &str) -> Vec<u8> {
 
 /// Capytaine's NetCDF-3 and NetCDF-4 (HDF5) datasets, read as `vessel import` reads them.
 fn capytaine_seeds() -> Vec<Seed> {
-    ["barge.nc", "barge.nc4.nc"]
+    ["barge.nc", "barge.nc4.nc", "barge-rao.nc"]
         .iter()
         .map(|f| {
             let path = named(f);

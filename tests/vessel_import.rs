@@ -569,3 +569,41 @@ fn vessel_check_passes_good_data_and_names_what_is_off() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("--tp 2:1"), "{}", stderr(&o));
 }
+
+#[test]
+fn the_solvers_own_motion_raos_follow_from_its_forces() {
+    // Capytaine's motion RAOs (capytaine.post_pro.rao, potential damping only) in the dataset:
+    // imported as the vessel file's motion RAOs, they must follow from the imported forces
+    // through the equation of motion within 1 % in heave and pitch (the barge's particulars
+    // add no viscous damping there); where the particulars add some (surge, sway, roll, yaw),
+    // the check shows the difference it makes.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rao.json");
+    let o = import(
+        &fixtures().join("barge-rao.nc"),
+        &fixtures().join("barge.particulars.json"),
+        &out,
+        &[],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = Vessel::from_json(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    // The solver's heave RAO in long waves: 1, in phase π (z down).
+    let heave = v.motion_rao.interpolate(
+        2,
+        seastate::simulate::vessel::GridPoint::at(0),
+        v.heading_point(0.0),
+    );
+    assert!((heave + 1.0).norm() < 0.05, "{heave}");
+    let o = seastate(&["vessel", "check", "--json", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let c: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let err = |k: usize| c["raos"][k]["max_error"].as_f64().unwrap();
+    assert!(
+        err(2) < 0.01 && err(4) < 0.01,
+        "heave {} pitch {}",
+        err(2),
+        err(4)
+    );
+    // Roll: the particulars' 0.3 N·m·s/rad of viscous roll damping, near resonance.
+    assert!(err(3) > 0.05, "roll {}", err(3));
+}

@@ -6,7 +6,8 @@ below the waterline), meshed coarsely, with a lid on the waterplane against irre
 frequencies. Radiation and diffraction are solved on 16 frequencies (1.0-12.0 rad/s) and the
 headings 0, 30, ..., 180 deg (the other side follows by port-starboard symmetry), in deep water,
 rho = 1025 kg/m3. The result is fixtures/vessels/barge.nc (NetCDF-3, scipy's engine), the same
-as NetCDF-4 (barge.nc4.nc) and as Capytaine's WAMIT export (barge.1, .3, .hst), beside
+as NetCDF-4 (barge.nc4.nc), as Capytaine's WAMIT export (barge.1, .3, .hst), and with
+Capytaine's motion RAOs (barge-rao.nc, variable RAO), beside
 fixtures/vessels/barge.particulars.json, which the tests import.
 
 Not run by the tests (it needs Capytaine from PyPI and a minute or two):
@@ -59,6 +60,12 @@ def main(out):
     nc3.to_netcdf(out, engine="scipy")
     # ... and Capytaine's own WAMIT export of the same solution (.1, .3, .hst).
     cpt.export_dataset(stem, ds, format="wamit", exports=("1", "3", "hst"))
+    # The same with Capytaine's motion RAOs (potential damping only) as variable "RAO".
+    with_rao = ds.assign(RAO=cpt.post_pro.rao(ds))
+    rao3 = separate_complex_values(with_rao)
+    for dof in ("radiating_dof", "influenced_dof"):
+        rao3[dof] = rao3[dof].astype("str")
+    rao3.to_netcdf(stem + "-rao.nc", engine="scipy")
     print(f"wrote {out}, {stem}.nc4.nc and {stem}.1/.3/.hst: "
           f"{len(ds.omega)} frequencies, {len(ds.wave_direction)} headings")
 

@@ -5,7 +5,8 @@
 //! `radiation_damping` (omega, radiating_dof, influenced_dof), `excitation_force` or
 //! `Froude_Krylov_force` + `diffraction_force` (complex, omega, wave_direction,
 //! influenced_dof), and where present `inertia_matrix`, `hydrostatic_stiffness`, `rho`, `g`,
-//! `water_depth`, `forward_speed`. The dimensions are found by name, so their order in the
+//! `water_depth`, `forward_speed`, and the motion RAOs `RAO` (complex, omega, wave_direction,
+//! radiating_dof) that `capytaine.post_pro.rao` computes. The dimensions are found by name, so their order in the
 //! file does not matter. Row i of a matrix is the influenced DOF i, column j the radiating DOF
 //! j (A_ij: force i per acceleration j; Capytaine documentation, "Outputs").
 //!
@@ -254,6 +255,13 @@ pub fn read(file: &str, bytes: Vec<u8>) -> Result<Hydrodynamics, HydroError> {
     let solver_headings = r.values("wave_direction")?;
     let (headings, order) = heading_order(file, &solver_headings)?;
     let excitation = excitation(&r, &freq_dim, &grid, &order)?;
+    // Motion RAOs, where the dataset carries them (`capytaine.post_pro.rao` as variable RAO).
+    let motion_rao = if r.has("RAO") {
+        let rao = r.named("RAO")?;
+        Some(dof_table(&r, &[rao], "radiating_dof", &freq_dim, &grid, &order)?)
+    } else {
+        None
+    };
 
     let matrix = |name: &str| -> Result<Option<Matrix6<f64>>, HydroError> {
         if !r.has(name) {
@@ -290,7 +298,7 @@ pub fn read(file: &str, bytes: Vec<u8>) -> Result<Hydrodynamics, HydroError> {
         added_mass_infinite,
         added_mass_zero,
         excitation,
-        motion_rao: None,
+        motion_rao,
         mass: matrix("inertia_matrix")?,
         restoring: matrix("hydrostatic_stiffness")?,
     };
@@ -301,27 +309,40 @@ pub fn read(file: &str, bytes: Vec<u8>) -> Result<Hydrodynamics, HydroError> {
 /// The excitation force per metre of wave amplitude on the grid frequencies `grid` and
 /// headings in `order`, conjugated from e^{−iωt} and turned into our axes.
 fn excitation(r: &Reader, freq_dim: &str, grid: &[usize], order: &[usize]) -> Result<DofTable, HydroError> {
-    let file = r.file;
     let parts: Vec<Named> = if r.has("excitation_force") {
         vec![r.named("excitation_force")?]
     } else if r.has("Froude_Krylov_force") && r.has("diffraction_force") {
         vec![r.named("Froude_Krylov_force")?, r.named("diffraction_force")?]
     } else {
         return Err(HydroError::field(
-            file,
+            r.file,
             "excitation_force",
             "missing (and no Froude_Krylov_force with diffraction_force): solve the diffraction problems too",
         ));
     };
+    dof_table(r, &parts, "influenced_dof", freq_dim, grid, order)
+}
+
+/// The sum of the complex variables `parts` (complex, frequency, wave_direction, `dof_dim`) on
+/// the grid frequencies and headings, conjugated from e^{−iωt} and turned into our axes.
+fn dof_table(
+    r: &Reader,
+    parts: &[Named],
+    dof_dim: &str,
+    freq_dim: &str,
+    grid: &[usize],
+    order: &[usize],
+) -> Result<DofTable, HydroError> {
+    let file = r.file;
     let (re, im) = r.complex_parts()?;
-    let inf = r.dof_index("influenced_dof")?;
+    let inf = r.dof_index(dof_dim)?;
     let mut table = DofTable::zeros(grid.len(), order.len());
-    for v in &parts {
+    for v in parts {
         let (ca, fa, ha, ia) = (
             v.axis(file, "complex")?,
             v.axis(file, freq_dim)?,
             v.axis(file, "wave_direction")?,
-            v.axis(file, "influenced_dof")?,
+            v.axis(file, dof_dim)?,
         );
         for (f, &k) in grid.iter().enumerate() {
             for (h, &d) in order.iter().enumerate() {
