@@ -607,3 +607,30 @@ fn the_solvers_own_motion_raos_follow_from_its_forces() {
     // Roll: the particulars' 0.3 N·m·s/rad of viscous roll damping, near resonance.
     assert!(err(3) > 0.05, "roll {}", err(3));
 }
+
+#[test]
+fn a_wamit_motion_file_reads_as_the_same_raos() {
+    // barge.4 holds Capytaine's RAOs in WAMIT's .4 layout (e^{iωt}, z up, written by
+    // tools/capytaine-test-vessel.py): read through the WAMIT import they are the NetCDF's RAOs
+    // (conjugated there), to the 7 digits the text keeps.
+    let nc = read(&fixtures().join("barge-rao.nc"), 1025.0);
+    let w = read(&fixtures().join("barge.1"), 1025.0);
+    let (a, b) = (nc.motion_rao.unwrap(), w.motion_rao.unwrap());
+    for dof in 0..6 {
+        let scale = (0..a.n_freq)
+            .flat_map(|f| (0..a.n_head).map(move |h| (f, h)))
+            .map(|(f, h)| a.get(dof, f, h).norm())
+            .fold(0.0, f64::max);
+        for f in 0..a.n_freq {
+            for h in 0..a.n_head {
+                let d = (a.get(dof, f, h) - b.get(dof, f, h)).norm();
+                assert!(
+                    d <= 1e-5 * scale,
+                    "dof {dof} f {f} h {h}: {} vs {}",
+                    a.get(dof, f, h),
+                    b.get(dof, f, h)
+                );
+            }
+        }
+    }
+}

@@ -7,7 +7,7 @@ frequencies. Radiation and diffraction are solved on 16 frequencies (1.0-12.0 ra
 headings 0, 30, ..., 180 deg (the other side follows by port-starboard symmetry), in deep water,
 rho = 1025 kg/m3. The result is fixtures/vessels/barge.nc (NetCDF-3, scipy's engine), the same
 as NetCDF-4 (barge.nc4.nc), as Capytaine's WAMIT export (barge.1, .3, .hst), and with
-Capytaine's motion RAOs (barge-rao.nc, variable RAO), beside
+Capytaine's motion RAOs (barge-rao.nc, variable RAO; and as a WAMIT .4, barge.4), beside
 fixtures/vessels/barge.particulars.json, which the tests import.
 
 Not run by the tests (it needs Capytaine from PyPI and a minute or two):
@@ -66,8 +66,24 @@ def main(out):
     for dof in ("radiating_dof", "influenced_dof"):
         rao3[dof] = rao3[dof].astype("str")
     rao3.to_netcdf(stem + "-rao.nc", engine="scipy")
+    # Capytaine has no WAMIT .4 export: the same RAOs written here in WAMIT's .4 layout
+    # (PER BETA I |xi| phase(deg) Re Im; WAMIT's e^{+iwt}, so the conjugate of Capytaine's
+    # e^{-iwt} amplitudes; rotations per unit amplitude times ULEN = 1).
+    write_wamit_4(stem + ".4", with_rao["RAO"])
+
     print(f"wrote {out}, {stem}.nc4.nc and {stem}.1/.3/.hst: "
-          f"{len(ds.omega)} frequencies, {len(ds.wave_direction)} headings")
+          f"{len(ds.omega)} frequencies, {len(ds.wave_direction)} headings; {stem}-rao.nc and {stem}.4 with its RAOs")
+
+
+def write_wamit_4(path, rao):
+    dofs = [str(d) for d in rao.radiating_dof.values]
+    with open(path, "w") as f:
+        for omega in rao.omega.values:
+            for beta in rao.wave_direction.values:
+                for i, dof in enumerate(dofs, start=1):
+                    x = np.conj(complex(rao.sel(omega=omega, wave_direction=beta, radiating_dof=dof).values))
+                    f.write(f"{2 * np.pi / omega:14.6e}{np.degrees(beta):14.6e}{i:6d}"
+                            f"{abs(x):14.6e}{np.degrees(np.angle(x)):14.6e}{x.real:14.6e}{x.imag:14.6e}\n")
 
 
 if __name__ == "__main__":
