@@ -19,7 +19,7 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
-use crate::fuse::filter::{dft_power, hann};
+use crate::fuse::filter::{hann, power_spectrum};
 
 /// Bins either side of a periodogram peak counted as the peak (a Hann window's main lobe).
 const PEAK_HALF_WIDTH: usize = 2;
@@ -186,7 +186,7 @@ pub fn features(x: &[&[f64]], rate_hz: f64, band_hz: [f64; 2]) -> Vec<f64> {
         let ms = v.iter().map(|s| s * s).sum::<f64>() / n as f64;
         energy.push(0.5 * ms.max(TINY * TINY).ln());
         let w: Vec<f64> = v.iter().zip(&window).map(|(a, b)| a * b).collect();
-        let p: Vec<f64> = (lo..=hi).map(|k| dft_power(&w, k)).collect();
+        let p = power_spectrum(&w)[lo..=hi].to_vec();
         let total = p.iter().sum::<f64>().max(TINY);
         let first_moment: f64 = p
             .iter()

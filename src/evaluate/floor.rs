@@ -7,7 +7,7 @@
 //! of 100+ components both scatter by several percent: the record is a finite sample of a
 //! random process, which is the point.
 
-use crate::fuse::filter::{dft_power, hann};
+use crate::fuse::filter::{hann, power_spectrum};
 
 /// (Hs [m], Tp [s]) of an elevation record sampled at `rate_hz`, looking for the peak between
 /// `f_lo` and `f_hi` [Hz]. `None` for a record too short or flat.
@@ -30,8 +30,7 @@ pub fn hs_tp_from_elevation(zeta: &[f64], rate_hz: f64, f_lo: f64, f_hi: f64) ->
     }
     // Periodogram of the Hann-windowed record at bins k_lo − 1 ..= k_hi + 1.
     let w: Vec<f64> = (0..n).map(|j| (zeta[j] - mean) * hann(j, n)).collect();
-    let power = |k: usize| dft_power(&w, k);
-    let p: Vec<f64> = (k_lo - 1..=k_hi + 1).map(power).collect();
+    let p = power_spectrum(&w)[k_lo - 1..=k_hi + 1].to_vec();
     let smooth: Vec<f64> = (1..p.len() - 1)
         .map(|i| (p[i - 1] + p[i] + p[i + 1]) / 3.0)
         .collect();

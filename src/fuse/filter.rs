@@ -292,17 +292,23 @@ pub(crate) fn centred_mean(x: &[f64], half: usize) -> Vec<f64> {
         .collect()
 }
 
-/// |Σ_j w_j e^{−2πi jk/n}|², the periodogram of a (windowed) record at bin k, by a direct DFT:
-/// the wave band of a 40-s window is about a hundred bins, fewer than an FFT would compute.
-pub fn dft_power(w: &[f64], k: usize) -> f64 {
-    let step = 2.0 * PI * k as f64 / w.len() as f64;
-    let (mut re, mut im) = (0.0, 0.0);
-    for (j, v) in w.iter().enumerate() {
-        let (s, c) = (step * j as f64).sin_cos();
-        re += v * c;
-        im -= v * s;
+/// |Σ_j w_j e^{−2πi jk/n}|² for k = 0 ..= n/2: the periodogram of a (windowed) real record, by
+/// a real-input FFT (realfft, over rustfft; O(n log n), where the direct sum over a band of
+/// bins was O(n · bins): 40 s for the floor of one 20-minute record).
+pub fn power_spectrum(w: &[f64]) -> Vec<f64> {
+    thread_local! {
+        static PLANNER: std::cell::RefCell<realfft::RealFftPlanner<f64>> =
+            std::cell::RefCell::new(realfft::RealFftPlanner::new());
     }
-    re * re + im * im
+    if w.is_empty() {
+        return Vec::new();
+    }
+    let fft = PLANNER.with(|p| p.borrow_mut().plan_fft_forward(w.len()));
+    let mut input = w.to_vec();
+    let mut out = fft.make_output_vec();
+    fft.process(&mut input, &mut out)
+        .expect("buffers made by the plan have its lengths");
+    out.iter().map(|c| c.norm_sqr()).collect()
 }
 
 /// The Hann window's weight 0.5 − 0.5 cos(2πj/n) of sample j of n.
@@ -340,6 +346,27 @@ mod tests {
 
     fn rms(x: &[f64]) -> f64 {
         (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt()
+    }
+
+    #[test]
+    fn the_fft_periodogram_is_the_dft_sum_at_every_bin() {
+        // |Σ_j w_j e^{−2πi jk/n}|² by its definition, for an even and an odd length.
+        for n in [800usize, 777] {
+            let w: Vec<f64> = (0..n)
+                .map(|j| ((j * 7919) % 101) as f64 / 50.0 - 1.0 + (0.3 * j as f64).sin())
+                .collect();
+            let p = power_spectrum(&w);
+            assert_eq!(p.len(), n / 2 + 1);
+            let total: f64 = p.iter().sum();
+            for (k, &pk) in p.iter().enumerate() {
+                let step = 2.0 * PI * k as f64 / n as f64;
+                let (re, im) = w.iter().enumerate().fold((0.0, 0.0), |(re, im), (j, v)| {
+                    let (s, c) = (step * j as f64).sin_cos();
+                    (re + v * c, im - v * s)
+                });
+                assert!((pk - (re * re + im * im)).abs() <= 1e-9 * total, "n {n} bin {k}");
+            }
+        }
     }
 
     #[test]
