@@ -23,6 +23,7 @@ fn main() {
     let prepare = t0.elapsed().as_secs_f64();
     let dir = tempfile::tempdir().unwrap();
     println!("simulator benchmark, one core; vessel preparation (roll calibration, fluid-memory fit): {prepare:.3} s");
+    fluid_memory_calls(&model);
     // The case of MCSimPython's timing (benches/mcsimpython_case.py): 40 s, RK4 at 0.01 s,
     // 100 components, first-order loads, no DP, nothing recorded.
     let peer = CaseConfig {
@@ -128,6 +129,43 @@ fn main() {
 }
 
 /// Hands the message inside `m` to `f` (its encoded length back), whatever its type.
+/// The fluid memory's two calls per integrator stage: the state derivative and the force.
+fn fluid_memory_calls(model: &VesselModel) {
+    let fit = seastate::simulate::memory::fit_radiation(
+        &model.vessel.omega,
+        &model.vessel.added_mass,
+        &model.vessel.damping,
+        &seastate::simulate::memory::FitOptions::default(),
+    )
+    .unwrap();
+    let fm = fit.memory();
+    let n = fm.n_states();
+    let mut x: Vec<f64> = (0..n).map(|q| (q as f64 * 0.37).sin()).collect();
+    let mut dx = vec![0.0; n];
+    let nu = [0.1, -0.2, 0.3, 0.01, -0.02, 0.03];
+    let reps = 2_000_000;
+    let t = Instant::now();
+    for _ in 0..reps {
+        fm.derivative(std::hint::black_box(&x), &nu, &mut dx);
+        std::hint::black_box(&mut dx);
+    }
+    let derivative = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let mut acc = 0.0;
+    for _ in 0..reps {
+        acc += std::hint::black_box(fm.force(std::hint::black_box(&x)))[2];
+    }
+    let force = t.elapsed().as_secs_f64();
+    x[0] += 1e-12 * acc;
+    std::hint::black_box(&x);
+    println!(
+        "fluid memory: {n} states in {} models; derivative {:.1} ns, force {:.1} ns per call",
+        fm.models().len(),
+        1e9 * derivative / reps as f64,
+        1e9 * force / reps as f64
+    );
+}
+
 fn encode(m: &Emitted, f: impl FnOnce(&dyn Encode) -> usize) -> usize {
     match m {
         Emitted::Label(x) => f(x),

@@ -211,12 +211,31 @@ fn veristand_fixture_through_the_generic_reader() {
 }
 
 /// Parses `bytes` with every reader; any result is fine, a panic is not.
+/// Every parser on `bytes`: each must read them or fail with one line that names the file
+/// (a panic fails the test by itself).
 fn parse_all(bytes: &[u8]) {
     let text = table::decode_text(bytes);
     let path = Path::new("damaged");
-    let _ = qtm::parse_qtm_6d(&text, path);
-    let _ = veristand::parse_veristand(&text, path);
-    let _ = table::parse_table(&text, path, &TableOptions::default());
+    let named = |r: Result<(), String>| {
+        if let Err(e) = r {
+            assert!(e.starts_with("damaged: ") && !e.contains('\n'), "{e:?}");
+        }
+    };
+    named(
+        qtm::parse_qtm_6d(&text, path)
+            .map(|_| ())
+            .map_err(|e| e.to_string()),
+    );
+    named(
+        veristand::parse_veristand(&text, path)
+            .map(|_| ())
+            .map_err(|e| e.to_string()),
+    );
+    named(
+        table::parse_table(&text, path, &TableOptions::default())
+            .map(|_| ())
+            .map_err(|e| e.to_string()),
+    );
     let comma = TableOptions {
         decimal: DecimalSeparator::Comma,
         comment_prefix: Some("#".into()),
@@ -228,11 +247,15 @@ fn parse_all(bytes: &[u8]) {
         }),
         ..Default::default()
     };
-    let _ = table::parse_table(&text, path, &comma);
+    named(
+        table::parse_table(&text, path, &comma)
+            .map(|_| ())
+            .map_err(|e| e.to_string()),
+    );
 }
 
 #[test]
-fn damaged_files_give_errors_not_panics() {
+fn damaged_files_give_one_line_errors_naming_the_file() {
     for name in [QTM, VERISTAND] {
         let bytes = std::fs::read(fixture(name)).unwrap();
         // Cut at many offsets, the header's included.
