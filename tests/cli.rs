@@ -213,3 +213,61 @@ fn completions_and_man_pages_come_from_the_command_definitions() {
     let o = seastate(&["man", "-o", man.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1));
 }
+
+#[test]
+fn enumerated_flags_are_checked_by_the_parser_with_their_values_listed() {
+    // Each enumerated flag is a clap value enum: a wrong value is a usage error (exit 2, as
+    // for every other flag clap checks) that lists what is allowed, before any work starts.
+    for (args, values) in [
+        (
+            &[
+                "simulate",
+                "--spectrum",
+                "pm",
+                "--hs",
+                "0.03",
+                "--tp",
+                "1",
+                "-o",
+                "/tmp/never.mcap",
+            ][..],
+            "ittc, jonswap",
+        ),
+        (
+            &["simulate", "--realisation", "x", "-o", "/tmp/never.mcap"][..],
+            "realistic, thesis",
+        ),
+        (
+            &["simulate", "--noise", "loud", "-o", "/tmp/never.mcap"][..],
+            "none, thesis",
+        ),
+        (
+            &["convert", "--qualisys-clock", "gps", "-o", "/tmp/never"][..],
+            "timestamp, imu-start",
+        ),
+        (
+            &["fuse", "--attitude", "imu", "x.mcap", "-o", "/tmp/never"][..],
+            "auto, pose, gyros",
+        ),
+        (
+            &[
+                "evaluate",
+                "--dataset",
+                "t.parquet",
+                "--split",
+                "all",
+                "-o",
+                "/tmp/never",
+            ][..],
+            "test, validation, train",
+        ),
+    ] {
+        let o = common::seastate(args);
+        let e = common::stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(e.contains(values), "{args:?}: {e}");
+    }
+    let o = common::seastate(&["fuse", "--bias", "often", "x.mcap", "-o", "/tmp/never"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(common::stderr(&o).contains("use mean, none or a window length in seconds"));
+}

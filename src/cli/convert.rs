@@ -43,8 +43,8 @@ pub struct Args {
     #[arg(long, allow_negative_numbers = true)]
     direction: Option<f64>,
     /// One run: how the Qualisys clock is placed: timestamp (QTM's TIME_STAMP) or imu-start.
-    #[arg(long, default_value = "timestamp")]
-    qualisys_clock: String,
+    #[arg(long, value_enum, default_value_t = ClockArg::Timestamp)]
+    qualisys_clock: ClockArg,
     /// One run: seconds added to the Qualisys times.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     clock_offset: f64,
@@ -100,10 +100,9 @@ fn single_run(a: &Args) -> anyhow::Result<Run> {
             bail!("give --height with --period (regular waves) or --hs with --tp (irregular), or none (calm)")
         }
     };
-    let qualisys_clock = match a.qualisys_clock.as_str() {
-        "timestamp" => QualisysClock::TimeStamp,
-        "imu-start" => QualisysClock::ImuStart,
-        other => bail!("--qualisys-clock {other:?}: use timestamp or imu-start"),
+    let qualisys_clock = match a.qualisys_clock {
+        ClockArg::Timestamp => QualisysClock::TimeStamp,
+        ClockArg::ImuStart => QualisysClock::ImuStart,
     };
     let stem = a
         .imu
@@ -334,4 +333,11 @@ fn write_summary(path: &Path, rows: &[Row], force: bool) -> anyhow::Result<()> {
     }
     seastate::output::write_file(path, text.as_bytes(), force)?;
     Ok(())
+}
+
+/// `--qualisys-clock`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ClockArg {
+    Timestamp,
+    ImuStart,
 }

@@ -17,8 +17,8 @@ pub struct Args {
     #[arg(long, value_name = "PARQUET")]
     dataset: Option<PathBuf>,
     /// The split scored with --dataset: test, validation or train.
-    #[arg(long, default_value = "test", requires = "dataset")]
-    split: String,
+    #[arg(long, value_enum, default_value_t = SplitArg::Test, requires = "dataset")]
+    split: SplitArg,
     /// The model scored with --dataset; default: the built-in one.
     #[arg(long, value_name = "FILE", requires = "dataset")]
     model: Option<PathBuf>,
@@ -100,9 +100,10 @@ fn run_dataset(a: &Args, table: &std::path::Path) -> anyhow::Result<ExitCode> {
     }
     let (bytes, name) = model_bytes(a.model.as_deref())?;
     let mut model = OnnxModel::from_bytes(&bytes, &name, 1)?;
-    let score = dataset_pairs(table, &a.split, &mut model, a.batch)?;
+    let split = a.split.name();
+    let score = dataset_pairs(table, split, &mut model, a.batch)?;
     let n = score.pairs.len();
-    let what = format!("{name} on the {} split of {}", a.split, table.display());
+    let what = format!("{name} on the {split} split of {}", table.display());
     let speed = serde_json::json!({
         "windows": n,
         "inference_s": score.inference_s,
@@ -110,7 +111,7 @@ fn run_dataset(a: &Args, table: &std::path::Path) -> anyhow::Result<ExitCode> {
         "threads": 1,
         "batch": a.batch,
     });
-    let extra = serde_json::json!({"dataset": table, "split": a.split, "model": name, "model_sha256": model.card.sha256, "speed": speed});
+    let extra = serde_json::json!({"dataset": table, "split": split, "model": name, "model_sha256": model.card.sha256, "speed": speed});
     write_report(a, &what, &score.pairs, &[], extra)?;
     println!(
         "inference: {n} windows in {:.2} s on one thread ({:.0} windows/s)",
@@ -160,4 +161,22 @@ fn write_report(
         );
     }
     Ok(())
+}
+
+/// `--split`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum SplitArg {
+    Test,
+    Validation,
+    Train,
+}
+
+impl SplitArg {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Test => "test",
+            Self::Validation => "validation",
+            Self::Train => "train",
+        }
+    }
 }

@@ -29,8 +29,8 @@ pub struct Args {
     #[arg(long, default_value_t = 4)]
     order: usize,
     /// Bias removal: mean (over the record), none, or a window in seconds (e.g. 60).
-    #[arg(long, default_value = "mean")]
-    bias: String,
+    #[arg(long, default_value = "mean", value_parser = parse_bias)]
+    bias: BiasRemoval,
     /// Longest gap in an IMU's samples bridged by interpolation [s]; longer gaps split the output.
     #[arg(long, default_value_t = 0.1)]
     max_gap: f64,
@@ -38,8 +38,8 @@ pub struct Args {
     #[arg(long)]
     rate: Option<f64>,
     /// Roll and pitch for gravity: auto (the pose when the file has one), pose, or gyros.
-    #[arg(long, default_value = "auto")]
-    attitude: String,
+    #[arg(long, value_enum, default_value_t = AttitudeArg::Auto)]
+    attitude: AttitudeArg,
     /// Streaming fusion: causal filter, running bias, complementary attitude; memory independent
     /// of the record's length.
     #[arg(long)]
@@ -64,24 +64,34 @@ pub struct Args {
     jobs: Option<usize>,
 }
 
-fn parse_bias(s: &str) -> anyhow::Result<BiasRemoval> {
+/// `--bias`: mean, none or a window length in seconds.
+fn parse_bias(s: &str) -> Result<BiasRemoval, String> {
     Ok(match s {
         "mean" => BiasRemoval::Mean,
         "none" => BiasRemoval::None,
         w => match w.trim_end_matches('s').parse::<f64>() {
             Ok(v) if v > 0.0 && v.is_finite() => BiasRemoval::Window(v),
-            _ => bail!("--bias {s:?}: use mean, none or a window length in seconds"),
+            _ => return Err("use mean, none or a window length in seconds".into()),
         },
     })
 }
 
-fn parse_attitude(s: &str) -> anyhow::Result<AttitudeSource> {
-    Ok(match s {
-        "auto" => AttitudeSource::Auto,
-        "pose" => AttitudeSource::Pose,
-        "gyros" => AttitudeSource::Gyros,
-        _ => bail!("--attitude {s:?}: use auto, pose or gyros"),
-    })
+/// `--attitude`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum AttitudeArg {
+    Auto,
+    Pose,
+    Gyros,
+}
+
+impl From<AttitudeArg> for AttitudeSource {
+    fn from(a: AttitudeArg) -> Self {
+        match a {
+            AttitudeArg::Auto => Self::Auto,
+            AttitudeArg::Pose => Self::Pose,
+            AttitudeArg::Gyros => Self::Gyros,
+        }
+    }
 }
 
 /// Fuses every input on all cores; a bad file is reported and the rest go on.
@@ -101,10 +111,10 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             method: args.method,
             cutoff_hz: args.cutoff,
             order: args.order,
-            bias: parse_bias(&args.bias)?,
+            bias: args.bias,
             max_gap_s: args.max_gap,
             output_rate_hz: args.rate,
-            attitude: parse_attitude(&args.attitude)?,
+            attitude: args.attitude.into(),
             ..FuseConfig::default()
         },
         causal: args.causal,

@@ -59,14 +59,14 @@ pub struct Args {
     #[arg(long)]
     tp: Option<f64>,
     /// Spectrum of an irregular sea: ittc or jonswap.
-    #[arg(long, default_value = "ittc")]
-    spectrum: String,
+    #[arg(long, value_enum, default_value_t = SpectrumArg::Ittc)]
+    spectrum: SpectrumArg,
     /// JONSWAP peak enhancement factor.
     #[arg(long, default_value_t = 3.3)]
     gamma: f64,
     /// Realisation of an irregular sea: realistic (200 binned components) or thesis (5 of a 40-frequency grid).
-    #[arg(long, default_value = "realistic")]
-    realisation: String,
+    #[arg(long, value_enum, default_value_t = RealisationArg::Realistic)]
+    realisation: RealisationArg,
     /// Irregular sea: make it short-crested, cos-2s directional spreading with exponent S ≥ 1
     /// (absent: long-crested).
     #[arg(long, value_name = "S")]
@@ -92,8 +92,8 @@ pub struct Args {
     #[arg(long, default_value_t = 100.0)]
     imu_rate: f64,
     /// IMU noise: none or thesis (section 9.1.2 of the reference thesis).
-    #[arg(long, default_value = "none")]
-    noise: String,
+    #[arg(long, value_enum, default_value_t = NoiseArg::None)]
+    noise: NoiseArg,
     /// Add the mean wave drift forces.
     #[arg(long)]
     drift: bool,
@@ -156,19 +156,17 @@ fn case_from_flags(a: &Args) -> anyhow::Result<CaseConfig> {
             phase_rad: 0.0,
         },
         (None, None, Some(hs), Some(tp)) => {
-            let spectrum = match a.spectrum.as_str() {
-                "ittc" => Spectrum::Ittc { hs, tp },
-                "jonswap" => Spectrum::Jonswap {
+            let spectrum = match a.spectrum {
+                SpectrumArg::Ittc => Spectrum::Ittc { hs, tp },
+                SpectrumArg::Jonswap => Spectrum::Jonswap {
                     hs,
                     tp,
                     gamma: a.gamma,
                 },
-                other => bail!("--spectrum: unknown spectrum {other:?} (ittc or jonswap)"),
             };
-            let realisation = match a.realisation.as_str() {
-                "realistic" => Realisation::REALISTIC,
-                "thesis" => Realisation::THESIS,
-                other => bail!("--realisation: unknown realisation {other:?} (realistic or thesis)"),
+            let realisation = match a.realisation {
+                RealisationArg::Realistic => Realisation::REALISTIC,
+                RealisationArg::Thesis => Realisation::THESIS,
             };
             match a.spreading {
                 None => SeaConfig::Irregular {
@@ -193,10 +191,8 @@ fn case_from_flags(a: &Args) -> anyhow::Result<CaseConfig> {
         Some(p) => super::imu_rig(p)?,
         None => Rig::thesis_table_10(),
     };
-    match a.noise.as_str() {
-        "none" => {}
-        "thesis" => rig = rig.with_noise(ImuNoise::thesis()),
-        other => bail!("--noise: unknown noise model {other:?} (none or thesis)"),
+    if a.noise == NoiseArg::Thesis {
+        rig = rig.with_noise(ImuNoise::thesis());
     }
     Ok(CaseConfig {
         id: a
@@ -225,6 +221,27 @@ fn case_from_flags(a: &Args) -> anyhow::Result<CaseConfig> {
         vessel_perturbation: None,
         interpolation: Default::default(),
     })
+}
+
+/// `--spectrum`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum SpectrumArg {
+    Ittc,
+    Jonswap,
+}
+
+/// `--realisation`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum RealisationArg {
+    Realistic,
+    Thesis,
+}
+
+/// `--noise`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum NoiseArg {
+    None,
+    Thesis,
 }
 
 /// Loads the vessel (embedded CSAD unless a file is given) and prepares its physics.
