@@ -82,11 +82,8 @@ fn bad_input_gets_one_line_and_no_output() {
             vec!["--hs", "0.04", "--tp", "1.1", "--record", "imu,wind=3"],
             "unknown topic",
         ),
-        (
-            vec!["--hs", "0.04", "--tp", "1.1", "--spectrum", "bretschneider"],
-            "unknown spectrum",
-        ),
         (vec!["--hs", "0.04"], "--hs and --tp"),
+        // (An unknown --spectrum is clap's usage error, exit 2: tests/cli.rs.)
     ] {
         let mut all = vec!["simulate"];
         all.extend(args.iter().copied());
@@ -343,4 +340,44 @@ fn the_scene_shows_the_hull_and_where_the_waves_go() {
         (x_axis[0]).abs() < 1e-12 && (x_axis[1] - 1.0).abs() < 1e-12,
         "{x_axis:?}"
     );
+}
+
+#[test]
+fn a_recording_declares_only_the_topics_it_records() {
+    // A `robust` case records the IMUs, the CO acceleration, the wave elevation and the label,
+    // not the pose or the DP's internals: those channels are not declared at all (an empty
+    // channel shows in every viewer as a topic without data).
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sim");
+    let o = seastate(&[
+        "simulate",
+        "--campaign",
+        "robust",
+        "--count",
+        "1",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rec = seastate::recording::Recording::open(out.join("robust-000000.mcap")).unwrap();
+    for t in [
+        "/imu/imu1",
+        "/truth/co_acceleration",
+        "/truth/wave_elevation",
+        "/sea_state/truth",
+        "/tf",
+    ] {
+        assert!(rec.has_topic(t), "{t}");
+    }
+    for t in [
+        "/vessel/pose",
+        "/scene",
+        "/dp/guidance",
+        "/dp/observer",
+        "/dp/thrust",
+        "/dp/measurement",
+        "/truth/motion",
+    ] {
+        assert!(!rec.has_topic(t), "{t} declared");
+    }
 }

@@ -70,20 +70,34 @@ struct FitSummary {
     max_rel_error_wave_band: f64,
 }
 
-/// Channels of one simulated file.
+/// Channels of one simulated file: only those the case records (a topic with no messages
+/// would show as an empty channel in every viewer).
 struct Channels {
     label: ChannelHandle,
     imus: Vec<ChannelHandle>,
-    pose: ChannelHandle,
-    measurement: ChannelHandle,
-    motion: ChannelHandle,
-    acc: ChannelHandle,
-    wave: ChannelHandle,
-    guidance: ChannelHandle,
-    observer: ChannelHandle,
-    thrust: ChannelHandle,
+    pose: Option<ChannelHandle>,
+    measurement: Option<ChannelHandle>,
+    motion: Option<ChannelHandle>,
+    acc: Option<ChannelHandle>,
+    wave: Option<ChannelHandle>,
+    guidance: Option<ChannelHandle>,
+    observer: Option<ChannelHandle>,
+    thrust: Option<ChannelHandle>,
     tf: ChannelHandle,
-    scene: ChannelHandle,
+    scene: Option<ChannelHandle>,
+}
+
+/// Writes `m` on `ch`, a channel the case records (the simulator emits nothing else).
+fn put<T: crate::messages::MessageType>(
+    w: &mut RecordingWriter,
+    ch: Option<ChannelHandle>,
+    t: u64,
+    m: &T,
+) -> Result<(), RecordingError> {
+    match ch {
+        Some(ch) => w.write(ch, t, m),
+        None => Ok(()),
+    }
 }
 
 /// How often the scene (hull and wave arrow) is repeated [s], so that a viewer that starts
@@ -174,23 +188,40 @@ pub fn simulate_to_file(
     let rig = case.rig.clone().unwrap_or_else(Rig::thesis_table_10);
     // What describes the recording goes first, so a file cut short keeps it.
     attach_description(&mut w, model, case, &sea, &rig)?;
+    let r = &case.record;
+    let dp = case.dp.enabled && r.dp_hz > 0.0;
     let ch = Channels {
         label: w.channel::<SeaState>("/sea_state/truth")?,
-        imus: rig
-            .imus
-            .iter()
-            .map(|i| w.channel::<Imu>(&format!("/imu/{}", i.id)))
-            .collect::<Result<_, _>>()?,
-        pose: w.channel::<PoseInFrame>("/vessel/pose")?,
-        measurement: w.channel::<PoseInFrame>("/dp/measurement")?,
-        motion: w.channel::<VesselMotion>("/truth/motion")?,
-        acc: w.channel::<BodyAcceleration>("/truth/co_acceleration")?,
-        wave: w.channel::<WaveElevation>("/truth/wave_elevation")?,
-        guidance: w.channel::<DpGuidance>("/dp/guidance")?,
-        observer: w.channel::<DpObserver>("/dp/observer")?,
-        thrust: w.channel::<DpThrust>("/dp/thrust")?,
+        imus: if r.imu {
+            rig.imus
+                .iter()
+                .map(|i| w.channel::<Imu>(&format!("/imu/{}", i.id)))
+                .collect::<Result<_, _>>()?
+        } else {
+            Vec::new()
+        },
+        pose: (r.pose_hz > 0.0)
+            .then(|| w.channel::<PoseInFrame>("/vessel/pose"))
+            .transpose()?,
+        measurement: (r.measurement_hz > 0.0)
+            .then(|| w.channel::<PoseInFrame>("/dp/measurement"))
+            .transpose()?,
+        motion: (r.motion_hz > 0.0)
+            .then(|| w.channel::<VesselMotion>("/truth/motion"))
+            .transpose()?,
+        acc: (r.co_acceleration_hz > 0.0)
+            .then(|| w.channel::<BodyAcceleration>("/truth/co_acceleration"))
+            .transpose()?,
+        wave: (r.wave_elevation_hz > 0.0)
+            .then(|| w.channel::<WaveElevation>("/truth/wave_elevation"))
+            .transpose()?,
+        guidance: dp.then(|| w.channel::<DpGuidance>("/dp/guidance")).transpose()?,
+        observer: dp.then(|| w.channel::<DpObserver>("/dp/observer")).transpose()?,
+        thrust: dp.then(|| w.channel::<DpThrust>("/dp/thrust")).transpose()?,
         tf: w.channel::<FrameTransform>(TF_TOPIC)?,
-        scene: w.channel::<SceneUpdate>(SCENE_TOPIC)?,
+        scene: (r.pose_hz > 0.0)
+            .then(|| w.channel::<SceneUpdate>(SCENE_TOPIC))
+            .transpose()?,
     };
     // The frames for Foxglove: each IMU in the body (the rig as described), once at the start;
     // the body in NED with every pose.
@@ -201,23 +232,23 @@ pub fn simulate_to_file(
     let mut next_scene = case.epoch_ns;
     let summary = run_case(model, case, |t, m| match m {
         Emitted::Label(x) => w.write(ch.label, t, &x),
-        Emitted::Imu(i, x) => w.write(ch.imus[i], t, &x),
+        Emitted::Imu(i, x) => put(&mut w, ch.imus.get(i).copied(), t, &x),
         Emitted::Pose(x) => {
-            w.write(ch.pose, t, &x)?;
+            put(&mut w, ch.pose, t, &x)?;
             w.write(ch.tf, t, &FrameTransform::of_pose(&x))?;
             if t >= next_scene {
                 next_scene = t + period_ns;
-                w.write(ch.scene, t, &scene(model, case, t))?;
+                put(&mut w, ch.scene, t, &scene(model, case, t))?;
             }
             Ok(())
         }
-        Emitted::Measurement(x) => w.write(ch.measurement, t, &x),
-        Emitted::Motion(x) => w.write(ch.motion, t, &x),
-        Emitted::CoAcceleration(x) => w.write(ch.acc, t, &x),
-        Emitted::WaveElevation(x) => w.write(ch.wave, t, &x),
-        Emitted::Guidance(x) => w.write(ch.guidance, t, &x),
-        Emitted::Observer(x) => w.write(ch.observer, t, &x),
-        Emitted::Thrust(x) => w.write(ch.thrust, t, &x),
+        Emitted::Measurement(x) => put(&mut w, ch.measurement, t, &x),
+        Emitted::Motion(x) => put(&mut w, ch.motion, t, &x),
+        Emitted::CoAcceleration(x) => put(&mut w, ch.acc, t, &x),
+        Emitted::WaveElevation(x) => put(&mut w, ch.wave, t, &x),
+        Emitted::Guidance(x) => put(&mut w, ch.guidance, t, &x),
+        Emitted::Observer(x) => put(&mut w, ch.observer, t, &x),
+        Emitted::Thrust(x) => put(&mut w, ch.thrust, t, &x),
     })??;
     w.attach_json(SUMMARY_ATTACHMENT, case.epoch_ns, &summary)?;
     w.finish()?;
