@@ -24,6 +24,10 @@ REPO = Path(__file__).resolve().parents[2]
 # Fine-tuning on fewer validation windows than this keeps the starting model's calibration: a
 # 90 % quantile of fewer than about 100 residuals is itself uncertain by more than ±20 %.
 MIN_CALIBRATION_WINDOWS = 100
+# A fine-tuned model's domain is refitted on its new training windows when they are at least
+# this many (a campaign of another vessel: the model now answers for that data), and kept from
+# the checkpoint below it (a lab's few runs would make a domain too narrow to use).
+MIN_DOMAIN_WINDOWS = 1000
 
 
 def ints(text: str) -> tuple[int, ...]:
@@ -86,7 +90,8 @@ def parser() -> argparse.ArgumentParser:
     f = p.add_argument_group("fine-tuning")
     f.add_argument("--init", type=Path, default=None, metavar="CHECKPOINT",
                    help="start from a model's checkpoint (MODEL.onnx.pt, e.g. models/default.onnx.pt): its architecture, "
-                        "normalisation, target scale and domain are kept, its weights trained further on --data")
+                        "normalisation and target scale are kept (and its domain, unless --data has at least "
+                        f"{MIN_DOMAIN_WINDOWS} training windows to refit it on), its weights trained further on --data")
     f.add_argument("--adapt", choices=("heads", "last", "all"), default="all",
                    help="with --init: train only the linear heads, the heads and each trunk's last block, or everything (default all)")
     m = p.add_argument_group("model")
@@ -214,7 +219,11 @@ def run(args: argparse.Namespace):
         f"x {calibration['tp_sigma_scale']:.3f} (Tp); sector temperature {calibration['temperature']:.3f}")
     calibration["method"] = ("heteroscedastic Gaussian on ln Hs and ln Tp (beta-NLL), standard deviations scaled to cover 90 % "
                              "of the validation windows; sector softmax temperature-scaled on the validation windows")
-    domain = init["domain"] if init is not None else fit_domain(train.x, ds.sample_rate_hz, ds.channels, train.hs, train.tp, kind)
+    if init is not None and len(train.hs) < MIN_DOMAIN_WINDOWS:
+        domain = init["domain"]
+        log(f"domain: the checkpoint's ({len(train.hs)} training windows are fewer than {MIN_DOMAIN_WINDOWS} to refit it on)")
+    else:
+        domain = fit_domain(train.x, ds.sample_rate_hz, ds.channels, train.hs, train.tp, kind)
     test = evaluate(model, ds.splits["test"])
     validation = evaluate(model, ds.splits["validation"])
     if test is not None:

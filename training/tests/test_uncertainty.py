@@ -152,6 +152,21 @@ def test_fine_tuning_the_heads_leaves_the_trunks_alone(base):
     assert json.loads(report["metadata"]["seastate.normalisation"]) == start["normalisation"]
 
 
+def test_fine_tuning_on_a_campaign_refits_the_domain(base, monkeypatch):
+    # Enough new training windows (a campaign of another vessel): the fine-tuned model's domain
+    # is that of the data it was last trained on, not the checkpoint's.
+    tmp, _, out, _ = base
+    other = tmp / "other.parquet"
+    synthetic.write(other, cases=60, windows_per_case=2, window_samples=N, seed=11)
+    monkeypatch.setattr(cli, "MIN_DOMAIN_WINDOWS", 10)
+    args = cli.parser().parse_args(["--data", str(other), "--out", str(tmp / "refit.onnx"), "--quiet", "--epochs", "1",
+                                    "--init", str(out) + ".pt", "--threads", "1"])
+    report, _ = cli.run(args)
+    d = json.loads(report["metadata"]["seastate.domain"])
+    start = checkpoint.load_checkpoint(Path(str(out) + ".pt"))["domain"]
+    assert d != start and d["windows"] == report["dataset"]["rows"]["train"]
+
+
 def test_a_checkpoint_for_other_channels_is_one_line(base, capsys):
     tmp, _, out, _ = base
     other = tmp / "two.parquet"
