@@ -1,16 +1,20 @@
 #!/usr/bin/env bash
 # Reproduces the figures of docs/results.md: campaign -> fusion -> dataset -> training ->
-# evaluation, for the `realistic`, `thesis-irregular`, `robust`, `regular` and `finetune`
-# protocols.
+# evaluation, for the `realistic`, `thesis-irregular`, `robust`, `regular`, `finetune` and
+# `vessel` protocols.
 #
-#   bash tools/reproduce-results.sh realistic|thesis-irregular|robust|regular|finetune WORKDIR [COUNT]
+#   bash tools/reproduce-results.sh realistic|thesis-irregular|robust|regular|finetune|vessel WORKDIR [COUNT]
 #
 # robust: the built-in model's recipe (the robust campaign, seed 1), then the held-out test sets
 # of campaigns/ (robust-heldout, robust-outside, realistic-heldout, field-heldout, robust-long),
 # annotated and evaluated with the floor. regular: the regular-wave model on basin-regular (seed
 # 1), tested on campaigns/basin-regular-heldout.json and thesis-regular (seed 7). finetune: the
 # shipped model (models/default.onnx.pt) fine-tuned on 20 recordings of campaigns/one-vessel.json
-# and tested on its other 200, against a model trained from scratch on the same 20.
+# and tested on its other 200, against a model trained from scratch on the same 20. vessel: the
+# recipe for a vessel of one's own on the test barge (fixtures/vessels/barge.nc): import, check,
+# a Froude-scaled robust campaign (COUNT, default 1500) and 300 held-out cases, a model trained
+# from scratch and one fine-tuned from the built-in model (12 minutes each), both scored with the
+# floor (docs/results.md, "A vessel of one's own").
 #
 # COUNT: cases of the campaign (default: the preset's, 6000 / 24000). Needs about 7 GB
 # (realistic, fused copies kept for the elevation floor) or 29 GB (thesis-irregular) of disk;
@@ -56,6 +60,23 @@ case "$protocol" in
     "$BIN" simulate --campaign thesis-regular --seed 7 -o "$work/thesis-regular"
     "$BIN" dataset build "$work/thesis-regular" --fuse --split 0,0,1 -o "$work/thesis-regular.parquet"
     "$BIN" evaluate --dataset "$work/thesis-regular.parquet" --model "$work/model.onnx" -o "$work/eval-thesis-regular"
+    exit 0
+    ;;
+  vessel)
+    fx="$REPO/fixtures/vessels"
+    "$BIN" vessel import "$fx/barge.nc" --particulars "$fx/barge.particulars.json" -o "$work/barge.json" --force
+    "$BIN" vessel check "$work/barge.json" || true   # its coarse grid is a warning, not a failure
+    "$BIN" simulate --vessel "$work/barge.json" --campaign robust --seed 1 --count "${3:-1500}" -o "$work/sim"
+    "$BIN" simulate --vessel "$work/barge.json" --campaign robust --seed 77 --count 300 -o "$work/heldout"
+    "$BIN" dataset build "$work/sim" --fuse --stride 20 -o "$work/barge.parquet"
+    "$PY" training/train.py --data "$work/barge.parquet" --out "$work/scratch.onnx" --time-limit 12
+    "$PY" training/train.py --data "$work/barge.parquet" --out "$work/tuned.onnx" --time-limit 12 \
+      --init models/default.onnx.pt --adapt all
+    for m in scratch tuned; do
+      "$BIN" model check "$work/$m.onnx"
+      "$BIN" annotate --fuse --model "$work/$m.onnx" --stride 20 "$work/heldout" -o "$work/annotated-$m" >/dev/null
+      "$BIN" evaluate "$work/annotated-$m" -o "$work/eval-$m"
+    done
     exit 0
     ;;
   finetune)
