@@ -20,14 +20,9 @@ fn model() -> &'static VesselModel {
 /// Only the truth motion, at 100 Hz: fast cases for physics checks.
 fn motion_only() -> Record {
     Record {
-        imu: false,
         motion_hz: 100.0,
-        co_acceleration_hz: 0.0,
-        wave_elevation_hz: 0.0,
-        pose_hz: 0.0,
-        measurement_hz: 0.0,
-        dp_hz: 0.0,
         truth_hz: 0.0,
+        ..Record::nothing()
     }
 }
 

@@ -330,14 +330,9 @@ fn the_simulated_barge_answers_regular_waves_with_its_imported_raos() {
     let model = VesselModel::prepare(v).unwrap();
     let v = &model.vessel;
     let record = Record {
-        imu: false,
         motion_hz: 50.0,
-        co_acceleration_hz: 0.0,
-        wave_elevation_hz: 0.0,
-        pose_hz: 0.0,
-        measurement_hz: 0.0,
-        dp_hz: 0.0,
         truth_hz: 0.0,
+        ..Record::nothing()
     };
     for (f, beta_deg) in [(6, 180.0f64), (8, 150.0), (10, 90.0), (7, 30.0)] {
         let omega = v.omega[f];
