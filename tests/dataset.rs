@@ -601,3 +601,32 @@ fn bad_options_are_refused_in_one_line() {
         assert_eq!(e.lines().count(), 1, "{e}");
     }
 }
+
+#[test]
+fn json_output_is_one_object_with_the_metadata_and_the_failures() {
+    // `--json`: one object on stdout, the metadata the Parquet file holds, and each input that
+    // failed with its reason; the exit code still says a file failed.
+    let (_, files) = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("not-a-recording.mcap");
+    std::fs::write(&bad, b"nothing here").unwrap();
+    let out = dir.path().join("t.parquet");
+    let mut args = vec!["dataset", "build", "--json", "-o", out.to_str().unwrap()];
+    args.extend(files.iter().map(|f| f.to_str().unwrap()));
+    args.push(bad.to_str().unwrap());
+    let o = common::seastate(&args);
+    assert_eq!(o.status.code(), Some(1), "{}", common::stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(stdout.lines().count(), 1, "{stdout}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let (table, _) = seastate::dataset::table::read_table(&out).unwrap();
+    assert_eq!(v["metadata"]["rows"].as_u64().unwrap() as usize, table.height());
+    assert_eq!(v["metadata"]["sources"].as_u64(), Some(files.len() as u64 + 1));
+    let failed = v["failed"].as_array().unwrap();
+    assert_eq!(failed.len(), 1, "{v}");
+    assert!(failed[0]["input"]
+        .as_str()
+        .unwrap()
+        .ends_with("not-a-recording.mcap"));
+    assert!(!failed[0]["error"].as_str().unwrap().is_empty());
+}

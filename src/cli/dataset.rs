@@ -55,6 +55,10 @@ struct Common {
     /// Fuse the IMUs in memory (default fusion settings) for recordings without the topic.
     #[arg(long)]
     fuse: bool,
+    /// One JSON object on stdout instead of the summary lines: the output, its size, the
+    /// table's metadata (what the Parquet file holds) and the inputs that failed.
+    #[arg(long)]
+    json: bool,
     /// Train, validation and test fractions of the cases.
     #[arg(long, default_value = "0.7,0.2,0.1")]
     split: String,
@@ -218,8 +222,37 @@ fn list(c: &seastate::dataset::Counts) -> String {
         .join(", ")
 }
 
-/// The summary lines and the exit code (1 when an input failed).
-fn summarise(s: &BuildSummary, what: &str) -> ExitCode {
+/// The summary lines (or with `json` one object) and the exit code (1 when an input failed).
+fn summarise(s: &BuildSummary, what: &str, json: bool) -> ExitCode {
+    let failed = s.failed();
+    let code = if failed > 0 {
+        eprintln!("seastate: {failed} of {} recordings failed", s.outcomes.len());
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    };
+    if json {
+        let failures: Vec<serde_json::Value> = s
+            .outcomes
+            .iter()
+            .filter_map(|o| {
+                o.skip
+                    .as_ref()
+                    .filter(|k| k.is_error())
+                    .map(|k| serde_json::json!({ "input": o.path, "error": k.message() }))
+            })
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({
+                "output": s.output,
+                "bytes": s.bytes,
+                "metadata": s.metadata,
+                "failed": failures,
+            })
+        );
+        return code;
+    }
     let m = &s.metadata;
     let splits: Vec<String> = m.rows_by_split.iter().map(|(k, v)| format!("{k} {v}")).collect();
     println!(
@@ -251,13 +284,7 @@ fn summarise(s: &BuildSummary, what: &str) -> ExitCode {
     if m.fused_on_the_fly > 0 {
         println!("fused on the fly: {} recordings", m.fused_on_the_fly);
     }
-    let failed = s.failed();
-    if failed > 0 {
-        eprintln!("seastate: {failed} of {} recordings failed", s.outcomes.len());
-        ExitCode::from(1)
-    } else {
-        ExitCode::SUCCESS
-    }
+    code
 }
 
 /// Runs a batch with a progress bar; `body` gets the per-file callback.
@@ -281,7 +308,7 @@ fn run_build(a: &BuildArgs) -> anyhow::Result<ExitCode> {
     let summary = with_progress(inputs.len(), "dataset", |on_file| {
         build_dataset(&inputs, &a.common.output, &opts, on_file)
     })?;
-    Ok(summarise(&summary, "windows"))
+    Ok(summarise(&summary, "windows", a.common.json))
 }
 
 fn run_curate(a: &CurateArgs) -> anyhow::Result<ExitCode> {
@@ -307,7 +334,7 @@ fn run_curate(a: &CurateArgs) -> anyhow::Result<ExitCode> {
     let summary = with_progress(inputs.len(), "curate", |on_file| {
         curate(&inputs, &a.common.output, &opts, on_file)
     })?;
-    if let Some(c) = &summary.metadata.curation {
+    if let Some(c) = summary.metadata.curation.as_ref().filter(|_| !a.common.json) {
         println!(
             "picked {} of {} estimates (|Hs error| > {} %, |Tp error| > {} %{}, or unlabelled with max probability < {})",
             c.picked,
@@ -318,7 +345,7 @@ fn run_curate(a: &CurateArgs) -> anyhow::Result<ExitCode> {
             a.max_probability
         );
     }
-    Ok(summarise(&summary, "picked windows"))
+    Ok(summarise(&summary, "picked windows", a.common.json))
 }
 
 fn run_stats(a: &StatsArgs) -> anyhow::Result<ExitCode> {
