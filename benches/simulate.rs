@@ -53,6 +53,7 @@ fn main() {
         earth_rate_latitude_deg: None,
         vessel_perturbation: None,
         interpolation: Default::default(),
+        sea_state: None,
     };
     let t0 = Instant::now();
     for _ in 0..cases {

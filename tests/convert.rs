@@ -51,6 +51,7 @@ fn simulated(dir: &Path) -> PathBuf {
         earth_rate_latitude_deg: None,
         vessel_perturbation: None,
         interpolation: Default::default(),
+        sea_state: None,
     };
     let p = dir.join("sim.mcap");
     simulate_to_file(&model, &case, &p, &WriterOptions::stage("simulate")).unwrap();

@@ -62,6 +62,7 @@ fn case(direction: f64, duration: f64, rig: Option<Rig>, seed: u64) -> CaseConfi
         earth_rate_latitude_deg: None,
         vessel_perturbation: None,
         interpolation: Default::default(),
+        sea_state: None,
     }
 }
 

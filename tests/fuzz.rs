@@ -1227,6 +1227,10 @@ fn campaign_seeds() -> Vec<Seed> {
         uncertainty: None,
         cases,
         sea_scale: Some(0.8),
+        sea_states: Some(vec![seastate::simulate::campaign::SeaStateRanges {
+            hs_m: (0.01, 0.02),
+            tp_s: (0.8, 0.9),
+        }]),
     };
     seeds.push(json_seed(
         "explicit-cases.json",

@@ -43,6 +43,7 @@ fn case(sea: SeaConfig, duration: f64) -> CaseConfig {
         earth_rate_latitude_deg: None,
         vessel_perturbation: None,
         interpolation: Default::default(),
+        sea_state: None,
     }
 }
 

@@ -381,3 +381,43 @@ fn a_recording_declares_only_the_topics_it_records() {
         assert!(!rec.has_topic(t), "{t} declared");
     }
 }
+
+#[test]
+fn a_campaign_file_gives_its_own_sea_states() {
+    // `sea_states` in a campaign file replaces Table 3: the labels carry the class number and
+    // Hs lies in its range (here a 1:30 model's seas, given directly).
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("seas.json");
+    std::fs::write(
+        &spec,
+        r#"{"preset": "robust", "count": 6, "seed": 2,
+            "sea_states": [{"hs_m": [0.04, 0.08], "tp_s": [1.2, 1.5]}, {"hs_m": [0.08, 0.12], "tp_s": [1.5, 1.9]}]}"#,
+    )
+    .unwrap();
+    let out = dir.path().join("sim");
+    let o = seastate(&[
+        "simulate",
+        "--campaign",
+        spec.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for k in 0..6 {
+        let rec = seastate::recording::Recording::open(out.join(format!("robust-{k:06}.mcap"))).unwrap();
+        let l = &rec
+            .read_typed::<seastate::messages::SeaState>("/sea_state/truth", (None, None))
+            .unwrap()[0]
+            .message;
+        let (lo, hi) = match l.sea_state {
+            Some(1) => (0.04, 0.08),
+            Some(2) => (0.08, 0.12),
+            other => panic!("case {k}: class {other:?}"),
+        };
+        assert!(
+            l.hs >= lo && l.hs <= hi,
+            "case {k}: Hs {} not in [{lo}, {hi}]",
+            l.hs
+        );
+    }
+}

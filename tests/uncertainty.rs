@@ -135,6 +135,7 @@ fn calm_roll(p: Option<VesselPerturbation>) -> CaseConfig {
         earth_rate_latitude_deg: None,
         vessel_perturbation: p,
         interpolation: RaoInterpolation::ComplexLinear,
+        sea_state: None,
     }
 }
 

@@ -358,6 +358,7 @@ fn the_simulated_barge_answers_regular_waves_with_its_imported_raos() {
             earth_rate_latitude_deg: None,
             vessel_perturbation: None,
             interpolation: Default::default(),
+            sea_state: None,
         };
         let mut track = Vec::new();
         run_case(&model, &c, |t, m| {

@@ -220,6 +220,7 @@ fn case_from_flags(a: &Args) -> anyhow::Result<CaseConfig> {
         earth_rate_latitude_deg: a.latitude,
         vessel_perturbation: None,
         interpolation: Default::default(),
+        sea_state: None,
     })
 }
 

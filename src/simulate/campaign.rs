@@ -55,6 +55,13 @@ pub struct CampaignSpec {
     /// vessel's length, [`super::waves::froude_scale`]). Absent: Table 3 as it is.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sea_scale: Option<f64>,
+    /// The preset cases' sea-state classes instead of Table 3's: each case draws a class
+    /// uniformly, then Hs and Tp uniformly in its ranges (as section 7.1 draws Table 3), and
+    /// keeps its preset's direction, spectrum shape and realisation; its label's sea state is
+    /// the class's number (1 for the first). Given at the vessel's scale: `sea_scale` then
+    /// scales only the rig.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sea_states: Option<Vec<SeaStateRanges>>,
 }
 
 /// Why a campaign cannot be expanded.
@@ -122,6 +129,19 @@ fn table_3_draw<R: Rng>(rng: &mut R) -> (f64, f64) {
 const UNCERTAINTY_STREAM: u64 = 1 << 40;
 /// Random stream of a `field` case's sea beyond its Table 3 draw (spreading, swell).
 const FIELD_SEA_STREAM: u64 = 1 << 41;
+/// Random stream of a case's draw from the campaign's own sea-state ranges.
+const SEA_RANGES_STREAM: u64 = 1 << 42;
+
+/// A sea-state class of a campaign's own (instead of Table 3's): Hs and Tp ranges at the
+/// vessel's scale.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeaStateRanges {
+    /// Significant wave height (regular waves: height) range [m].
+    pub hs_m: (f64, f64),
+    /// Peak period (regular waves: period) range [s].
+    pub tp_s: (f64, f64),
+}
 
 /// Case `index` of a preset campaign with seed `seed`, with the preset's own uncertainty
 /// (the `robust` distributions for `robust` and `basin-regular`); depends on nothing else.
@@ -182,6 +202,7 @@ fn nominal_preset_case(preset: &str, seed: u64, index: usize) -> Result<CaseConf
         earth_rate_latitude_deg: None,
         vessel_perturbation: None,
         interpolation: Default::default(),
+        sea_state: None,
     };
     // Section 7.1: 2000 cases for each of 12 directions, the sector centres.
     let sector_direction = (index % 12) as f64 * 30.0;
@@ -294,6 +315,7 @@ impl CampaignSpec {
             uncertainty: None,
             cases: Vec::new(),
             sea_scale: None,
+            sea_states: None,
         }
     }
 
@@ -330,8 +352,26 @@ impl CampaignSpec {
             }
             c
         };
+        if let (Some(ranges), true) = (&self.sea_states, index < from_preset) {
+            // The preset's own draw (its label), replaced by one from the campaign's ranges.
+            let (_, hs0, tp0, _, _) = super::case::build_sea(&c)
+                .map_err(|e| CampaignError::Invalid(format!("case {index}: {e}")))?;
+            let mut rng = stream(self.seed, SEA_RANGES_STREAM + index as u64);
+            let k = rng.random_range(0..ranges.len());
+            let r = ranges[k];
+            let (hs, tp) = (
+                rng.random_range(r.hs_m.0..r.hs_m.1),
+                rng.random_range(r.tp_s.0..r.tp_s.1),
+            );
+            if hs0 > 0.0 && tp0 > 0.0 {
+                c.sea = c.sea.rescaled(hs / hs0, tp / tp0);
+                c.sea_state = Some(k as u8 + 1);
+            }
+        }
         if let (Some(lambda), true) = (self.sea_scale, index < from_preset) {
-            c.sea = c.sea.froude_scaled(lambda);
+            if self.sea_states.is_none() {
+                c.sea = c.sea.froude_scaled(lambda);
+            }
             if let Some(rig) = &mut c.rig {
                 for imu in &mut rig.imus {
                     imu.position_m = imu.position_m.map(|x| x * lambda);
@@ -353,6 +393,27 @@ impl CampaignSpec {
         }
         if let Some(u) = &self.uncertainty {
             u.validate().map_err(CampaignError::Invalid)?;
+        }
+        if let Some(r) = &self.sea_states {
+            if r.is_empty() || r.len() > 255 {
+                return Err(CampaignError::Invalid("sea_states: give 1 to 255 classes".into()));
+            }
+            for (k, c) in r.iter().enumerate() {
+                for (name, (lo, hi)) in [("hs_m", c.hs_m), ("tp_s", c.tp_s)] {
+                    if !(lo.is_finite() && hi.is_finite() && 0.0 < lo && lo < hi) {
+                        return Err(CampaignError::Invalid(format!(
+                            "sea_states[{k}].{name} [{lo}, {hi}]: give 0 < MIN < MAX"
+                        )));
+                    }
+                }
+            }
+        }
+        if let Some(l) = self.sea_scale {
+            if !(l.is_finite() && l > 0.0) {
+                return Err(CampaignError::Invalid(format!(
+                    "sea_scale {l}: must be a positive number"
+                )));
+            }
         }
         let mut ids = std::collections::BTreeSet::new();
         for (k, c) in self.cases.iter().enumerate() {
@@ -546,6 +607,56 @@ mod tests {
                 (b.seed, b.duration_s, b.vessel_perturbation.clone())
             );
         }
+    }
+
+    #[test]
+    fn a_campaign_of_its_own_sea_states_draws_from_them_and_labels_by_them() {
+        // Two classes at a full-scale vessel's size: every case's Hs and Tp in one of them,
+        // its label class that one's number, the preset's direction kept.
+        let ranges = vec![
+            SeaStateRanges {
+                hs_m: (1.0, 2.5),
+                tp_s: (6.0, 8.0),
+            },
+            SeaStateRanges {
+                hs_m: (2.5, 4.0),
+                tp_s: (8.0, 11.0),
+            },
+        ];
+        let plain = CampaignSpec::preset("robust", 4);
+        let own = CampaignSpec {
+            sea_states: Some(ranges.clone()),
+            ..plain.clone()
+        };
+        own.validate().unwrap();
+        let mut seen = [0usize; 2];
+        for i in 0..40 {
+            let (a, b) = (plain.case(i).unwrap(), own.case(i).unwrap());
+            let SeaConfig::Irregular { spectrum, .. } = &b.sea else {
+                panic!("robust cases are irregular seas");
+            };
+            let k = b.sea_state.expect("a class") as usize - 1;
+            seen[k] += 1;
+            let r = ranges[k];
+            assert!(
+                (r.hs_m.0..r.hs_m.1).contains(&spectrum.hs())
+                    && (r.tp_s.0..r.tp_s.1).contains(&spectrum.tp())
+            );
+            assert_eq!(a.sea.direction_deg(), b.sea.direction_deg());
+        }
+        assert!(seen[0] > 5 && seen[1] > 5, "{seen:?}");
+        let bad = CampaignSpec {
+            sea_states: Some(vec![SeaStateRanges {
+                hs_m: (2.0, 1.0),
+                tp_s: (6.0, 8.0),
+            }]),
+            ..plain
+        };
+        assert!(bad
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("sea_states[0].hs_m"));
     }
 
     #[test]

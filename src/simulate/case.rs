@@ -85,21 +85,38 @@ fn realistic() -> Realisation {
 impl SeaConfig {
     /// The sea Froude-scaled by λ: heights × λ, periods × √λ, directions and phases kept.
     pub fn froude_scaled(&self, lambda: f64) -> Self {
+        self.rescaled(lambda, lambda.sqrt())
+    }
+
+    /// The sea with every height × `h` and every period × `t` (a two-peaked sea's systems
+    /// alike, so their ratios stay), directions, shapes and phases kept.
+    pub fn rescaled(&self, h: f64, t: f64) -> Self {
+        let spectrum = |s: &Spectrum| match *s {
+            Spectrum::Ittc { hs, tp } => Spectrum::Ittc {
+                hs: hs * h,
+                tp: tp * t,
+            },
+            Spectrum::Jonswap { hs, tp, gamma } => Spectrum::Jonswap {
+                hs: hs * h,
+                tp: tp * t,
+                gamma,
+            },
+        };
         let mut s = self.clone();
         match &mut s {
             Self::Calm {} => {}
             Self::Regular {
                 height_m, period_s, ..
             } => {
-                *height_m *= lambda;
-                *period_s *= lambda.sqrt();
+                *height_m *= h;
+                *period_s *= t;
             }
-            Self::Irregular { spectrum, .. } | Self::ShortCrested { spectrum, .. } => {
-                *spectrum = spectrum.froude_scaled(lambda);
+            Self::Irregular { spectrum: sp, .. } | Self::ShortCrested { spectrum: sp, .. } => {
+                *sp = spectrum(sp);
             }
             Self::TwoPeaked { wind_sea, swell, .. } => {
-                wind_sea.spectrum = wind_sea.spectrum.froude_scaled(lambda);
-                swell.spectrum = swell.spectrum.froude_scaled(lambda);
+                wind_sea.spectrum = spectrum(&wind_sea.spectrum);
+                swell.spectrum = spectrum(&swell.spectrum);
             }
         }
         s
@@ -244,6 +261,10 @@ pub struct CaseConfig {
     /// How the force RAOs are read between the data's frequencies.
     #[serde(default, skip_serializing_if = "RaoInterpolation::is_default")]
     pub interpolation: RaoInterpolation,
+    /// The label's sea-state class when the campaign's own sea-state ranges drew this sea
+    /// (1 for its first range, …); absent: Table 3's class at the vessel's Froude scale.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sea_state: Option<u8>,
 }
 
 impl CaseConfig {
@@ -818,7 +839,9 @@ pub fn run_case<E>(
         spectrum: spectrum_label,
         sea_state: match kind {
             // Table 3's classes, Froude-scaled to this vessel (1 for CSAD).
-            SeaKind::Irregular => thesis_sea_state(hs / froude_scale(model.vessel.lpp)),
+            SeaKind::Irregular => case
+                .sea_state
+                .or_else(|| thesis_sea_state(hs / froude_scale(model.vessel.lpp))),
             SeaKind::Regular => None,
         },
         seed: match kind {

@@ -547,23 +547,6 @@ pub fn froude_scale(lpp: f64) -> f64 {
     lpp / CSAD_LPP_M
 }
 
-impl Spectrum {
-    /// The spectrum Froude-scaled by λ: Hs × λ, Tp × √λ (γ unchanged).
-    pub fn froude_scaled(&self, lambda: f64) -> Self {
-        match *self {
-            Self::Ittc { hs, tp } => Self::Ittc {
-                hs: hs * lambda,
-                tp: tp * lambda.sqrt(),
-            },
-            Self::Jonswap { hs, tp, gamma } => Self::Jonswap {
-                hs: hs * lambda,
-                tp: tp * lambda.sqrt(),
-                gamma,
-            },
-        }
-    }
-}
-
 /// The Table 3 sea state whose Hs range holds `hs` (a shared bound belongs to the higher one).
 pub fn thesis_sea_state(hs: f64) -> Option<u8> {
     let last = THESIS_SEA_STATES.len() - 1;

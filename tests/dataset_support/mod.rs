@@ -43,6 +43,7 @@ pub fn case(id: &str, hs: f64, tp: f64, direction: f64, duration: f64, seed: u64
         earth_rate_latitude_deg: None,
         vessel_perturbation: None,
         interpolation: Default::default(),
+        sea_state: None,
     }
 }
 
