@@ -155,9 +155,10 @@ pub fn to_body_axes(m: &Matrix6<f64>) -> Matrix6<f64> {
     Matrix6::from_fn(|i, j| AXIS_SIGN[i] * AXIS_SIGN[j] * m[(i, j)])
 }
 
-/// A solver's wave heading [rad] (travel direction from +x towards port) as this project's
-/// heading (from the bow towards starboard) in [0, 2π).
-pub fn heading_from_solver(beta: f64) -> f64 {
+/// The heading −β in [0, 2π): the reflection y → −y of a heading, which turns a solver's
+/// (from +x towards port) into this project's (from the bow towards starboard), and a heading
+/// into its mirror image across the centre plane.
+pub fn reflected(beta: f64) -> f64 {
     let h = (-beta).rem_euclid(std::f64::consts::TAU);
     // −0 and values a rounding below 2π are heading 0.
     if h >= std::f64::consts::TAU - 1e-9 {
@@ -165,6 +166,12 @@ pub fn heading_from_solver(beta: f64) -> f64 {
     } else {
         h.abs()
     }
+}
+
+/// A solver's wave heading [rad] (travel direction from +x towards port) as this project's
+/// heading (from the bow towards starboard) in [0, 2π).
+pub fn heading_from_solver(beta: f64) -> f64 {
+    reflected(beta)
 }
 
 /// The order of a solver's headings once turned into this project's: `order[k]` is the index

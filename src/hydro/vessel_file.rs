@@ -13,18 +13,15 @@ use nalgebra::{Complex, Matrix6, Vector6};
 use serde_json::{json, Value};
 
 use super::particulars::Particulars;
-use super::{DofTable, HydroError, Hydrodynamics, MIRROR_SIGN};
+use super::{reflected, DofTable, HydroError, Hydrodynamics, MIRROR_SIGN};
+use crate::simulate::vessel::impedance;
 
-/// The conventions every vessel file states (vessels/README.md).
+/// The conventions every vessel file states: CSAD's file's own (vessels/README.md), the one
+/// place they are written.
 fn conventions() -> Value {
-    json!({
-        "dof_order": ["surge", "sway", "heave", "roll", "pitch", "yaw"],
-        "axes": "body frame x forward, y starboard, z down; rotations right-handed (roll starboard down, pitch bow up, yaw bow to starboard)",
-        "units": "SI; angles in rad except headings_deg; RAOs per metre wave amplitude",
-        "phase": "x(t) = amplitude * zeta_a * cos(omega t + phase_rad) relative to the wave elevation zeta_a cos(omega t) at the body origin; phases are not wrapped",
-        "heading": "wave propagation direction (going to) relative to the bow, measured towards starboard: 0 following sea, 90 waves going to starboard, 180 head sea",
-        "index_order": "added_mass, damping: [freq][i][j]; force_rao, motion_rao: [dof][freq][heading]; drift.*: [freq][heading]"
-    })
+    let csad: Value =
+        serde_json::from_str(crate::simulate::vessel::CSAD_JSON).expect("the embedded CSAD data is JSON");
+    csad["conventions"].clone()
 }
 
 /// Where each heading of the full circle comes from: the data's heading index, and whether
@@ -48,18 +45,10 @@ impl HeadingPlan {
 pub fn heading_plan(file: &str, data: &[f64], symmetric: bool) -> Result<HeadingPlan, HydroError> {
     use std::f64::consts::TAU;
     const TOL: f64 = 1e-6;
-    let mirror = |b: f64| {
-        let m = (TAU - b).rem_euclid(TAU);
-        if m > TAU - TOL {
-            0.0
-        } else {
-            m
-        }
-    };
     let mut circle: Vec<f64> = data.to_vec();
     if symmetric {
         for &b in data {
-            let m = mirror(b);
+            let m = reflected(b);
             if !circle.iter().any(|&c| (c - m).abs() < TOL) {
                 circle.push(m);
             }
@@ -100,7 +89,7 @@ pub fn heading_plan(file: &str, data: &[f64], symmetric: bool) -> Result<Heading
             Some(i) => (i, false),
             None => (
                 data.iter()
-                    .position(|&b| (b - mirror(c)).abs() < TOL)
+                    .position(|&b| (b - reflected(c)).abs() < TOL)
                     .expect("the circle is the data and its mirror"),
                 true,
             ),
@@ -136,10 +125,7 @@ pub fn motion_from_forces(
 ) -> Option<DofTable> {
     let mut out = DofTable::zeros(forces.n_freq, forces.n_head);
     for (f, &w) in h.omega.iter().enumerate() {
-        let m = (mrb + h.added_mass[f]).map(|v| Complex::new(v, 0.0));
-        let b = (h.damping[f] + bv).map(|v| Complex::new(0.0, w * v));
-        let k = c.map(|v| Complex::new(v, 0.0)) - m * Complex::new(w * w, 0.0) + b;
-        let lu = k.lu();
+        let lu = impedance(w, &(mrb + h.added_mass[f]), &(h.damping[f] + bv), c).lu();
         for head in 0..forces.n_head {
             let x = lu.solve(&Vector6::from_fn(|i, _| forces.get(i, f, head)))?;
             for dof in 0..6 {

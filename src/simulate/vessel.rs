@@ -580,9 +580,12 @@ impl Vessel {
         let fp = self.frequency_point(omega)?;
         let hp = self.heading_point(beta);
         let f = Vector6::from_fn(|i, _| self.force_rao.interpolate(i, fp, hp));
-        let m = (self.mrb + self.added_mass_at(omega)).map(|v| Complex::new(v, 0.0));
-        let b = (self.damping_at(omega) + b_extra).map(|v| Complex::new(0.0, omega * v));
-        let k = self.c.map(|v| Complex::new(v, 0.0)) - m * Complex::new(omega * omega, 0.0) + b;
+        let k = impedance(
+            omega,
+            &(self.mrb + self.added_mass_at(omega)),
+            &(self.damping_at(omega) + b_extra),
+            &self.c,
+        );
         k.lu().solve(&f)
     }
 
@@ -691,6 +694,13 @@ impl Vessel {
         }
         (std::f64::consts::TAU / wn, wn)
     }
+}
+
+/// The hull's impedance −ω²M + iωB + C at frequency ω, for mass (rigid body and added) M,
+/// damping B and restoring C: the frequency-domain equation of motion is Z(ω)·X = F
+/// (Faltinsen 1990, ch. 3).
+pub fn impedance(omega: f64, m: &Matrix6<f64>, b: &Matrix6<f64>, c: &Matrix6<f64>) -> Matrix6<Complex<f64>> {
+    Matrix6::from_fn(|i, j| Complex::new(c[(i, j)] - omega * omega * m[(i, j)], omega * b[(i, j)]))
 }
 
 /// The result of [`Vessel::calibrate_roll_damping`]: roll moment −(linear·p + quadratic·|p|p).
