@@ -201,21 +201,7 @@ fn a_campaign_goes_on_past_a_bad_case_and_shards_split_it() {
 fn frames_for_foxglove_connect_ned_the_body_and_every_imu() {
     use seastate::messages::{FrameTransform, PoseInFrame, BODY_FRAME, TF_TOPIC};
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("tf.mcap");
-    let o = seastate(&[
-        "simulate",
-        "--hs",
-        "0.05",
-        "--tp",
-        "1.1",
-        "--direction",
-        "150",
-        "--duration",
-        "4",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let out = common::simulate_cli(dir.path(), "tf.mcap", &["--duration", "4"]);
     let rec = Recording::open(&out).unwrap();
     let tf: Vec<FrameTransform> = rec
         .read_typed::<FrameTransform>(TF_TOPIC, (None, None))

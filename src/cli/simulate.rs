@@ -247,14 +247,18 @@ enum NoiseArg {
 
 /// Loads the vessel (embedded CSAD unless a file is given) and prepares its physics.
 pub fn load_vessel(path: Option<&PathBuf>) -> anyhow::Result<VesselModel> {
-    let vessel = match path {
+    VesselModel::prepare(read_vessel(path.map(PathBuf::as_path))?).map_err(anyhow::Error::msg)
+}
+
+/// The vessel file at `path` (named in its errors), or the embedded CSAD.
+pub fn read_vessel(path: Option<&std::path::Path>) -> anyhow::Result<Vessel> {
+    Ok(match path {
         None => Vessel::csad(),
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
             Vessel::from_json(&text).with_context(|| format!("{}", p.display()))?
         }
-    };
-    VesselModel::prepare(vessel).map_err(anyhow::Error::msg)
+    })
 }
 
 /// `--epoch` in nanoseconds since 1970.

@@ -109,17 +109,6 @@ fn import(data: &Path, particulars: &Path, output: &Path, force: bool) -> anyhow
     Ok(ExitCode::SUCCESS)
 }
 
-/// The vessel file at `path`, or the built-in CSAD.
-fn read_vessel(path: Option<&Path>) -> anyhow::Result<Vessel> {
-    Ok(match path {
-        None => Vessel::csad(),
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
-            Vessel::from_json(&text).with_context(|| format!("{}", p.display()))?
-        }
-    })
-}
-
 /// `MIN:MAX` peak periods [s].
 fn parse_tp(text: &str) -> anyhow::Result<(f64, f64)> {
     let parsed = text
@@ -133,7 +122,7 @@ fn parse_tp(text: &str) -> anyhow::Result<(f64, f64)> {
 
 fn check(path: Option<&Path>, tp: Option<&str>, json: bool) -> anyhow::Result<ExitCode> {
     use seastate::hydro::check::{check, table_3_periods_for, RAO_TOLERANCE};
-    let v = read_vessel(path)?;
+    let v = super::simulate::read_vessel(path)?;
     let tp = match tp {
         Some(t) => parse_tp(t)?,
         None => table_3_periods_for(v.lpp),
@@ -222,7 +211,7 @@ fn check(path: Option<&Path>, tp: Option<&str>, json: bool) -> anyhow::Result<Ex
 }
 
 fn show(path: Option<&Path>) -> anyhow::Result<ExitCode> {
-    let v = read_vessel(path)?;
+    let v = super::simulate::read_vessel(path)?;
     println!("vessel       {}", v.name);
     println!(
         "sha256       {} (of the vessel file: models and recordings name it so)",

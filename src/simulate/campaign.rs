@@ -354,8 +354,7 @@ impl CampaignSpec {
         };
         if let (Some(ranges), true) = (&self.sea_states, index < from_preset) {
             // The preset's own draw (its label), replaced by one from the campaign's ranges.
-            let (_, hs0, tp0, _, _) = super::case::build_sea(&c)
-                .map_err(|e| CampaignError::Invalid(format!("case {index}: {e}")))?;
+            let (hs0, tp0) = c.sea.labelled();
             let mut rng = stream(self.seed, SEA_RANGES_STREAM + index as u64);
             let k = rng.random_range(0..ranges.len());
             let r = ranges[k];

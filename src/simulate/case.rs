@@ -83,6 +83,24 @@ fn realistic() -> Realisation {
 }
 
 impl SeaConfig {
+    /// The (Hs, Tp) its label carries: a regular wave's height and period; a spectrum's Hs
+    /// and Tp; a two-peaked sea's total Hs and its dominant system's Tp; calm water (0, 0).
+    pub fn labelled(&self) -> (f64, f64) {
+        match self {
+            Self::Calm {} => (0.0, 0.0),
+            Self::Regular {
+                height_m, period_s, ..
+            } => (*height_m, *period_s),
+            Self::Irregular { spectrum, .. } | Self::ShortCrested { spectrum, .. } => {
+                (spectrum.hs(), spectrum.tp())
+            }
+            Self::TwoPeaked { wind_sea, swell, .. } => (
+                seas::total_hs(wind_sea, swell),
+                seas::dominant(wind_sea, swell).spectrum.tp(),
+            ),
+        }
+    }
+
     /// The sea Froude-scaled by λ: heights × λ, periods × √λ, directions and phases kept.
     pub fn froude_scaled(&self, lambda: f64) -> Self {
         self.rescaled(lambda, lambda.sqrt())
@@ -508,6 +526,7 @@ pub fn build_sea(case: &CaseConfig) -> Result<(Sea, f64, f64, SpectrumLabel, Sea
     let heading = case.dp.setpoint[2].to_radians();
     let chi = case.sea.direction_deg().to_radians() + heading;
     let sea_err = |e| CaseError::Sea(e, case.id.clone());
+    let (hs, tp) = case.sea.labelled();
     match &case.sea {
         SeaConfig::Calm {} => {
             let label = SpectrumLabel {
@@ -522,8 +541,8 @@ pub fn build_sea(case: &CaseConfig) -> Result<(Sea, f64, f64, SpectrumLabel, Sea
                     direction: chi,
                     components: Vec::new(),
                 },
-                0.0,
-                0.0,
+                hs,
+                tp,
                 label,
                 SeaKind::Regular,
             ))
@@ -542,7 +561,7 @@ pub fn build_sea(case: &CaseConfig) -> Result<(Sea, f64, f64, SpectrumLabel, Sea
                 realisation: None,
                 ..Default::default()
             };
-            Ok((sea, *height_m, *period_s, label, SeaKind::Regular))
+            Ok((sea, hs, tp, label, SeaKind::Regular))
         }
         SeaConfig::Irregular {
             spectrum,
@@ -558,7 +577,7 @@ pub fn build_sea(case: &CaseConfig) -> Result<(Sea, f64, f64, SpectrumLabel, Sea
                 realisation: Some(realisation.label()),
                 ..Default::default()
             };
-            Ok((sea, spectrum.hs(), spectrum.tp(), label, SeaKind::Irregular))
+            Ok((sea, hs, tp, label, SeaKind::Irregular))
         }
         SeaConfig::ShortCrested {
             spectrum,
@@ -579,7 +598,7 @@ pub fn build_sea(case: &CaseConfig) -> Result<(Sea, f64, f64, SpectrumLabel, Sea
                 spreading: Some(*spreading),
                 systems: Vec::new(),
             };
-            Ok((sea, spectrum.hs(), spectrum.tp(), label, SeaKind::Irregular))
+            Ok((sea, hs, tp, label, SeaKind::Irregular))
         }
         SeaConfig::TwoPeaked {
             wind_sea,
@@ -634,14 +653,7 @@ pub fn build_sea(case: &CaseConfig) -> Result<(Sea, f64, f64, SpectrumLabel, Sea
                     system_label(swell, "swell", swell_dominant),
                 ],
             };
-            let tp = seas::dominant(wind_sea, swell).spectrum.tp();
-            Ok((
-                sea,
-                seas::total_hs(wind_sea, swell),
-                tp,
-                label,
-                SeaKind::Irregular,
-            ))
+            Ok((sea, hs, tp, label, SeaKind::Irregular))
         }
     }
 }

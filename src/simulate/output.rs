@@ -87,6 +87,15 @@ struct Channels {
     scene: Option<ChannelHandle>,
 }
 
+/// The channel of `topic`, declared only when the case records it.
+fn declared<T: crate::messages::MessageType>(
+    w: &mut RecordingWriter,
+    recorded: bool,
+    topic: &str,
+) -> Result<Option<ChannelHandle>, RecordingError> {
+    recorded.then(|| w.channel::<T>(topic)).transpose()
+}
+
 /// Writes `m` on `ch`, a channel the case records (the simulator emits nothing else).
 fn put<T: crate::messages::MessageType>(
     w: &mut RecordingWriter,
@@ -200,28 +209,16 @@ pub fn simulate_to_file(
         } else {
             Vec::new()
         },
-        pose: (r.pose_hz > 0.0)
-            .then(|| w.channel::<PoseInFrame>("/vessel/pose"))
-            .transpose()?,
-        measurement: (r.measurement_hz > 0.0)
-            .then(|| w.channel::<PoseInFrame>("/dp/measurement"))
-            .transpose()?,
-        motion: (r.motion_hz > 0.0)
-            .then(|| w.channel::<VesselMotion>("/truth/motion"))
-            .transpose()?,
-        acc: (r.co_acceleration_hz > 0.0)
-            .then(|| w.channel::<BodyAcceleration>("/truth/co_acceleration"))
-            .transpose()?,
-        wave: (r.wave_elevation_hz > 0.0)
-            .then(|| w.channel::<WaveElevation>("/truth/wave_elevation"))
-            .transpose()?,
-        guidance: dp.then(|| w.channel::<DpGuidance>("/dp/guidance")).transpose()?,
-        observer: dp.then(|| w.channel::<DpObserver>("/dp/observer")).transpose()?,
-        thrust: dp.then(|| w.channel::<DpThrust>("/dp/thrust")).transpose()?,
+        pose: declared::<PoseInFrame>(&mut w, r.pose_hz > 0.0, "/vessel/pose")?,
+        measurement: declared::<PoseInFrame>(&mut w, r.measurement_hz > 0.0, "/dp/measurement")?,
+        motion: declared::<VesselMotion>(&mut w, r.motion_hz > 0.0, "/truth/motion")?,
+        acc: declared::<BodyAcceleration>(&mut w, r.co_acceleration_hz > 0.0, "/truth/co_acceleration")?,
+        wave: declared::<WaveElevation>(&mut w, r.wave_elevation_hz > 0.0, "/truth/wave_elevation")?,
+        guidance: declared::<DpGuidance>(&mut w, dp, "/dp/guidance")?,
+        observer: declared::<DpObserver>(&mut w, dp, "/dp/observer")?,
+        thrust: declared::<DpThrust>(&mut w, dp, "/dp/thrust")?,
         tf: w.channel::<FrameTransform>(TF_TOPIC)?,
-        scene: (r.pose_hz > 0.0)
-            .then(|| w.channel::<SceneUpdate>(SCENE_TOPIC))
-            .transpose()?,
+        scene: declared::<SceneUpdate>(&mut w, r.pose_hz > 0.0, SCENE_TOPIC)?,
     };
     // The frames for Foxglove: each IMU in the body (the rig as described), once at the start;
     // the body in NED with every pose.
