@@ -3,7 +3,7 @@
 //! gives on the window the stage says it used, so windows, resampling, channel order and the
 //! runtime's plumbing are all checked; then bad models, bad recordings and a missing runtime.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

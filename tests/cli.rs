@@ -1,6 +1,6 @@
 //! The `seastate` binary as a person and a script use it.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Output;

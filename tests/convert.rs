@@ -3,7 +3,7 @@
 //! convert with hand-checked values; a run-sheet batch goes on past bad runs; bad input gets a
 //! clear line.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

@@ -4,8 +4,8 @@
 //! written by npTDMS itself. `tests/interop/dump_tdms.py` prints what npTDMS reads; every value
 //! and property must be the same, floats bit for bit.
 
-mod common;
-mod tdms_writer;
+use crate::common;
+use crate::tdms_writer;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -2,7 +2,7 @@
 //! every good chunk, nothing of the damaged one, and a warning that names it. Only `inspect`,
 //! the file's checker, calls it an error.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

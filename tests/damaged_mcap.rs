@@ -4,52 +4,18 @@
 //! `fixtures/fuzz-repro/` holds recordings of `seastate simulate` with one mutation each (see
 //! its README); a seeded mutation loop covers their kinds and more.
 
-mod common;
+use crate::common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::{Path, PathBuf};
 
 use common::mutate::Rng;
 use common::{seastate, stderr, Example};
 
-/// The system allocator, noting the largest single request of the current thread.
-struct Largest;
-
-thread_local! {
-    static LARGEST: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Largest {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note(layout.size());
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note(layout.size());
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note(new_size);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-fn note(size: usize) {
-    let _ = LARGEST.try_with(|l| l.set(l.get().max(size)));
-}
-
-#[global_allocator]
-static ALLOCATOR: Largest = Largest;
-
-/// Runs `f` and returns its result with the largest single allocation it made on this thread.
+/// Runs `f` and returns its result with the largest single allocation it made on this thread
+/// (the test binary's allocator, tests/common/alloc.rs).
 fn largest_allocation<T>(f: impl FnOnce() -> T) -> (T, usize) {
-    LARGEST.with(|l| l.set(0));
-    let r = f();
-    (r, LARGEST.with(Cell::get))
+    let (r, usage) = common::alloc::measured(f);
+    (r, usage.largest)
 }
 
 /// A chunk of the project's recordings is at most 1 MiB uncompressed; reading a damaged file

@@ -2,8 +2,8 @@
 //! right labels, traces and samples; bad inputs reported while the rest go on; curation of
 //! annotated recordings; `stats`.
 
-mod common;
-mod dataset_support;
+use crate::common;
+use crate::dataset_support;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};

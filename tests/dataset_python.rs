@@ -2,8 +2,8 @@
 //! (`tests/interop/read_dataset.py`): contract types, metadata JSON, a [rows, 3, N] float32
 //! array, normalisation and content hash recomputed in Python.
 
-mod common;
-mod dataset_support;
+use crate::common;
+use crate::dataset_support;
 
 use std::path::PathBuf;
 use std::process::Command;

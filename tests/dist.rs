@@ -1,7 +1,7 @@
 //! The tool moves: packed by tools/dist.sh and unpacked elsewhere, it finds the ONNX Runtime
 //! library beside itself and runs the demo, with nothing of the build folder on its path.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

@@ -3,7 +3,7 @@
 //! wave, a sea twice the largest training Hs and a recording with a dead IMU are flagged, each
 //! for its reason; the regular-wave model takes the regular wave.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

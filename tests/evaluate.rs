@@ -2,7 +2,7 @@
 //! messages recomputed by hand, and the floor from the true wave elevation behaves as the
 //! theory of a finite record says.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

@@ -3,7 +3,7 @@
 //! each other, a recording cut short. Nothing is lost, nothing half-written stays behind, and
 //! each failure is one line with a non-zero exit code.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};

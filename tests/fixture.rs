@@ -1,8 +1,8 @@
 //! `fixtures/example.mcap` is the recording the README's main command inspects. It is written
 //! by the test generator; this test fails when the two drift apart.
-//! Regenerate with `SEASTATE_UPDATE_FIXTURES=1 cargo test --test fixture`.
+//! Regenerate with `SEASTATE_UPDATE_FIXTURES=1 cargo test --test integration fixture::`.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 
@@ -33,6 +33,6 @@ fn committed_example_matches_its_generator() {
     assert!(
         content(&committed) == content(&Recording::open(&fresh).unwrap()),
         "fixtures/example.mcap differs from what the generator writes: \
-         regenerate with SEASTATE_UPDATE_FIXTURES=1 cargo test --test fixture"
+         regenerate with SEASTATE_UPDATE_FIXTURES=1 cargo test --test integration fixture::"
     );
 }

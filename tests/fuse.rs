@@ -4,9 +4,9 @@
 //! method itself and the content above the cut-off);
 //! noisy IMUs with bias; a mis-mounted IMU; and broken timestamps.
 //!
-//! Figures: `cargo test --test fuse -- --nocapture`.
+//! Figures: `cargo test --test integration fuse:: -- --nocapture`.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;

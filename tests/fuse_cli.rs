@@ -1,7 +1,7 @@
 //! `seastate fuse` as a person uses it: one file, a batch with a bad file in it, decimation,
 //! the pass-through of everything in the input, and bad input.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

@@ -20,12 +20,10 @@
 //! * `SEASTATE_FUZZ_SAVE=dir`: writes failing inputs (and the `ONLY` one) into `dir`;
 //! * `SEASTATE_FUZZ_TIMEOUT_S`: the time limit per input (5 s, 30 s in the debug profile).
 
-mod common;
-mod tdms_writer;
+use crate::common;
+use crate::common::alloc::measured_as;
+use crate::tdms_writer;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::{Cell, RefCell};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
@@ -48,75 +46,10 @@ use seastate::simulate::case::CaseConfig;
 use tdms_writer::{self as w, Endian, Index, Object, Segment, Value};
 
 // ---------------------------------------------------------------------------------------------
-// Allocation accounting
+// Allocation accounting (the test binary's allocator, tests/common/alloc.rs)
 
-/// The system allocator, noting per thread the largest single request and the peak of the
-/// bytes the thread holds; it refuses requests above [`REFUSED`] (after saying which input made
-/// them), so that a runaway length turns into an abort that names the input, not a machine out
-/// of memory.
-struct Counting;
-
-thread_local! {
-    static LARGEST: Cell<usize> = const { Cell::new(0) };
-    static LIVE: Cell<isize> = const { Cell::new(0) };
-    static PEAK: Cell<isize> = const { Cell::new(0) };
-    static CONTEXT: RefCell<String> = const { RefCell::new(String::new()) };
-}
-
-/// Most a reader may allocate for one input, at once or held at any moment.
+/// Most a reader may allocate for one input, at once or in all at any moment.
 const ALLOCATION_BOUND: usize = 64 << 20;
-
-/// Larger requests are refused outright.
-const REFUSED: usize = 1 << 30;
-
-fn note(grow: isize, size: usize) -> bool {
-    let _ = LARGEST.try_with(|l| l.set(l.get().max(size)));
-    let _ = LIVE.try_with(|live| {
-        let now = live.get() + grow;
-        live.set(now);
-        let _ = PEAK.try_with(|p| p.set(p.get().max(now)));
-    });
-    if size <= REFUSED {
-        return true;
-    }
-    let _ = CONTEXT.try_with(|c| {
-        if let Ok(c) = c.try_borrow() {
-            let _ = writeln!(
-                std::io::stderr(),
-                "fuzz: refused an allocation of {size} bytes: {c}"
-            );
-        }
-    });
-    false
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if !note(layout.size() as isize, layout.size()) {
-            return std::ptr::null_mut();
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        if !note(layout.size() as isize, layout.size()) {
-            return std::ptr::null_mut();
-        }
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if !note(new_size as isize - layout.size() as isize, new_size) {
-            return std::ptr::null_mut();
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        let _ = LIVE.try_with(|live| live.set(live.get() - layout.size() as isize));
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static ALLOCATOR: Counting = Counting;
 
 // ---------------------------------------------------------------------------------------------
 // Running one input
@@ -186,15 +119,11 @@ fn guarded(read: Read, input: Vec<u8>, context: String, limit: Duration) -> Run 
     let handle = std::thread::Builder::new()
         .name("fuzz-input".into())
         .spawn(move || {
-            CONTEXT.with(|c| *c.borrow_mut() = context);
-            LARGEST.with(|l| l.set(0));
-            LIVE.with(|l| l.set(0));
-            PEAK.with(|p| p.set(0));
             let start = Instant::now();
-            let r = seastate::batch::isolated(|| read(&input));
+            let (r, alloc) = measured_as(context, || seastate::batch::isolated(|| read(&input)));
             let usage = Usage {
-                largest: LARGEST.with(Cell::get),
-                peak: PEAK.with(Cell::get),
+                largest: alloc.largest,
+                peak: alloc.peak,
                 elapsed: start.elapsed(),
             };
             let _ = tx.send((r, usage));

@@ -2,7 +2,7 @@
 //! `mcap` package (with each message validated by `jsonschema` against its registered schema)
 //! and the npm `@mcap/core` reader. `tests/interop/setup.sh` installs both (pinned).
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

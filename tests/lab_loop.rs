@@ -3,7 +3,7 @@
 //! the built-in model is fine-tuned on them (a tiny run of the training recipe); the new model
 //! passes `model check` and annotates the runs again.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

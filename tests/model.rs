@@ -3,7 +3,7 @@
 //! recipe wrote, `annotate` uses it when no model is named, and its estimates on fresh simulated
 //! seas are physically ordered and near the truth. Then `seastate demo`, the README's main job.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

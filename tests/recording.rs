@@ -1,7 +1,7 @@
 //! The MCAP layer against real files: round trip, selection, pass-through, atomic output,
 //! truncation recovery and damaged input.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -2,7 +2,7 @@
 //! against the vessel data's motion RAOs, free-decay periods, the statistics of a long
 //! irregular sea, the IMU against the motion it measures, symmetry, and station keeping.
 
-mod common;
+use crate::common;
 
 use std::sync::OnceLock;
 

@@ -1,6 +1,6 @@
 //! `seastate simulate` as a person and a cluster use it: one case, a campaign, shards, and bad input.
 
-mod common;
+use crate::common;
 
 use common::{seastate, stderr};
 use seastate::recording::Recording;

@@ -2,7 +2,7 @@
 //! changes what it should by the amount the equations say, nothing changes when every
 //! perturbation is zero, and the sensors' timing errors have the statistics asked for.
 
-mod common;
+use crate::common;
 
 use std::sync::OnceLock;
 

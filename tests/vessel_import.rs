@@ -3,7 +3,7 @@
 //! written two ways (the test barge as Capytaine's NetCDF-3, NetCDF-4 and its WAMIT export)
 //! must agree once in this project's conventions; and the physics they carry must hold.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

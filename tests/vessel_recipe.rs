@@ -3,7 +3,7 @@
 //! build a dataset → train a (tiny) model → `model check` → annotate. The model names the
 //! vessel it was trained for by its file's hash, and annotate warns on a recording of another.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

@@ -52,6 +52,14 @@ command -v python3 >/dev/null 2>&1 || fail "'python3' not found on PATH"
 reqs_hash() { python3 -c 'import hashlib, sys; print(hashlib.sha256(open(sys.argv[1], "rb").read()).hexdigest())' "$REQS"; }
 py_version() { "$1" -c 'import sys; print("%d.%d" % sys.version_info[:2])'; }
 
+# One set-up at a time per virtualenv (tests and users may start several): the others wait,
+# then find it up to date.
+mkdir -p "$(dirname "$VENV")"
+if command -v flock >/dev/null 2>&1; then
+  exec 9>"$VENV.lock"
+  flock 9
+fi
+
 stamp="$VENV/.seastate-$NAME-stamp"
 want="requirements=$(reqs_hash) python=$(py_version python3) hashes=verified"
 if [[ -x "$VENV/bin/python" && -f "$stamp" && "$(cat "$stamp")" == "$want" ]]; then
@@ -64,7 +72,6 @@ if [[ -x "$VENV/bin/python" && -f "$VENV/pyvenv.cfg" ]] \
   rm -rf "$VENV"
 fi
 if [[ ! -x "$VENV/bin/python" ]]; then
-  mkdir -p "$(dirname "$VENV")"
   python3 -m venv "$VENV" >>"$LOG" 2>&1 || fail "python3 -m venv $VENV (is the python3-venv package installed?)"
 fi
 # pip keeps every wheel it downloads until its install ends, so one call for the training

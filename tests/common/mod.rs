@@ -6,6 +6,7 @@
 //! eq. 14.4 with ω = 0), which makes every channel checkable by hand.
 #![allow(dead_code)]
 
+pub mod alloc;
 pub mod mutate;
 
 use std::path::Path;
