@@ -3,6 +3,12 @@
 //!
 //! The pipeline's stages each have a pure core and a thin MCAP adapter; [`recording`] is the one
 //! MCAP layer they share, [`schema`] and [`messages`] the channel contract.
+//!
+//! The method follows J. N. Alfsen, *IMU-based sea state estimation using convolutional neural
+//! networks for DP vessels*, MSc thesis, Norwegian University of Science and Technology (NTNU),
+//! Trondheim, June 2020 (supervisor R. Skjetne), on the 1:90 model ship C/S Arctic Drillship
+//! (CSAD). "The thesis" and its equation, table and section numbers in this crate's comments
+//! refer to it.
 
 pub mod annotate;
 pub mod batch;

@@ -28,10 +28,11 @@ fn main() -> ExitCode {
     match cli::run() {
         Ok(code) => code,
         Err(err) => {
-            eprintln!(
-                "seastate: error: {}",
-                seastate::text::one_line(&format!("{err:#}"))
-            );
+            let message = match err.chain().find_map(cli::remedy::remedy) {
+                Some(remedy) => format!("{err:#} ({remedy})"),
+                None => format!("{err:#}"),
+            };
+            eprintln!("seastate: error: {}", seastate::text::one_line(&message));
             ExitCode::from(1)
         }
     }

@@ -172,7 +172,10 @@ fn bad_rigs_and_options_get_one_clear_line() {
     ]);
     assert_eq!(o.status.code(), Some(1));
     let err = stderr(&o);
-    assert!(err.contains("coplanar") && err.contains("gyro-aided"), "{err}");
+    assert!(
+        err.contains("coplanar") && err.contains("(use --method gyro-aided)"),
+        "{err}"
+    );
     assert_eq!(err.lines().count(), 2, "{err}"); // the error and the batch count
     assert!(!out.exists());
     // A rig naming an IMU the recording lacks: the missing topic and the ones there are.
@@ -335,4 +338,30 @@ fn shards_split_a_batch_into_parts_that_together_are_the_whole() {
     let o = seastate(&["fuse", "--shard", "3/2", s(&inputs[0]), "-o", s(&out)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("shard 3/2"), "{}", stderr(&o));
+}
+
+#[test]
+fn an_attitude_from_a_pose_the_recording_lacks_names_the_flag_that_helps() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = simulate(dir.path(), "in.mcap", &["--record", "imu,truth"]);
+    for causal in [false, true] {
+        let out = dir.path().join(format!("out-{causal}.mcap"));
+        let mut args = vec!["fuse", s(&input), "-o", s(&out), "--attitude", "pose"];
+        if causal {
+            args.push("--causal");
+        }
+        let o = seastate(&args);
+        assert_eq!(o.status.code(), Some(1), "causal {causal}");
+        let err = stderr(&o);
+        // The library's message says what is missing; the command line adds the flag.
+        assert!(
+            err.contains("no /vessel/pose") && err.contains("(use --attitude gyros)"),
+            "causal {causal}: {err}"
+        );
+        assert!(!out.exists());
+    }
+    // Without the flag the gyros give the attitude.
+    let out = dir.path().join("gyros.mcap");
+    let o = seastate(&["fuse", s(&input), "-o", s(&out), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
 }

@@ -79,7 +79,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         (&bytes, &name),
         |model, k| {
             let (input, output) = &work[k];
-            let r = annotate_file(input, output, model, &opts).map_err(|e| e.to_string());
+            let r = annotate_file(input, output, model, &opts).map_err(|e| super::remedy::describe(&e));
             bar.suspend(|| super::tell(input, &r, a.json, |s| report(input, s, &kind), json_fields));
             bar.inc(1);
             r

@@ -135,7 +135,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         jobs,
         |k| {
             let (input, output) = &work[k];
-            let r = fuse_file(input, output, &opts).map_err(|e| format!("{e}"));
+            let r = fuse_file(input, output, &opts).map_err(|e| super::remedy::describe(&e));
             bar.suspend(|| super::tell(input, &r, args.json, |s| report(input, s), json_fields));
             bar.inc(1);
             r

@@ -10,6 +10,7 @@ mod export;
 mod fuse;
 mod inspect;
 mod model;
+pub mod remedy;
 mod simulate;
 mod vessel;
 

@@ -28,7 +28,7 @@ pub enum FusionError {
     },
     #[error(
         "the IMUs {ids} are coplanar (cond(W) = {cond:.3e}): the 12-unknown fusion of eq. 43-44 needs \
-         at least one IMU out of the plane of the others; move one IMU off the plane or use --method gyro-aided"
+         at least one IMU out of the plane of the others; move one IMU off the plane or fuse gyro-aided"
     )]
     Coplanar { ids: String, cond: f64 },
     #[error("the IMU geometry leaves the accelerations undetermined (cond = {cond:.3e}); {hint}")]
@@ -126,7 +126,7 @@ impl ThesisFusion {
                 method: "thesis",
                 needed: 4,
                 found: levers.len(),
-                hint: " (12 unknowns, 3 equations per IMU); use --method gyro-aided, which needs 2",
+                hint: " (12 unknowns, 3 equations per IMU); the gyro-aided fusion needs 2",
             });
         }
         let n = levers.len();

@@ -105,6 +105,22 @@ pub enum FuseError {
     Filter(#[from] filter::FilterError),
     #[error("{0}")]
     Config(String),
+    /// The attitude was to come from the pose, and the recording has none.
+    #[error(
+        "attitude from the pose asked for, but the recording has no /vessel/pose; the gyros can give it"
+    )]
+    NoPose,
+}
+
+/// The attitude source that applies (`"pose"` or `"gyros"`) for the choice `choice` when the
+/// recording has a pose track (`has_pose`) or not: the one rule of the offline and the
+/// streaming fusion.
+pub fn attitude_source(choice: AttitudeSource, has_pose: bool) -> Result<&'static str, FuseError> {
+    match (choice, has_pose) {
+        (AttitudeSource::Pose, false) => Err(FuseError::NoPose),
+        (AttitudeSource::Pose, true) | (AttitudeSource::Auto, true) => Ok("pose"),
+        (AttitudeSource::Gyros, _) | (AttitudeSource::Auto, false) => Ok("gyros"),
+    }
 }
 
 /// One IMU's mounting and noise, as fusion needs them.
@@ -278,17 +294,6 @@ fn rms_of(v: impl Iterator<Item = f64>) -> f64 {
     (s / n.max(1) as f64).sqrt()
 }
 
-/// Which attitude source applies.
-fn attitude_source(cfg: &FuseConfig, pose: Option<&PoseTrack>) -> Result<&'static str, FuseError> {
-    match (cfg.attitude, pose.is_some_and(|p| !p.t_ns.is_empty())) {
-        (AttitudeSource::Pose, false) => Err(FuseError::Config(
-            "--attitude pose: the recording has no /vessel/pose; use --attitude gyros".into(),
-        )),
-        (AttitudeSource::Pose, true) | (AttitudeSource::Auto, true) => Ok("pose"),
-        _ => Ok("gyros"),
-    }
-}
-
 /// Zero-phase fusion of a whole record.
 pub fn fuse_offline(
     series: &[ImuSeries],
@@ -314,7 +319,7 @@ pub fn fuse_offline(
         )));
     }
     let solver = Solver::new(cfg.method, mounting, cfg, rate)?;
-    let source = attitude_source(cfg, pose)?;
+    let source = attitude_source(cfg.attitude, pose.is_some_and(|p| !p.t_ns.is_empty()))?;
     let h = 1.0 / rate;
     let n_imu = mounting.len();
     let mut out = FusedSeries {
@@ -809,5 +814,23 @@ impl CausalFuser {
             omega,
             residual,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_attitude_comes_from_the_pose_when_there_is_one_unless_the_gyros_are_asked_for() {
+        use AttitudeSource::{Auto, Gyros, Pose};
+        assert_eq!(attitude_source(Auto, true).unwrap(), "pose");
+        assert_eq!(attitude_source(Auto, false).unwrap(), "gyros");
+        assert_eq!(attitude_source(Gyros, true).unwrap(), "gyros");
+        assert_eq!(attitude_source(Pose, true).unwrap(), "pose");
+        let e = attitude_source(Pose, false).unwrap_err();
+        assert!(matches!(e, FuseError::NoPose));
+        // The library speaks of the data, not of flags.
+        assert!(!e.to_string().contains("--"), "{e}");
     }
 }

@@ -9,7 +9,7 @@ use nalgebra::Vector3;
 
 use super::align::ImuSeries;
 use super::{
-    fuse_offline, AttitudeSource, CausalFuser, CausalSample, FuseConfig, FuseError, FuseReport, FusedSeries,
+    attitude_source, fuse_offline, CausalFuser, CausalSample, FuseConfig, FuseError, FuseReport, FusedSeries,
     Mounting, PoseTrack,
 };
 use crate::messages::{
@@ -38,6 +38,9 @@ pub enum FuseFileError {
     },
     #[error("{path}: {problem}")]
     Rig { path: PathBuf, problem: String },
+    /// The recording says nowhere where its IMUs are.
+    #[error("{path}: no rig.json attachment saying where the IMUs are")]
+    NoRig { path: PathBuf },
     /// A failure of a recording with damaged chunks, which may be why.
     #[error("{source} (the input is damaged: {damage})")]
     Damaged {
@@ -75,11 +78,7 @@ pub fn recording_rig(rec: &Recording, rig: Option<&Rig>) -> Result<Rig, FuseFile
         None => {
             let value = rec
                 .attachment_json("rig.json")?
-                .ok_or_else(|| FuseFileError::Rig {
-                    path: path.clone(),
-                    problem: "no rig.json attachment saying where the IMUs are; give the rig with --rig FILE"
-                        .into(),
-                })?;
+                .ok_or_else(|| FuseFileError::NoRig { path: path.clone() })?;
             serde_json::from_value(value).map_err(|e| FuseFileError::Rig {
                 path: path.clone(),
                 problem: format!("attachment rig.json: {e}"),
@@ -387,17 +386,8 @@ fn fuse_file_causal(
 ) -> Result<FuseSummary, Either> {
     let rate = first_imu_rate(rec, rig).map_err(Either::File)?;
     let mut fuser = CausalFuser::new(mounting, rate, cfg).map_err(Either::Fuse)?;
-    let use_pose = match cfg.attitude {
-        AttitudeSource::Gyros => false,
-        AttitudeSource::Auto => rec.has_topic(POSE),
-        AttitudeSource::Pose if rec.has_topic(POSE) => true,
-        AttitudeSource::Pose => {
-            return Err(Either::Fuse(FuseError::Config(
-                "--attitude pose: the recording has no /vessel/pose; use --attitude gyros".into(),
-            )))
-        }
-    };
-    fuser.report.attitude = if use_pose { "pose" } else { "gyros" };
+    fuser.report.attitude = attitude_source(cfg.attitude, rec.has_topic(POSE)).map_err(Either::Fuse)?;
+    let use_pose = fuser.report.attitude == "pose";
     let topics: HashMap<String, usize> = rig
         .imus
         .iter()
