@@ -19,6 +19,7 @@ pub mod attitude;
 pub mod filter;
 pub mod fusion;
 pub mod output;
+pub mod stream;
 
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;

@@ -8,9 +8,10 @@ use std::path::{Path, PathBuf};
 use nalgebra::Vector3;
 
 use super::align::ImuSeries;
+use super::stream::Stream;
 use super::{
-    attitude_source, fuse_offline, CausalFuser, CausalSample, FuseConfig, FuseError, FuseReport, FusedSeries,
-    Mounting, PoseTrack,
+    attitude_source, fuse_offline, CausalFuser, FuseConfig, FuseError, FuseReport, FusedSeries, Mounting,
+    PoseTrack,
 };
 use crate::messages::{
     BodyAcceleration, FusionDiagnostics, Imu, ImuResidual, MessageType, PoseInFrame, Time, Vector3 as V3,
@@ -360,22 +361,6 @@ fn first_imu_rate(rec: &Recording, rig: &Rig) -> Result<f64, FuseFileError> {
     }
 }
 
-/// An IMU's latest sample: time [ns], angular velocity, specific force.
-type Held = (i64, Vector3<f64>, Vector3<f64>);
-
-/// Streaming state of the causal path: the first IMU's samples are the clock; each is fused
-/// once a later message shows every IMU's sample at that time has been read, with the other
-/// IMUs' latest samples (sample-and-hold; the largest hold is the reported skew).
-struct Stream {
-    latest: Vec<Option<Held>>,
-    pending: Option<i64>,
-    last_clock: Option<i64>,
-    pose: [Option<(i64, (f64, f64))>; 2],
-    max_skew_ns: i64,
-    dropped_out_of_order: usize,
-    non_finite: usize,
-}
-
 fn fuse_file_causal(
     rec: &Recording,
     rig: &Rig,
@@ -399,47 +384,37 @@ fn fuse_file_causal(
     }
     let mut w = RecordingWriter::create(output, writer)?;
     let ch = OutputChannels::declare(&mut w)?;
-    let mut st = Stream {
-        latest: vec![None; rig.imus.len()],
-        pending: None,
-        last_clock: None,
-        pose: [None, None],
-        max_skew_ns: 0,
-        dropped_out_of_order: 0,
-        non_finite: 0,
-    };
+    let mut st = Stream::new(rig.imus.len());
     let mut samples = 0usize;
     let mut counts = vec![0u64; rig.imus.len()];
     let method = cfg.method.name();
     copy_recording_with(rec, &mut w, &[CO_ACCELERATION, CO_FUSION], |w, m| {
         // A message later than the pending clock instant: all samples at that instant are in.
         let now = m.map_or(i64::MAX, |m| m.log_time as i64);
-        if let Some(t) = st.pending.filter(|t| *t < now) {
-            if let Some(s) = fuse_instant(&mut fuser, &mut st, t, use_pose) {
-                ch.write_sample(
-                    w,
-                    s.t_ns,
-                    &s.a,
-                    &s.alpha,
-                    &s.omega,
-                    &s.residual,
-                    false,
-                    rig,
-                    method,
-                )?;
-                samples += 1;
-            }
-            st.pending = None;
+        if let Some(i) = st.due(now, use_pose) {
+            let s = fuser.push(i.t_ns, &i.gyro, &i.accel, i.roll_pitch);
+            ch.write_sample(
+                w,
+                s.t_ns,
+                &s.a,
+                &s.alpha,
+                &s.omega,
+                &s.residual,
+                false,
+                rig,
+                method,
+            )?;
+            samples += 1;
         }
         let Some(m) = m else { return Ok(()) };
         if let Some(&i) = topics.get(&m.channel.topic) {
-            let sample = decode_imu(rec, m, counts[i])?;
+            let (t, gyro, accel) = decode_imu(rec, m, counts[i])?;
             counts[i] += 1;
-            take_imu(&mut st, i, sample);
+            st.take_imu(i, t, Vector3::from(gyro), Vector3::from(accel));
         } else if use_pose && m.channel.topic == POSE {
             let p: PoseInFrame = decode_any(rec, m)?;
             let [phi, theta, _] = p.pose.orientation.to_euler_zyx();
-            st.pose = [Some((p.timestamp.nanos() as i64, (phi, theta))), st.pose[0]];
+            st.take_pose(p.timestamp.nanos() as i64, (phi, theta));
         }
         Ok(())
     })?;
@@ -471,55 +446,4 @@ fn fuse_file_causal(
 
 fn decode_any<T: MessageType>(rec: &Recording, m: &RawMessage) -> Result<T, RecordingError> {
     rec.decode(m, m.sequence as u64)
-}
-
-/// Takes one IMU sample into the streaming state.
-fn take_imu(st: &mut Stream, i: usize, (t, g, a): (i64, [f64; 3], [f64; 3])) {
-    let (g, a) = (Vector3::from(g), Vector3::from(a));
-    if st.last_clock.is_some_and(|c| t <= c) && i == 0 || st.latest[i].is_some_and(|(lt, ..)| t < lt) {
-        st.dropped_out_of_order += 1;
-        return;
-    }
-    if !(g.iter().chain(a.iter()).all(|v| v.is_finite())) {
-        st.non_finite += 1;
-        if let Some(prev) = st.latest[i] {
-            st.latest[i] = Some((t, prev.1, prev.2));
-        }
-    } else {
-        st.latest[i] = Some((t, g, a));
-    }
-    if i == 0 {
-        st.pending = Some(t);
-    }
-}
-
-/// Fuses the clock instant `t` when every IMU has a sample.
-fn fuse_instant(fuser: &mut CausalFuser, st: &mut Stream, t: i64, use_pose: bool) -> Option<CausalSample> {
-    let mut gyro = Vec::with_capacity(st.latest.len());
-    let mut accel = Vec::with_capacity(st.latest.len());
-    for l in &st.latest {
-        let (ti, g, a) = (*l)?;
-        st.max_skew_ns = st.max_skew_ns.max((t - ti).abs());
-        gyro.push(g);
-        accel.push(a);
-    }
-    st.last_clock = Some(t);
-    let pose = if use_pose {
-        extrapolate_pose(&st.pose, t)
-    } else {
-        None
-    };
-    Some(fuser.push(t, &gyro, &accel, pose))
-}
-
-/// Roll and pitch at `t` from the two latest poses (linear extrapolation).
-fn extrapolate_pose(p: &[Option<(i64, (f64, f64))>; 2], t: i64) -> Option<(f64, f64)> {
-    match p {
-        [Some((t1, a1)), Some((t0, a0))] if t1 > t0 => {
-            let s = (t - t1) as f64 / (t1 - t0) as f64;
-            Some((a1.0 + s * (a1.0 - a0.0), a1.1 + s * (a1.1 - a0.1)))
-        }
-        [Some((_, a)), _] => Some(*a),
-        _ => None,
-    }
 }
