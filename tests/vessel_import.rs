@@ -135,6 +135,8 @@ fn long_waves_lift_the_hull_as_it_would_move_with_the_water() {
         ("ellipsoid/ellipsoid.1", 1000.0, 1e-3),
         ("barge.nc", 1025.0, 0.02),
         ("barge.1", 1025.0, 0.02),
+        // The Wigley hull at 0.5 rad/s: kL = 0.07, kT = 0.003.
+        ("wigley.nc", 1025.0, 0.02),
     ] {
         let h = read(&fixtures().join(path), rho);
         let w = h.omega[0];
@@ -154,6 +156,44 @@ fn long_waves_lift_the_hull_as_it_would_move_with_the_water() {
             "{path}: F3 {f3}"
         );
     }
+}
+
+#[test]
+fn the_wigley_hull_keeps_its_closed_form_hydrostatics() {
+    // y = B/2 (1 − (2x/L)²)(1 − (z/T)²) integrates in closed form: displacement ∇ = 4/9 LBT,
+    // waterplane area 2/3 LB, its longitudinal second moment BL³/30, and the centre of
+    // buoyancy 3T/8 below the waterline, where the centre of gravity is. So C33 = ρg·2/3 LB and
+    // C55 = ρg(BL³/30 − ∇·3T/8) (Newman 1977, §6.16). The panels are chords of the curved
+    // hull: the waterline is exact at the 61 stations (C33 and the waterplane term of C55
+    // within 0.1 %), the sections lose about 1 % of the volume between 6 waterlines (2 %).
+    let (l, b, t, rho, g) = (2.578, 0.44, 0.13, 1025.0, 9.81);
+    let h = read(&fixtures().join("wigley.nc"), rho);
+    let volume = 4.0 / 9.0 * l * b * t;
+    let mass = h.mass.unwrap()[(0, 0)];
+    assert!(
+        (mass / rho / volume - 1.0).abs() < 0.02,
+        "∇ {} against {volume}",
+        mass / rho
+    );
+    let c = h.restoring.unwrap();
+    let c33 = rho * g * 2.0 / 3.0 * l * b;
+    assert!(
+        (c[(2, 2)] / c33 - 1.0).abs() < 0.01,
+        "C33 {} against {c33}",
+        c[(2, 2)]
+    );
+    let c55 = rho * g * (b * l.powi(3) / 30.0 - volume * 3.0 * t / 8.0);
+    assert!(
+        (c[(4, 4)] / c55 - 1.0).abs() < 0.01,
+        "C55 {} against {c55}",
+        c[(4, 4)]
+    );
+    // Fore and aft alike: heave and pitch are not coupled by restoring.
+    assert!(
+        c[(2, 4)].abs() < 1e-4 * (c[(2, 2)] * c[(4, 4)]).sqrt(),
+        "C35 {}",
+        c[(2, 4)]
+    );
 }
 
 #[test]

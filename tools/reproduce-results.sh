@@ -11,11 +11,14 @@
 # 1), tested on campaigns/basin-regular-heldout.json and thesis-regular (seed 7). finetune: the
 # shipped model (models/default.onnx.pt) fine-tuned on 20 recordings of campaigns/one-vessel.json
 # and tested on its other 200, against a model trained from scratch on the same 20. vessel: the
-# recipe for a vessel of one's own on the test barge (fixtures/vessels/barge.nc): import, check,
-# a Froude-scaled robust campaign (COUNT, default 1500) and 300 held-out cases, a model trained
-# from scratch and one fine-tuned from the built-in model (12 minutes each), both scored with the
+# recipe for a vessel of one's own, on a hull the built-in model never saw (default
+# fixtures/vessels/wigley.nc, a Wigley hull of CSAD's size; SEASTATE_VESSEL_DATA and
+# SEASTATE_VESSEL_PARTICULARS choose another): import, check, a Froude-scaled robust campaign
+# (COUNT, default 1500) and 300 held-out cases, a model trained from scratch and one fine-tuned
+# from the built-in model (20 minutes each, side by side, one core each), both scored with the
 # floor (docs/results.md, "A vessel of one's own").
 #
+# SEASTATE_BIN: the seastate executable to use (default: a release build made first).
 # COUNT: cases of the campaign (default: the preset's, 6000 / 24000). Needs about 7 GB
 # (realistic, fused copies kept for the elevation floor) or 29 GB (thesis-irregular) of disk;
 # on a 2-core machine the realistic run takes about 2.5 h, most of it training (time-limited to
@@ -28,9 +31,9 @@ work="${2:?work folder}"
 count=()
 [[ -n "${3:-}" ]] && count=(--count "$3")
 cd "$REPO"
-cargo build --release --quiet
+BIN="${SEASTATE_BIN:-$REPO/target/release/seastate}"
+[[ -n "${SEASTATE_BIN:-}" ]] || cargo build --release --quiet
 bash training/setup.sh
-BIN="$REPO/target/release/seastate"
 PY="$REPO/target/training-venv/bin/python"
 mkdir -p "$work"
 
@@ -64,14 +67,21 @@ case "$protocol" in
     ;;
   vessel)
     fx="$REPO/fixtures/vessels"
-    "$BIN" vessel import "$fx/barge.nc" --particulars "$fx/barge.particulars.json" -o "$work/barge.json" --force
-    "$BIN" vessel check "$work/barge.json" || true   # its coarse grid is a warning, not a failure
-    "$BIN" simulate --vessel "$work/barge.json" --campaign robust --seed 1 --count "${3:-1500}" -o "$work/sim"
-    "$BIN" simulate --vessel "$work/barge.json" --campaign robust --seed 77 --count 300 -o "$work/heldout"
-    "$BIN" dataset build "$work/sim" --fuse --stride 20 -o "$work/barge.parquet"
-    "$PY" training/train.py --data "$work/barge.parquet" --out "$work/scratch.onnx" --time-limit 12
-    "$PY" training/train.py --data "$work/barge.parquet" --out "$work/tuned.onnx" --time-limit 12 \
-      --init models/default.onnx.pt --adapt all
+    data="${SEASTATE_VESSEL_DATA:-$fx/wigley.nc}"
+    particulars="${SEASTATE_VESSEL_PARTICULARS:-$fx/wigley.particulars.json}"
+    "$BIN" vessel import "$data" --particulars "$particulars" -o "$work/vessel.json" --force
+    "$BIN" vessel check "$work/vessel.json"
+    "$BIN" simulate --vessel "$work/vessel.json" --campaign robust --seed 1 --count "${3:-1500}" -o "$work/sim"
+    "$BIN" simulate --vessel "$work/vessel.json" --campaign robust --seed 77 --count 300 -o "$work/heldout"
+    "$BIN" dataset build "$work/sim" --fuse --stride 20 -o "$work/vessel.parquet"
+    "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/scratch.onnx" --time-limit 20 \
+      > "$work/train-scratch.log" 2>&1 &
+    scratch=$!
+    "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/tuned.onnx" --time-limit 20 \
+      --init models/default.onnx.pt --adapt all > "$work/train-tuned.log" 2>&1 &
+    tuned=$!
+    wait "$scratch" || { tail -n 20 "$work/train-scratch.log" >&2; exit 1; }
+    wait "$tuned" || { tail -n 20 "$work/train-tuned.log" >&2; exit 1; }
     for m in scratch tuned; do
       "$BIN" model check "$work/$m.onnx"
       "$BIN" annotate --fuse --model "$work/$m.onnx" --stride 20 "$work/heldout" -o "$work/annotated-$m" >/dev/null
