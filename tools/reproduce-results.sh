@@ -14,9 +14,9 @@
 # recipe for a vessel of one's own, on a hull the built-in model never saw (default
 # fixtures/vessels/wigley.nc, a Wigley hull of CSAD's size; SEASTATE_VESSEL_DATA and
 # SEASTATE_VESSEL_PARTICULARS choose another): import, check, a Froude-scaled robust campaign
-# (COUNT, default 1500) and 300 held-out cases, a model trained from scratch and one fine-tuned
-# from the built-in model (20 minutes each, side by side, one core each), both scored with the
-# floor (docs/results.md, "A vessel of one's own").
+# (COUNT, default 3000) cut into 40-s windows every 10 s, and 300 held-out cases; a model
+# trained from scratch and one fine-tuned from the built-in model (at most 25 minutes each, side
+# by side, one core each), both scored with the floor (docs/results.md, "A vessel of one's own").
 #
 # SEASTATE_BIN: the seastate executable to use (default: a release build made first).
 # COUNT: cases of the campaign (default: the preset's, 6000 / 24000). Needs about 7 GB
@@ -71,13 +71,13 @@ case "$protocol" in
     particulars="${SEASTATE_VESSEL_PARTICULARS:-$fx/wigley.particulars.json}"
     "$BIN" vessel import "$data" --particulars "$particulars" -o "$work/vessel.json" --force
     "$BIN" vessel check "$work/vessel.json"
-    "$BIN" simulate --vessel "$work/vessel.json" --campaign robust --seed 1 --count "${3:-1500}" -o "$work/sim"
+    "$BIN" simulate --vessel "$work/vessel.json" --campaign robust --seed 1 --count "${3:-3000}" -o "$work/sim"
     "$BIN" simulate --vessel "$work/vessel.json" --campaign robust --seed 77 --count 300 -o "$work/heldout"
-    "$BIN" dataset build "$work/sim" --fuse --stride 20 -o "$work/vessel.parquet"
-    "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/scratch.onnx" --time-limit 20 \
+    "$BIN" dataset build "$work/sim" --fuse --stride 10 -o "$work/vessel.parquet"
+    "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/scratch.onnx" --time-limit 25 \
       > "$work/train-scratch.log" 2>&1 &
     scratch=$!
-    "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/tuned.onnx" --time-limit 20 \
+    "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/tuned.onnx" --time-limit 25 \
       --init models/default.onnx.pt --adapt all > "$work/train-tuned.log" 2>&1 &
     tuned=$!
     wait "$scratch" || { tail -n 20 "$work/train-scratch.log" >&2; exit 1; }
