@@ -391,7 +391,7 @@ fn fuse_file_causal(
     copy_recording_with(rec, &mut w, &[CO_ACCELERATION, CO_FUSION], |w, m| {
         // A message later than the pending clock instant: all samples at that instant are in.
         let now = m.map_or(i64::MAX, |m| m.log_time as i64);
-        if let Some(i) = st.due(now, use_pose) {
+        if let Some(i) = st.due(now) {
             let s = fuser.push(i.t_ns, &i.gyro, &i.accel, i.roll_pitch);
             ch.write_sample(
                 w,

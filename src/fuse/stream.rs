@@ -82,8 +82,9 @@ impl Stream {
 
     /// The pending clock instant, once a message at `now_ns` (`i64::MAX`: the end of the file)
     /// shows it complete: what to fuse, or None when some IMU has no sample yet (the instant
-    /// is then passed over). Each instant is given once.
-    pub fn due(&mut self, now_ns: i64, with_pose: bool) -> Option<Instant> {
+    /// is then passed over). Each instant is given once; it has roll and pitch when poses
+    /// were taken (only where the pose is the attitude source).
+    pub fn due(&mut self, now_ns: i64) -> Option<Instant> {
         let t = self.pending.filter(|t| *t < now_ns)?;
         self.pending = None;
         let mut gyro = Vec::with_capacity(self.latest.len());
@@ -99,11 +100,7 @@ impl Stream {
             t_ns: t,
             gyro,
             accel,
-            roll_pitch: if with_pose {
-                extrapolate_pose(&self.pose, t)
-            } else {
-                None
-            },
+            roll_pitch: extrapolate_pose(&self.pose, t),
         })
     }
 }
@@ -134,35 +131,35 @@ mod tests {
         let mut s = Stream::new(2);
         s.take_imu(0, 100, v(1.0), v(10.0));
         // IMU 1 has no sample yet: the instant passes over.
-        assert_eq!(s.due(150, false), None);
+        assert_eq!(s.due(150), None);
         s.take_imu(1, 100, v(2.0), v(20.0));
         s.take_imu(0, 200, v(3.0), v(30.0));
         // A message at the same time as the clock sample: not yet due.
-        assert_eq!(s.due(200, false), None);
-        let i = s.due(201, false).unwrap();
+        assert_eq!(s.due(200), None);
+        let i = s.due(201).unwrap();
         assert_eq!(i.t_ns, 200);
         assert_eq!(i.gyro, vec![v(3.0), v(2.0)]);
         assert_eq!(i.accel, vec![v(30.0), v(20.0)]);
         // IMU 1's sample was held from t = 100: a skew of 100 ns.
         assert_eq!(s.max_skew_ns, 100);
         // Given once.
-        assert_eq!(s.due(i64::MAX, false), None);
+        assert_eq!(s.due(i64::MAX), None);
     }
 
     #[test]
     fn late_and_non_finite_samples_are_counted_and_never_fused() {
         let mut s = Stream::new(1);
         s.take_imu(0, 100, v(1.0), v(10.0));
-        assert!(s.due(101, false).is_some());
+        assert!(s.due(101).is_some());
         // Older than the clock.
         s.take_imu(0, 100, v(9.0), v(90.0));
         s.take_imu(0, 50, v(9.0), v(90.0));
         assert_eq!(s.dropped_out_of_order, 2);
-        assert_eq!(s.due(i64::MAX, false), None);
+        assert_eq!(s.due(i64::MAX), None);
         // NaN: the previous values are held at the new time.
         s.take_imu(0, 200, Vector3::new(f64::NAN, 0.0, 0.0), v(90.0));
         assert_eq!(s.non_finite, 1);
-        let i = s.due(i64::MAX, false).unwrap();
+        let i = s.due(i64::MAX).unwrap();
         assert_eq!((i.t_ns, i.gyro[0], i.accel[0]), (200, v(1.0), v(10.0)));
     }
 
@@ -172,15 +169,16 @@ mod tests {
         s.take_pose(0, (0.0, 0.0));
         s.take_pose(10, (0.1, -0.2));
         s.take_imu(0, 20, v(0.0), v(0.0));
-        let (roll, pitch) = s.due(i64::MAX, true).unwrap().roll_pitch.unwrap();
+        let (roll, pitch) = s.due(i64::MAX).unwrap().roll_pitch.unwrap();
         assert!((roll - 0.2).abs() < 1e-12 && (pitch + 0.4).abs() < 1e-12);
-        // Without the pose as the attitude source, none is given.
-        s.take_imu(0, 30, v(0.0), v(0.0));
-        assert_eq!(s.due(i64::MAX, false).unwrap().roll_pitch, None);
+        // A stream given no poses (the gyros the attitude source) gives none.
+        let mut gyros = Stream::new(1);
+        gyros.take_imu(0, 30, v(0.0), v(0.0));
+        assert_eq!(gyros.due(i64::MAX).unwrap().roll_pitch, None);
         // One pose alone is held.
         let mut one = Stream::new(1);
         one.take_pose(5, (0.3, 0.1));
         one.take_imu(0, 50, v(0.0), v(0.0));
-        assert_eq!(one.due(i64::MAX, true).unwrap().roll_pitch, Some((0.3, 0.1)));
+        assert_eq!(one.due(i64::MAX).unwrap().roll_pitch, Some((0.3, 0.1)));
     }
 }

@@ -11,7 +11,7 @@ use std::cell::{Cell, RefCell};
 use std::io::Write;
 
 /// Requests above this size are refused on a thread with a context.
-pub const REFUSED: usize = 1 << 30;
+const REFUSED: usize = 1 << 30;
 
 struct Counting;
 

@@ -82,7 +82,7 @@ pub(super) fn register_channel(
     Ok(())
 }
 
-pub(super) fn widen(span: &mut Option<(u64, u64)>, t: u64) {
+fn widen(span: &mut Option<(u64, u64)>, t: u64) {
     *span = Some(match *span {
         None => (t, t),
         Some((a, b)) => (a.min(t), b.max(t)),

@@ -32,12 +32,12 @@ pub struct Messages<'a> {
 }
 
 impl Messages<'_> {
-    pub(super) fn keep(&self, channel_id: u16, log_time: u64) -> bool {
+    fn keep(&self, channel_id: u16, log_time: u64) -> bool {
         self.wanted.as_ref().is_none_or(|w| w.contains(&channel_id)) && self.selection.contains_time(log_time)
     }
 
     /// Adds the messages of one top-level record (a chunk or a bare message) to the buffer.
-    pub(super) fn take_record(&mut self, offset: u64, opcode: u8, body: &[u8]) -> Result<()> {
+    fn take_record(&mut self, offset: u64, opcode: u8, body: &[u8]) -> Result<()> {
         let path = &self.recording.path;
         let mut records = Vec::new();
         if let Err(e) = expand(path, offset, opcode, body, &mut records) {
@@ -83,7 +83,7 @@ impl Messages<'_> {
         Ok(())
     }
 
-    pub(super) fn refill(&mut self) -> Result<()> {
+    fn refill(&mut self) -> Result<()> {
         while self.buffer.is_empty() && !self.done {
             match &mut self.plan {
                 Plan::Chunks(chunks) => {

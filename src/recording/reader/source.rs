@@ -43,7 +43,7 @@ impl Source {
         }
     }
 
-    pub(super) fn io_err(&self, offset: u64, source: std::io::Error) -> RecordingError {
+    fn io_err(&self, offset: u64, source: std::io::Error) -> RecordingError {
         RecordingError::Read {
             path: self.path.clone(),
             offset,
@@ -51,7 +51,7 @@ impl Source {
         }
     }
 
-    pub(super) fn seek(&mut self, offset: u64) -> Result<()> {
+    fn seek(&mut self, offset: u64) -> Result<()> {
         if offset != self.pos {
             self.reader
                 .seek(SeekFrom::Start(offset))
@@ -178,7 +178,7 @@ pub(super) fn expand<'b>(
 
 /// One field of a record, as far as its length matters.
 #[derive(Clone, Copy)]
-pub(super) enum Field {
+enum Field {
     Fixed(usize),
     /// u32 length, then that many bytes (the crate reserves the length before reading).
     Str,
@@ -192,7 +192,7 @@ pub(super) enum Field {
 /// reserves a string's declared length (up to 4 GiB) before it reads it, and slices an
 /// attachment's body at `len - 4` without checking that its CRC is there, so a damaged record
 /// can make it allocate gigabytes or panic; a record that passes this cannot.
-pub(super) fn check_layout(opcode: u8, body: &[u8]) -> std::result::Result<(), String> {
+fn check_layout(opcode: u8, body: &[u8]) -> std::result::Result<(), String> {
     use Field::{Fixed, IntMap, Str, StrMap};
     let fields: &[Field] = match opcode {
         op::HEADER => &[Str, Str],

@@ -144,7 +144,7 @@ pub(super) fn read_summary(src: &mut Source) -> Result<Option<SummaryContents>> 
 }
 
 /// The Data End record that ends right before `at` (the summary), with its CRC, if there is one.
-pub(super) fn data_end_before(src: &mut Source, at: u64) -> Result<Option<(u64, u32)>> {
+fn data_end_before(src: &mut Source, at: u64) -> Result<Option<(u64, u32)>> {
     const DATA_END_LEN: u64 = RECORD_PREFIX + 4;
     if at < mcap::MAGIC.len() as u64 + DATA_END_LEN {
         return Ok(None);

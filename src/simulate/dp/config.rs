@@ -206,15 +206,15 @@ pub struct DpConfig {
 }
 
 /// Position-loop pole K̃₁ = K₁ + κ₁ I of the default tuning [rad/s].
-pub(super) const K1_TILDE: f64 = 0.6;
+const K1_TILDE: f64 = 0.6;
 /// κ₁ of the default tuning [1/s].
-pub(super) const KAPPA1: f64 = 0.1;
+const KAPPA1: f64 = 0.1;
 /// Velocity-loop pole (D + K₂)/M of the default tuning [rad/s].
-pub(super) const OMEGA_2: f64 = 1.0;
+const OMEGA_2: f64 = 1.0;
 /// Wave filter ω₀ of the default tuning [rad/s].
-pub(super) const OMEGA_0: f64 = 4.5;
+const OMEGA_0: f64 = 4.5;
 /// Low-frequency velocity loop of the observer, K₄/(ω_c M), of the default tuning [rad/s].
-pub(super) const OMEGA_V: f64 = 1.0;
+const OMEGA_V: f64 = 1.0;
 /// Bias pole K₃/(ω_c D + K₄) of the default tuning [rad/s].
 pub(super) const OMEGA_B: f64 = 0.1;
 

@@ -82,13 +82,13 @@ impl Leg {
     }
 
     /// ṡ = v_s = σ u_s/(|η_d^s| + ε) (eq. 61–62).
-    pub(super) fn s_dot(&self, elapsed: f64, s: f64) -> f64 {
+    fn s_dot(&self, elapsed: f64, s: f64) -> f64 {
         self.path_speed(elapsed, s).0 / (self.ds_norm + self.epsilon)
     }
 
     /// (η_d^s ṡ, η_d^s s̈): with a straight line η_d^{s²} = 0, and s̈ = v_s^t + v_s^s ṡ, the
     /// terms of eq. 82–83 that carry the reference.
-    pub(super) fn rates(&self, elapsed: f64) -> ([f64; 2], [f64; 2]) {
+    fn rates(&self, elapsed: f64) -> ([f64; 2], [f64; 2]) {
         let (u, u_dot) = self.path_speed(elapsed, self.s);
         let k = 1.0 / (self.ds_norm + self.epsilon);
         let (sd, sdd) = (u * k, u_dot * k);

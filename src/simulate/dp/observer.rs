@@ -15,7 +15,7 @@ pub(super) struct ObserverState {
 }
 
 impl ObserverState {
-    pub(super) fn axpy(&self, h: f64, d: &ObserverState) -> ObserverState {
+    fn axpy(&self, h: f64, d: &ObserverState) -> ObserverState {
         ObserverState {
             xi: self.xi + d.xi * h,
             xw: self.xw + d.xw * h,

@@ -41,8 +41,8 @@ pub(super) struct PairData {
 /// Passivity is checked from a quarter of the lowest to this many times the highest grid
 /// frequency, on this many log-spaced points: beyond the data the fit is an extrapolation and
 /// must still dissipate.
-pub(super) const CHECK_SPAN: f64 = 30.0;
-pub(super) const CHECK_POINTS: usize = 240;
+const CHECK_SPAN: f64 = 30.0;
+const CHECK_POINTS: usize = 240;
 
 pub(super) fn check_grid(omega: &[f64]) -> Vec<f64> {
     let lo = omega[0] / 4.0;
@@ -131,7 +131,7 @@ impl PairData {
 /// The linear part for a given denominator: numerator coefficients p̃₁..p̃ₙ₋₁ (ascending in s̃,
 /// p̃₀ = 0) and A∞.
 #[derive(Debug, Clone)]
-pub(super) struct Projected {
+struct Projected {
     pub(super) num: Vec<f64>,
     pub(super) a_inf: f64,
     /// Weighted data residual (2K entries), then the passivity hinge on the check grid.
@@ -143,7 +143,7 @@ pub(super) struct Projected {
 /// residual of D_fit = P(s̃)/Q(s̃) + iωA∞ against D plus the hinge penalties of the checks,
 /// w·(Re K − bound) where a bound is violated. The hinge is handled by an active set: solve,
 /// add the rows Re K = bound where a bound is violated, solve again, until the set repeats.
-pub(super) fn project(data: &PairData, f: &[Factor]) -> Option<Projected> {
+fn project(data: &PairData, f: &[Factor]) -> Option<Projected> {
     let n: usize = f.iter().map(|x| x.degree()).sum();
     let nb = n - 1; // numerator coefficients
     let k = data.len();
@@ -278,7 +278,7 @@ pub(super) fn project(data: &PairData, f: &[Factor]) -> Option<Projected> {
 
 /// Bounds on the poles, in scaled units.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct PoleBounds {
+struct PoleBounds {
     /// Smallest decay rate −Re λ.
     pub(super) dmin: f64,
     /// Largest |λ|.
@@ -291,12 +291,7 @@ pub(super) struct PoleBounds {
 /// Σ |w (iω N(s̃) − D Q(s̃)) / Q_prev(s̃)|² over a free N of degree n and a monic Q of degree n
 /// (Levy 1959: Q_prev = 1; Sanathanan & Koerner 1963: Q_prev = previous Q). Returns the
 /// stabilised, bounded denominator whose projected cost is the lowest among the iterates.
-pub(super) fn sk_denominator(
-    data: &PairData,
-    n: usize,
-    o: &FitOptions,
-    pb: PoleBounds,
-) -> Option<Vec<Factor>> {
+fn sk_denominator(data: &PairData, n: usize, o: &FitOptions, pb: PoleBounds) -> Option<Vec<Factor>> {
     let k = data.len();
     let rows = 2 * k;
     let cols = 2 * n + 1;
@@ -367,7 +362,7 @@ pub(super) fn sk_denominator(
 
 /// Parameters θ of the factors: (ln 2ζ, ln ω_n²) for s̃² + 2ζω_n s̃ + ω_n², ln c for s̃ + c.
 /// ζ > 1 is a real pair, so the refinement moves freely between real and complex poles.
-pub(super) fn factors_to_theta(f: &[Factor]) -> Vec<f64> {
+fn factors_to_theta(f: &[Factor]) -> Vec<f64> {
     let mut t = Vec::new();
     for x in f {
         match *x {
@@ -381,7 +376,7 @@ pub(super) fn factors_to_theta(f: &[Factor]) -> Vec<f64> {
     t
 }
 
-pub(super) fn theta_to_factors(template: &[Factor], t: &[f64]) -> Vec<Factor> {
+fn theta_to_factors(template: &[Factor], t: &[f64]) -> Vec<Factor> {
     let mut i = 0;
     template
         .iter()
@@ -402,7 +397,7 @@ pub(super) fn theta_to_factors(template: &[Factor], t: &[f64]) -> Vec<Factor> {
 /// Projects θ onto the admissible set: ω_n and c in [dmin, pmax]; for a pair, ζ ≥ zmin and
 /// ζω_n ≥ dmin, and when real (roots ω_n ρ^{±1}, ρ = ζ + √(ζ² − 1)) ρ ≤ min(pmax/ω_n,
 /// ω_n/dmin), i.e. 2ζ ≤ ρ_max + 1/ρ_max.
-pub(super) fn clamp_theta(template: &[Factor], t: &mut [f64], pb: PoleBounds) {
+fn clamp_theta(template: &[Factor], t: &mut [f64], pb: PoleBounds) {
     let mut i = 0;
     for x in template {
         match x {
@@ -424,14 +419,14 @@ pub(super) fn clamp_theta(template: &[Factor], t: &mut [f64], pb: PoleBounds) {
     }
 }
 
-pub(super) fn admissible(f: &[Factor], pb: PoleBounds) -> Vec<Factor> {
+fn admissible(f: &[Factor], pb: PoleBounds) -> Vec<Factor> {
     let mut t = factors_to_theta(f);
     clamp_theta(f, &mut t, pb);
     theta_to_factors(f, &t)
 }
 
 /// Levenberg–Marquardt on θ with the projected residual; forward-difference Jacobian.
-pub(super) fn refine(data: &PairData, start: &[Factor], o: &FitOptions, pb: PoleBounds) -> Vec<Factor> {
+fn refine(data: &PairData, start: &[Factor], o: &FitOptions, pb: PoleBounds) -> Vec<Factor> {
     let mut theta = factors_to_theta(start);
     clamp_theta(start, &mut theta, pb);
     let Some(mut cur) = project(data, &theta_to_factors(start, &theta)) else {

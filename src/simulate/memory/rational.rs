@@ -25,7 +25,7 @@ impl Factor {
         }
     }
 
-    pub(super) fn eval(self, s: C64) -> C64 {
+    fn eval(self, s: C64) -> C64 {
         match self {
             Factor::Quad(a, b) => s * s + s * a + b,
             Factor::Lin(c) => s + c,
@@ -33,7 +33,7 @@ impl Factor {
     }
 
     /// Ascending coefficients.
-    pub(super) fn coeffs(self) -> Vec<f64> {
+    fn coeffs(self) -> Vec<f64> {
         match self {
             Factor::Quad(a, b) => vec![b, a, 1.0],
             Factor::Lin(c) => vec![c, 1.0],
@@ -41,7 +41,7 @@ impl Factor {
     }
 }
 
-pub(super) fn poly_mul(p: &[f64], q: &[f64]) -> Vec<f64> {
+fn poly_mul(p: &[f64], q: &[f64]) -> Vec<f64> {
     let mut r = vec![0.0; p.len() + q.len() - 1];
     for (i, &pi) in p.iter().enumerate() {
         for (j, &qj) in q.iter().enumerate() {
