@@ -151,7 +151,7 @@ fn imu_logs_round_trip_within_each_formats_precision() {
 }
 
 fn write_csv_rig(dir: &Path) -> String {
-    let mut rig = seastate::convert::rig::csad_lab_rig();
+    let mut rig = seastate::convert::rig::csad_rig();
     rig.csv = Some(seastate::convert::rig::CsvLayout {
         delimiter: "comma".into(),
         decimal: "point".into(),
@@ -444,7 +444,7 @@ fn a_run_sheet_batch_converts_every_good_run_and_reports_the_rest() {
 fn the_qualisys_clock_is_placed_as_the_run_says_and_reported() {
     let dir = tempfile::tempdir().unwrap();
     let sim = simulated(dir.path());
-    let mut rig = seastate::convert::rig::csad_lab_rig();
+    let mut rig = seastate::convert::rig::csad_rig();
     rig.qualisys = Some(seastate::convert::rig::QualisysSetup {
         body: "CSAD".into(),
         frame_to_ned_deg: [180.0, 0.0, 0.0],
@@ -490,8 +490,8 @@ fn bad_input_gets_one_clear_line() {
     let out = dir.path().join("out.mcap");
     // An unknown unit in the rig file names the field.
     let rig = dir.path().join("rig.json");
-    let mut r = seastate::convert::rig::csad_lab_rig();
-    r.imus[0].accelerometer.unit = "gee".into();
+    let mut r = seastate::convert::rig::csad_rig();
+    r.imus[0].accelerometer.as_mut().unwrap().unit = "gee".into();
     std::fs::write(&rig, serde_json::to_string(&r).unwrap()).unwrap();
     let log = fixture("veristand/csad-dp-log-2017-07-20-excerpt.txt");
     let o = convert(s(&rig), &["--imu", s(&log)], &out);
@@ -593,9 +593,9 @@ fn implausible_numbers_get_one_warning_each_and_strict_makes_them_errors() {
     let log = dir.path().join("run.txt");
     export(&sim, "csad", "veristand", &log);
     // The same rig with the accelerometers declared in mg: gravity then reads 1000 times small.
-    let mut rig = seastate::convert::rig::csad_lab_rig();
+    let mut rig = seastate::convert::rig::csad_rig();
     for imu in &mut rig.imus {
-        imu.accelerometer.unit = "mg".into();
+        imu.accelerometer.as_mut().unwrap().unit = "mg".into();
     }
     let mg = dir.path().join("mg-rig.json");
     std::fs::write(&mg, serde_json::to_string(&rig).unwrap()).unwrap();

@@ -446,7 +446,7 @@ fn files_of_our_own_tdms_export_read_as_nptdms_reads_them() {
     let rec = dir.path().join("rec.mcap");
     common::Example::default().write(&rec).unwrap();
     let rig = dir.path().join("rig.json");
-    let mut lab = seastate::convert::rig::csad_lab_rig();
+    let mut lab = seastate::convert::rig::csad_rig();
     lab.imus.truncate(2);
     for (i, imu) in lab.imus.iter_mut().enumerate() {
         imu.id = format!("{}", i + 1);

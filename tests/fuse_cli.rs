@@ -224,19 +224,31 @@ fn bad_rigs_and_options_get_one_clear_line() {
 }
 
 #[test]
-fn one_rig_format_for_every_command_csad_or_a_lab_rig_file() {
+fn one_rig_format_for_every_command() {
     let dir = tempfile::tempdir().unwrap();
     let input = simulate(dir.path(), "in.mcap", &[]);
     // The lab's rig file, as convert reads it (columns, units and all), written from the
-    // built-in CSAD rig; fuse and simulate take its IMU part.
+    // built-in CSAD rig; fuse and simulate take its IMUs.
     let lab = dir.path().join("lab-rig.json");
     std::fs::write(
         &lab,
-        serde_json::to_string_pretty(&seastate::convert::rig::csad_lab_rig()).unwrap(),
+        serde_json::to_string_pretty(&seastate::convert::rig::csad_rig()).unwrap(),
     )
     .unwrap();
+    // A recording's own rig.json is a rig file of the same format, without log columns.
+    let own = dir.path().join("own-rig.json");
+    let attached = Recording::open(&input)
+        .unwrap()
+        .attachment_json("rig.json")
+        .unwrap()
+        .unwrap();
+    assert!(
+        attached.get("imus").is_some() && !attached.to_string().contains("columns"),
+        "{attached}"
+    );
+    std::fs::write(&own, attached.to_string()).unwrap();
     let mut fused = Vec::new();
-    for (k, rig) in ["csad", s(&lab)].into_iter().enumerate() {
+    for (k, rig) in ["csad", s(&lab), s(&own)].into_iter().enumerate() {
         let out = dir.path().join(format!("out-{k}.mcap"));
         let o = seastate(&["fuse", s(&input), "--rig", rig, "-o", s(&out)]);
         assert!(o.status.success(), "--rig {rig}: {}", stderr(&o));
@@ -247,6 +259,8 @@ fn one_rig_format_for_every_command_csad_or_a_lab_rig_file() {
         );
     }
     assert_eq!(fused[0], fused[1], "the same rig either way");
+    assert_eq!(fused[0], fused[2], "the same rig either way");
+    // simulate takes the lab's file, and its recording says the same rig as the built-in one's.
     let sim = dir.path().join("sim.mcap");
     let o = seastate(&[
         "simulate",
@@ -262,7 +276,13 @@ fn one_rig_format_for_every_command_csad_or_a_lab_rig_file() {
         s(&sim),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    // Neither format: one line naming both readings.
+    let again = Recording::open(&sim)
+        .unwrap()
+        .attachment_json("rig.json")
+        .unwrap()
+        .unwrap();
+    assert_eq!(again, attached);
+    // Not a rig: one line naming the field.
     let bad = dir.path().join("bad.json");
     std::fs::write(&bad, r#"{"sensors": []}"#).unwrap();
     let o = seastate(&[
@@ -276,8 +296,27 @@ fn one_rig_format_for_every_command_csad_or_a_lab_rig_file() {
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1));
     assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("bad.json") && err.contains("sensors"), "{err}");
+    // convert needs more of the same file than fuse: the log columns.
+    let o = seastate(&[
+        "convert",
+        "--rig",
+        s(&own),
+        "--imu",
+        s(&input),
+        "--hs",
+        "0.04",
+        "--tp",
+        "1.1",
+        "--direction",
+        "0",
+        "-o",
+        s(&dir.path().join("c.mcap")),
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("as a lab rig:") && err.contains("as an IMU rig:"),
+        err.contains("own-rig.json") && err.contains("imus[0] (imu1).accelerometer: not given"),
         "{err}"
     );
 }

@@ -36,7 +36,7 @@ use seastate::convert::lab::{
 };
 use seastate::convert::output::detect_format;
 use seastate::convert::qtm::{parse_qtm_6d, rotation_from_angles_deg, Qtm6d};
-use seastate::convert::rig::{csad_lab_rig, CsvLayout, LabRig, PoseColumns, ScaledColumn, TdmsLayout};
+use seastate::convert::rig::{csad_rig, CsvLayout, PoseColumns, RigFile, ScaledColumn, TdmsLayout};
 use seastate::convert::runsheet::parse_run_sheet;
 use seastate::convert::table::{decode_text, parse_table, Table, TableOptions};
 use seastate::convert::tdms::parse_tdms;
@@ -390,7 +390,7 @@ fn read_fixture(rel: &str) -> Vec<u8> {
     std::fs::read(fixture(rel)).unwrap_or_else(|e| panic!("{rel}: {e}"))
 }
 
-fn rig_fixture(rel: &str) -> LabRig {
+fn rig_fixture(rel: &str) -> RigFile {
     serde_json::from_slice(&read_fixture(rel)).unwrap_or_else(|e| panic!("{rel}: {e}"))
 }
 
@@ -400,7 +400,7 @@ fn named(name: &str) -> PathBuf {
 }
 
 /// Four IMUs of the CSAD rig, `n` samples at 100 Hz from 2020-09-13.
-fn generated_imus(rig: &LabRig, n: usize) -> Vec<ImuStream> {
+fn generated_imus(rig: &RigFile, n: usize) -> Vec<ImuStream> {
     rig.imus
         .iter()
         .enumerate()
@@ -419,8 +419,8 @@ fn generated_imus(rig: &LabRig, n: usize) -> Vec<ImuStream> {
         .collect()
 }
 
-fn csv_rig() -> LabRig {
-    LabRig {
+fn csv_rig() -> RigFile {
+    RigFile {
         csv: Some(CsvLayout {
             delimiter: "comma".into(),
             decimal: "point".into(),
@@ -430,21 +430,21 @@ fn csv_rig() -> LabRig {
             time_unit: "ns".into(),
             epoch: "unix".into(),
         }),
-        ..csad_lab_rig()
+        ..csad_rig()
     }
 }
 
 /// The CSAD rig with the CSV layout of `fixtures/fuzz/lab-rig.json`.
-fn semicolon_rig() -> LabRig {
-    LabRig {
+fn semicolon_rig() -> RigFile {
+    RigFile {
         csv: rig_fixture("fuzz/lab-rig.json").csv,
-        ..csad_lab_rig()
+        ..csad_rig()
     }
 }
 
 /// The generated IMU columns as the lab's spreadsheet exports them: a preamble line, then `;`
 /// between fields, decimal commas, seconds since 1904, comment lines among the rows.
-fn semicolon_csv(rig: &LabRig, n: usize) -> Vec<u8> {
+fn semicolon_csv(rig: &RigFile, n: usize) -> Vec<u8> {
     let raw = raw_imu_columns(rig, &generated_imus(rig, n)).unwrap();
     let mut out = format!("exported by the basin PC\nt_s;{}\n", raw.names.join(";"));
     for (k, t) in raw.t_ns.iter().enumerate() {
@@ -462,7 +462,7 @@ fn semicolon_csv(rig: &LabRig, n: usize) -> Vec<u8> {
 }
 
 /// The IMUs and pose of `rig` from `table`, as `convert` takes them.
-fn lab_stage(table: &Table, rig: &LabRig, path: &Path, p: &mut Parsed) -> Result<(), String> {
+fn lab_stage(table: &Table, rig: &RigFile, path: &Path, p: &mut Parsed) -> Result<(), String> {
     p.items += table.rows() as u64;
     p.warnings.extend(table.warnings.iter().cloned());
     if !rig.imus.is_empty() {
@@ -487,7 +487,7 @@ fn lab_stage(table: &Table, rig: &LabRig, path: &Path, p: &mut Parsed) -> Result
     Ok(())
 }
 
-fn table_seed(name: &str, bytes: Vec<u8>, rig: LabRig, veristand: bool) -> Seed {
+fn table_seed(name: &str, bytes: Vec<u8>, rig: RigFile, veristand: bool) -> Seed {
     let path = named(name);
     let options = match &rig.csv {
         Some(c) => c.options().unwrap(),
@@ -516,7 +516,7 @@ fn table_seed(name: &str, bytes: Vec<u8>, rig: LabRig, veristand: bool) -> Seed 
 }
 
 fn veristand_seeds() -> Vec<Seed> {
-    let csad = csad_lab_rig();
+    let csad = csad_rig();
     let raw = raw_imu_columns(&csad, &generated_imus(&csad, 60)).unwrap();
     vec![
         table_seed(
@@ -566,7 +566,7 @@ fn csv_seeds() -> Vec<Seed> {
 }
 
 /// The QTM export `qtm_text` writes for 40 poses of a slowly turning, heaving vessel.
-fn generated_qtm(rig: &LabRig) -> Vec<u8> {
+fn generated_qtm(rig: &RigFile) -> Vec<u8> {
     let setup = rig.qualisys.as_ref().unwrap();
     let poses: Vec<BasinPose> = (0..40)
         .map(|k| {
@@ -589,7 +589,7 @@ fn capture_start(q: &Qtm6d, utc_offset_h: f64) -> i64 {
         .unwrap_or(0)
 }
 
-fn qtm_seed(name: &str, bytes: Vec<u8>, rig: LabRig) -> Seed {
+fn qtm_seed(name: &str, bytes: Vec<u8>, rig: RigFile) -> Seed {
     let path = named(name);
     let p = path.clone();
     Seed {
@@ -812,7 +812,7 @@ fn mutate_tdms(input: &[u8], rng: &mut Rng) -> (Vec<u8>, String) {
     (out, what.join("; "))
 }
 
-fn tdms_seed(name: &str, bytes: Vec<u8>, rig: Option<LabRig>) -> Seed {
+fn tdms_seed(name: &str, bytes: Vec<u8>, rig: Option<RigFile>) -> Seed {
     let path = named(name);
     let p = path.clone();
     Seed {
@@ -903,22 +903,19 @@ fn written_tdms() -> (Vec<u8>, Vec<u8>) {
 }
 
 fn tdms_seeds() -> Vec<Seed> {
-    let csad = LabRig {
+    let csad = RigFile {
         tdms: Some(TdmsLayout {
             group: Some("IMU".into()),
             time_channel: None,
         }),
-        ..csad_lab_rig()
+        ..csad_rig()
     };
     let raw = raw_imu_columns(&csad, &generated_imus(&csad, 60)).unwrap();
     let sweep = |c: &str, unit: &str| ScaledColumn {
         column: c.into(),
         unit: unit.into(),
     };
-    let big_endian_rig = LabRig {
-        vessel: None,
-        imus: Vec::new(),
-        qualisys: None,
+    let big_endian_rig = RigFile {
         pose_columns: Some(PoseColumns {
             x: sweep("Amplitude sweep", "m"),
             y: sweep("Phase sweep", "mm"),
@@ -927,11 +924,10 @@ fn tdms_seeds() -> Vec<Seed> {
             pitch: Some(sweep("Amplitude sweep", "rad")),
             yaw: sweep("Phase sweep", "deg"),
         }),
-        csv: None,
-        tdms: None,
+        ..RigFile::default()
     };
     let (strings, interleaved) = written_tdms();
-    let timed = LabRig {
+    let timed = RigFile {
         tdms: Some(TdmsLayout {
             group: Some("Motion".into()),
             time_channel: Some("t".into()),
@@ -967,7 +963,7 @@ struct RigInputs {
 }
 
 fn rig_inputs() -> RigInputs {
-    let csad = csad_lab_rig();
+    let csad = csad_rig();
     let raw = raw_imu_columns(&csad, &generated_imus(&csad, 30)).unwrap();
     let p = named("inputs");
     RigInputs {
@@ -990,10 +986,10 @@ fn rig_inputs() -> RigInputs {
 /// columns, the Qualisys body and the CSV layout.
 fn read_rig(b: &[u8], inputs: &RigInputs) -> Result<Parsed, String> {
     let text = std::str::from_utf8(b).map_err(|e| format!("not UTF-8: {e}"))?;
-    let rig = LabRig::from_json(text).map_err(|e| format!("not a rig file: {e}"))?;
-    rig.validate()?;
+    let rig = RigFile::from_json(text).map_err(|e| format!("not a rig file: {e}"))?;
+    rig.validate_for_logs()?;
     let _ = serde_json::to_value(&rig).expect("a rig serialises");
-    let _ = rig.fuse_rig();
+    let _ = rig.imu_rig();
     let p = named("log.txt");
     let mut out = Parsed::default();
     // Errors of the later steps are about the inputs, not the rig: they must be clean, and they
@@ -1719,7 +1715,7 @@ fn qtm_values_that_overflow_the_pose_leave_the_frame_out() {
 #[test]
 fn imu_values_beyond_single_precision_are_left_out() {
     let name = "F3-veristand-gyro-1e308-beyond-single-precision.txt";
-    let seed = table_seed(name, repro(name), csad_lab_rig(), true);
+    let seed = table_seed(name, repro(name), csad_rig(), true);
     let p = outcome(&seed, &seed.bytes).unwrap();
     assert!(
         p.warnings

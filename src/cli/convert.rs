@@ -4,7 +4,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use seastate::convert::lab::WaveSettings;
 use seastate::convert::output::{convert_run, RunReport};
-use seastate::convert::rig::{csad_lab_rig, LabRig};
+use seastate::convert::rig::{csad_rig, RigFile};
 use seastate::convert::runsheet::{parse_run_sheet, run_names, QualisysClock, Run};
 use seastate::recording::WriterOptions;
 
@@ -67,15 +67,16 @@ pub struct Args {
     jobs: Option<usize>,
 }
 
-pub fn load_rig(arg: &str) -> anyhow::Result<(LabRig, serde_json::Value)> {
+pub fn load_rig(arg: &str) -> anyhow::Result<(RigFile, serde_json::Value)> {
     let rig = if arg == "csad" && !Path::new(arg).exists() {
-        csad_lab_rig()
+        csad_rig()
     } else {
         let text =
             std::fs::read_to_string(arg).with_context(|| format!("{arg}: cannot read the rig file"))?;
-        LabRig::from_json(&text).map_err(|e| anyhow::anyhow!("{arg}: not a rig file: {e}"))?
+        RigFile::from_json(&text).map_err(|e| anyhow::anyhow!("{arg}: not a rig file: {e}"))?
     };
-    rig.validate().map_err(|e| anyhow::anyhow!("{arg}: {e}"))?;
+    rig.validate_for_logs()
+        .map_err(|e| anyhow::anyhow!("{arg}: {e}"))?;
     let value = serde_json::to_value(&rig).expect("a rig serialises");
     Ok((rig, value))
 }

@@ -44,8 +44,8 @@ pub struct Args {
     /// of the record's length.
     #[arg(long)]
     causal: bool,
-    /// The IMU rig instead of the recording's rig.json attachment: `csad`, a lab rig file
-    /// (docs/convert.md) or an IMU rig ({"imus": [...]}).
+    /// The IMU rig instead of the recording's rig.json attachment: `csad`, or a rig file
+    /// (docs/convert.md; its IMUs are what fusion reads).
     #[arg(long, value_name = "FILE")]
     rig: Option<PathBuf>,
     /// Replace existing output files.

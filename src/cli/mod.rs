@@ -228,27 +228,23 @@ pub fn targets(inputs: &[PathBuf], output: &Path) -> anyhow::Result<Vec<(PathBuf
 }
 
 /// The IMU rig of `--rig` for a command that needs only the sensors' geometry (fuse,
-/// simulate): `csad` (the lab's CSAD rig, built in, as for convert and export), or a file, read
-/// as the lab rig of docs/convert.md (its IMU part) or as the simulator's `{"imus": [...]}`.
+/// simulate): `csad` (the lab's CSAD rig, built in, as for convert and export), or a rig file
+/// (docs/convert.md), of which it takes the IMUs.
 pub fn imu_rig(arg: &Path) -> anyhow::Result<seastate::simulate::imu::Rig> {
-    use seastate::convert::rig::{csad_lab_rig, LabRig};
-    if arg.as_os_str() == "csad" && !arg.exists() {
-        return Ok(csad_lab_rig().fuse_rig());
-    }
+    use seastate::convert::rig::{csad_rig, RigFile};
     let name = arg.display();
-    let text = std::fs::read_to_string(arg).with_context(|| format!("{name}: cannot read the rig file"))?;
-    let rig = match LabRig::from_json(&text) {
-        Ok(lab) if !lab.imus.is_empty() => lab.fuse_rig(),
-        Ok(_) => anyhow::bail!("{name}: the rig names no IMUs"),
-        Err(as_lab) => serde_json::from_str::<seastate::simulate::imu::Rig>(&text).map_err(|as_imu| {
-            anyhow::anyhow!(
-                "{name}: not a rig file: as a lab rig: {as_lab}; as an IMU rig: {}",
-                seastate::text::one_line(&as_imu.to_string())
-            )
-        })?,
+    let file = if arg.as_os_str() == "csad" && !arg.exists() {
+        csad_rig()
+    } else {
+        let text =
+            std::fs::read_to_string(arg).with_context(|| format!("{name}: cannot read the rig file"))?;
+        RigFile::from_json(&text).map_err(|e| anyhow::anyhow!("{name}: not a rig file: {e}"))?
     };
-    rig.validate().map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
-    Ok(rig)
+    if file.imus.is_empty() {
+        anyhow::bail!("{name}: the rig names no IMUs");
+    }
+    file.validate().map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+    file.imu_rig().map_err(|e| anyhow::anyhow!("{name}: {e}"))
 }
 
 /// The items of shard `spec` ("K/N": those at i with i mod N = K − 1, in the order given, as

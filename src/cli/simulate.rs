@@ -42,8 +42,8 @@ pub struct Args {
     /// Table 3 as it is).
     #[arg(long, value_name = "LAMBDA")]
     sea_scale: Option<f64>,
-    /// The IMU rig: `csad`, a lab rig file (docs/convert.md) or an IMU rig ({"imus": [...]});
-    /// default: Table 10 of the reference thesis.
+    /// The IMU rig: `csad`, or a rig file (docs/convert.md; its IMUs are what the simulator
+    /// reads); default: Table 10 of the reference thesis.
     #[arg(long, value_name = "FILE")]
     rig: Option<PathBuf>,
     /// Regular wave: height H [m] (crest to trough). Give --period too.

@@ -6,7 +6,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::lab::ImuStream;
-use super::rig::{accel_scale, gyro_scale, LabRig, QualisysSetup};
+use super::rig::{accel_scale, gyro_scale, QualisysSetup, RigFile};
 use super::table::LABVIEW_EPOCH_OFFSET_S;
 
 /// Columns of a log in its raw units, on one clock.
@@ -20,7 +20,7 @@ pub struct RawColumns {
 
 /// Raw columns for the rig's IMUs, all on the first IMU's clock (the IMUs of one logger share
 /// it), in log units; `None` if the IMUs' clocks differ or a unit is unknown.
-pub fn raw_imu_columns(rig: &LabRig, imus: &[ImuStream]) -> Option<RawColumns> {
+pub fn raw_imu_columns(rig: &RigFile, imus: &[ImuStream]) -> Option<RawColumns> {
     let t = imus.first()?.t_ns.clone();
     let mut names = Vec::new();
     let mut cols = Vec::new();
@@ -29,14 +29,15 @@ pub fn raw_imu_columns(rig: &LabRig, imus: &[ImuStream]) -> Option<RawColumns> {
         if s.t_ns != t {
             return None;
         }
-        let fa = imu.accelerometer.factors(accel_scale(&imu.accelerometer.unit)?);
-        let fg = imu.gyro.factors(gyro_scale(&imu.gyro.unit)?);
+        let (acc, gyro) = (imu.accelerometer.as_ref()?, imu.gyro.as_ref()?);
+        let fa = acc.factors(accel_scale(&acc.unit)?);
+        let fg = gyro.factors(gyro_scale(&gyro.unit)?);
         for k in 0..3 {
-            names.push(imu.accelerometer.columns[k].clone());
+            names.push(acc.columns[k].clone());
             cols.push(s.accel.iter().map(|a| a[k] / fa[k]).collect());
         }
         for k in 0..3 {
-            names.push(imu.gyro.columns[k].clone());
+            names.push(gyro.columns[k].clone());
             cols.push(s.gyro.iter().map(|g| g[k] / fg[k]).collect());
         }
     }

@@ -8,7 +8,9 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use super::error::{ConvertError, Result};
 use super::qtm::Qtm6d;
-use super::rig::{accel_scale, gyro_scale, pose_scale, LabRig, PoseColumns, QualisysSetup, STANDARD_GRAVITY};
+use super::rig::{
+    accel_scale, gyro_scale, pose_scale, PoseColumns, QualisysSetup, RigFile, STANDARD_GRAVITY,
+};
 use super::table::Table;
 use super::tdms::TdmsFile;
 use crate::messages::{
@@ -48,39 +50,31 @@ fn table_times<'a>(table: &'a Table, path: &Path) -> Result<&'a [i64]> {
 /// The IMUs of `rig` from the columns of a log. Rows where any of an IMU's six values is not a
 /// finite number, or is too large for the recording's single precision (beyond 3.4·10³⁸ in SI),
 /// are left out of that IMU and counted in a warning.
-pub fn imu_streams(table: &Table, rig: &LabRig, path: &Path) -> Result<(Vec<ImuStream>, Vec<String>)> {
+pub fn imu_streams(table: &Table, rig: &RigFile, path: &Path) -> Result<(Vec<ImuStream>, Vec<String>)> {
     let t = table_times(table, path)?;
     let mut out = Vec::new();
     let mut warnings = Vec::new();
-    for imu in &rig.imus {
-        let a_scale = accel_scale(&imu.accelerometer.unit).ok_or_else(|| {
-            field(
-                path,
-                &imu.accelerometer.columns[0],
-                format!("unknown unit {:?}", imu.accelerometer.unit),
-            )
+    for (k, imu) in rig.imus.iter().enumerate() {
+        let (acc, gyro) = imu.log_columns(k).map_err(|problem| ConvertError::Format {
+            path: path.to_path_buf(),
+            problem: format!("the rig's {problem}"),
         })?;
-        let g_scale = gyro_scale(&imu.gyro.unit).ok_or_else(|| {
-            field(
-                path,
-                &imu.gyro.columns[0],
-                format!("unknown unit {:?}", imu.gyro.unit),
-            )
-        })?;
-        let a_cols: Vec<&[f64]> = imu
-            .accelerometer
+        let a_scale = accel_scale(&acc.unit)
+            .ok_or_else(|| field(path, &acc.columns[0], format!("unknown unit {:?}", acc.unit)))?;
+        let g_scale = gyro_scale(&gyro.unit)
+            .ok_or_else(|| field(path, &gyro.columns[0], format!("unknown unit {:?}", gyro.unit)))?;
+        let a_cols: Vec<&[f64]> = acc
             .columns
             .iter()
             .map(|c| table.require(c, path))
             .collect::<Result<_>>()?;
-        let g_cols: Vec<&[f64]> = imu
-            .gyro
+        let g_cols: Vec<&[f64]> = gyro
             .columns
             .iter()
             .map(|c| table.require(c, path))
             .collect::<Result<_>>()?;
-        let fa = imu.accelerometer.factors(a_scale);
-        let fg = imu.gyro.factors(g_scale);
+        let fa = acc.factors(a_scale);
+        let fg = gyro.factors(g_scale);
         let mut s = ImuStream {
             id: imu.id.clone(),
             ..Default::default()
@@ -584,7 +578,7 @@ mod tests {
         };
         assert!(plausibility(&[], &slow, true)[0].contains("period of 110 s"));
     }
-    use crate::convert::rig::csad_lab_rig;
+    use crate::convert::rig::csad_rig;
 
     fn table(columns: &[&str], rows: &[&[f64]], t0: i64, dt: i64) -> Table {
         Table {
@@ -599,7 +593,7 @@ mod tests {
 
     #[test]
     fn imu_columns_become_si_and_right_handed() {
-        let mut rig = csad_lab_rig();
+        let mut rig = csad_rig();
         rig.imus.truncate(1);
         let t = table(
             &["Acc_x", "Acc_y", "Acc_z", "Gyro_x", "Gyro_y", "Gyro_z"],
@@ -621,7 +615,7 @@ mod tests {
         assert!(w[0].contains("1 rows"), "{w:?}");
         // A missing column lists what the file has.
         let mut rig2 = rig.clone();
-        rig2.imus[0].gyro.columns[2] = "Gyro_zz".into();
+        rig2.imus[0].gyro.as_mut().unwrap().columns[2] = "Gyro_zz".into();
         let e = imu_streams(&t, &rig2, p).unwrap_err().to_string();
         assert!(
             e.contains("log.txt") && e.contains("Gyro_zz") && e.contains("\"Gyro_z\""),

@@ -13,13 +13,14 @@ use super::lab::{
     wave_maker_label, ImuStream, QualisysOut,
 };
 use super::qtm::{parse_qtm_6d, Qtm6d};
-use super::rig::LabRig;
+use super::rig::RigFile;
 use super::runsheet::{QualisysClock, Run};
 use super::table::{decode_text, parse_table, Table, TableOptions};
 use super::tdms::parse_tdms;
 use super::veristand::{parse_veristand, ABSOLUTE_TIME};
 use crate::messages::{FrameTransform, Imu, PoseInFrame, QualisysBody, SeaState, TF_TOPIC};
 use crate::recording::{RecordingError, RecordingWriter, WriterOptions};
+use crate::simulate::imu::Rig;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConvertRunError {
@@ -74,7 +75,7 @@ fn read_bytes(path: &Path) -> Result<Vec<u8>> {
 }
 
 /// Reads an IMU (or DP) log into a table, as its format and the rig's layout say.
-pub fn read_log(path: &Path, rig: &LabRig) -> Result<(LogFormat, Table)> {
+pub fn read_log(path: &Path, rig: &RigFile) -> Result<(LogFormat, Table)> {
     let bytes = read_bytes(path)?;
     let format = detect_format(path, &bytes);
     let table = match format {
@@ -143,7 +144,7 @@ pub struct RunReport {
 /// Converts one run into `output`.
 pub fn convert_run(
     run: &Run,
-    rig: &LabRig,
+    rig: &RigFile,
     rig_file: &serde_json::Value,
     output: &Path,
     writer: &WriterOptions,
@@ -285,10 +286,14 @@ pub fn convert_run(
         .into());
     }
     report.label = wave_maker_label(&run.waves, from.max(0) as u64, to.max(0) as u64);
+    let imu_rig = rig.imu_rig().map_err(|problem| ConvertError::Format {
+        path: run.imu_file.clone().unwrap_or_default(),
+        problem: format!("the rig's {problem}"),
+    })?;
     let path = write_run(
         output,
         writer,
-        rig,
+        &imu_rig,
         rig_file,
         &report,
         &imus,
@@ -380,7 +385,7 @@ enum Item<'a> {
 fn write_run(
     output: &Path,
     writer: &WriterOptions,
-    rig: &LabRig,
+    rig: &Rig,
     rig_file: &serde_json::Value,
     report: &RunReport,
     imus: &[ImuStream],
@@ -390,7 +395,7 @@ fn write_run(
     let mut w = RecordingWriter::create(output, writer)?;
     // What describes the run goes first, so a file cut short keeps it.
     if !rig.imus.is_empty() {
-        w.attach_json("rig.json", 0, &rig.fuse_rig())?;
+        w.attach_json("rig.json", 0, rig)?;
     }
     w.attach_json("lab-rig.json", 0, rig_file)?;
     w.attach_json("run.json", 0, report)?;
@@ -430,7 +435,7 @@ fn write_run(
     items.extend(poses.iter().map(|p| (p.timestamp.nanos(), 3, Item::Pose(p))));
     items.sort_by_key(|(t, order, _)| (*t, *order));
     if let Some(&(t0, ..)) = items.first() {
-        for f in FrameTransform::of_rig(&rig.fuse_rig(), crate::messages::Time::from_nanos(t0)) {
+        for f in FrameTransform::of_rig(rig, crate::messages::Time::from_nanos(t0)) {
             w.write(tf_ch, t0, &f)?;
         }
     }
@@ -483,7 +488,7 @@ impl std::str::FromStr for ExportFormat {
 /// them with `rig`, as one [`crate::output::OutputFile`]; an output that is the input is refused.
 pub fn export_recording(
     input: &Path,
-    rig: &LabRig,
+    rig: &RigFile,
     format: ExportFormat,
     output: &Path,
     force: bool,
@@ -519,7 +524,10 @@ pub fn export_recording(
         let rate = median_rate(&poses.iter().map(|p| p.t_ns).collect::<Vec<_>>()).unwrap_or(0.0);
         (qtm_text(setup, &poses, rate.round()).into_bytes(), poses.len())
     } else {
-        let series = crate::fuse::output::read_imu_series(&rec, &rig.fuse_rig()).map_err(|e| match e {
+        let imu_rig = rig
+            .imu_rig()
+            .map_err(|problem| fail(format!("the rig's {problem}")))?;
+        let series = crate::fuse::output::read_imu_series(&rec, &imu_rig).map_err(|e| match e {
             crate::fuse::output::FuseFileError::Recording(r) => ConvertRunError::Recording(r),
             other => fail(other.to_string()).into(),
         })?;

@@ -1,8 +1,13 @@
-//! The lab rig file (JSON): the vessel, the IMUs (where they sit, how they are mounted, which log
-//! columns hold their axes and in which units), the Qualisys body and how its frame relates to
-//! NED, and pose columns a DP log may carry. It travels into every converted recording as the
-//! `lab-rig.json` attachment; the IMU part, converted to the simulator's [`Rig`] (SI, right
-//! handed), as `rig.json`, which `fuse` reads.
+//! The rig file (JSON), the one description of a rig that every command reads: the vessel, the
+//! IMUs (where they sit and how they are mounted; for logs, which columns hold their axes and
+//! in which units; for simulation, how the mounted sensors really differ), the Qualisys body
+//! and how its frame relates to NED, and pose columns a DP log may carry. Each command takes
+//! the fields it needs and no other is required: `fuse` and `simulate` read the IMUs' geometry
+//! (and noise), `convert` and `export` also their log columns.
+//!
+//! A recording carries the rig of its `/imu` channels as the `rig.json` attachment (the IMU
+//! part: SI, right-handed, no log columns), which `fuse` reads; a converted one also carries the
+//! file it was converted with as `lab-rig.json`.
 //!
 //! ```json
 //! {
@@ -22,7 +27,7 @@ use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::table::{DecimalSeparator, Delimiter, Epoch, TableOptions, TimeColumn, TimeUnit};
-use crate::simulate::imu::{ImuNoise, ImuSpec, Rig};
+use crate::simulate::imu::{ImuNoise, ImuSpec, Rig, SensorErrors};
 use crate::simulate::kinematics::rotation;
 use crate::text::one_line;
 
@@ -30,24 +35,24 @@ use crate::text::one_line;
 pub const STANDARD_GRAVITY: f64 = 9.806_65;
 
 /// A rig file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct LabRig {
+pub struct RigFile {
     /// Name of the vessel (informative; the hydrodynamic data is the simulator's business).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vessel: Option<String>,
     #[serde(default)]
-    pub imus: Vec<LabImu>,
-    #[serde(default)]
+    pub imus: Vec<RigImu>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub qualisys: Option<QualisysSetup>,
     /// Pose columns of a DP log (positions in the basin frame, z down; heading).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pose_columns: Option<PoseColumns>,
     /// How the lab's CSV logs are laid out (for `.csv` IMU logs).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub csv: Option<CsvLayout>,
     /// Which TDMS group holds the channels, and the time channel if not waveform timing.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tdms: Option<TdmsLayout>,
 }
 
@@ -144,19 +149,66 @@ pub struct TdmsLayout {
 /// One IMU of the rig.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct LabImu {
+pub struct RigImu {
     pub id: String,
     /// Lever arm from CO in {b} [m].
     pub position_m: [f64; 3],
     /// zyx Euler angles of {s} relative to {b} [deg] (Table 10).
     pub orientation_deg: [f64; 3],
-    pub accelerometer: AxisColumns,
-    pub gyro: AxisColumns,
-    /// Nominal sample rate [Hz]; checked against the log when given.
-    #[serde(default)]
+    /// Where a log holds the accelerometer's axes (`convert` and `export` need it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accelerometer: Option<AxisColumns>,
+    /// Where a log holds the gyro's axes (`convert` and `export` need it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyro: Option<AxisColumns>,
+    /// Nominal sample rate [Hz]: a log at another rate gets a warning; the simulated sensor's
+    /// rate (the case's IMU rate when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rate_hz: Option<f64>,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "ImuNoise::is_silent")]
     pub noise: ImuNoise,
+    /// How the mounted sensor differs from this nominal description (simulation only: the
+    /// recording's `rig.json` gives the nominal rig, as a lab's rig file would).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub errors: Option<SensorErrors>,
+    /// The name that recordings written before the one rig format gave to their channels'
+    /// handedness. Read, never written: `/imu` channels are right-handed (`convert` applies
+    /// `accelerometer.left_handed`), so only `false` is accepted.
+    #[serde(default, skip_serializing)]
+    pub left_handed_accelerometer: Option<bool>,
+}
+
+impl RigImu {
+    /// An IMU described by its geometry alone (no log columns, no noise).
+    pub fn at(id: &str, position_m: [f64; 3], orientation_deg: [f64; 3]) -> Self {
+        Self {
+            id: id.into(),
+            position_m,
+            orientation_deg,
+            accelerometer: None,
+            gyro: None,
+            rate_hz: None,
+            noise: ImuNoise::default(),
+            errors: None,
+            left_handed_accelerometer: None,
+        }
+    }
+
+    /// The accelerometer's and the gyro's log columns, or the field that is missing.
+    pub fn log_columns(&self, k: usize) -> Result<(&AxisColumns, &AxisColumns), String> {
+        let missing = |what: &str| {
+            format!(
+                "imus[{k}] ({}).{what}: not given; a log's IMU needs its columns and unit",
+                self.id
+            )
+        };
+        Ok((
+            self.accelerometer
+                .as_ref()
+                .ok_or_else(|| missing("accelerometer"))?,
+            self.gyro.as_ref().ok_or_else(|| missing("gyro"))?,
+        ))
+    }
 }
 
 /// Where one sensor's three axes are in the log, and how to read them.
@@ -279,42 +331,46 @@ impl QualisysSetup {
     }
 }
 
-impl LabRig {
-    /// Reads a rig file's JSON (not yet checked: see [`LabRig::validate`]). The error is
+impl RigFile {
+    /// Reads a rig file's JSON (not yet checked: see [`RigFile::validate`]). The error is
     /// serde_json's on one line: a key or name it quotes from the file has its control characters
     /// escaped. It does not name the file.
     pub fn from_json(text: &str) -> Result<Self, String> {
         serde_json::from_str(text).map_err(|e| one_line(&e.to_string()))
     }
 
-    /// Checks the rig; the message names the field.
+    /// Checks what the rig gives (the IMUs' geometry, noise and errors, any units, signs,
+    /// layouts and frames); a command that needs more checks that too. The message names the
+    /// field.
     pub fn validate(&self) -> Result<(), String> {
-        if self.imus.is_empty() && self.qualisys.is_none() && self.pose_columns.is_none() {
-            return Err(
-                "the rig names no IMUs, no qualisys body and no pose_columns: nothing to convert".into(),
-            );
-        }
         if !self.imus.is_empty() {
-            self.fuse_rig().validate()?;
+            self.imu_rig()?.validate()?;
         }
         for (k, imu) in self.imus.iter().enumerate() {
             let at = |what: &str| format!("imus[{k}] ({}).{what}", imu.id);
-            if accel_scale(&imu.accelerometer.unit).is_none() {
+            if let Some(a) = imu
+                .accelerometer
+                .as_ref()
+                .filter(|a| accel_scale(&a.unit).is_none())
+            {
                 return Err(format!(
                     "{}: unknown unit {:?} (g, mg or m/s2)",
                     at("accelerometer.unit"),
-                    imu.accelerometer.unit
+                    a.unit
                 ));
             }
-            if gyro_scale(&imu.gyro.unit).is_none() {
+            if let Some(g) = imu.gyro.as_ref().filter(|g| gyro_scale(&g.unit).is_none()) {
                 return Err(format!(
                     "{}: unknown unit {:?} (deg/s or rad/s)",
                     at("gyro.unit"),
-                    imu.gyro.unit
+                    g.unit
                 ));
             }
             for (name, axes) in [("accelerometer", &imu.accelerometer), ("gyro", &imu.gyro)] {
-                if axes.signs.iter().any(|s| *s != 1.0 && *s != -1.0) {
+                if axes
+                    .as_ref()
+                    .is_some_and(|a| a.signs.iter().any(|s| *s != 1.0 && *s != -1.0))
+                {
                     return Err(format!(
                         "{}: each sign must be 1 or -1",
                         at(&format!("{name}.signs"))
@@ -356,33 +412,81 @@ impl LabRig {
         Ok(())
     }
 
-    /// The IMUs as `fuse` needs them: SI, right-handed (the conversion has done the units,
-    /// signs and handedness).
-    pub fn fuse_rig(&self) -> Rig {
-        Rig {
-            imus: self
+    /// Checks the rig for reading lab logs (`convert`, `export`): [`RigFile::validate`], at
+    /// least one thing to convert, and every IMU's log columns.
+    pub fn validate_for_logs(&self) -> Result<(), String> {
+        if self.imus.is_empty() && self.qualisys.is_none() && self.pose_columns.is_none() {
+            return Err(
+                "the rig names no IMUs, no qualisys body and no pose_columns: nothing to convert".into(),
+            );
+        }
+        self.validate()?;
+        for (k, imu) in self.imus.iter().enumerate() {
+            imu.log_columns(k)?;
+        }
+        Ok(())
+    }
+
+    /// The IMUs of the rig as the simulator and fusion use them: geometry, rate, noise and
+    /// simulated errors; `/imu` channels are SI and right-handed (the log columns' units,
+    /// signs and handedness are what `convert` undoes). Refused: a file of an older version
+    /// that marks its channels left-handed.
+    pub fn imu_rig(&self) -> Result<Rig, String> {
+        let mut imus = Vec::with_capacity(self.imus.len());
+        for (k, i) in self.imus.iter().enumerate() {
+            if i.left_handed_accelerometer == Some(true) {
+                return Err(format!(
+                    "imus[{k}] ({}).left_handed_accelerometer: /imu channels are right-handed; \
+                     a left-handed sensor is described by its log's accelerometer.left_handed",
+                    i.id
+                ));
+            }
+            imus.push(ImuSpec {
+                id: i.id.clone(),
+                position_m: i.position_m,
+                orientation_deg: i.orientation_deg,
+                rate_hz: i.rate_hz,
+                noise: i.noise,
+                errors: i.errors,
+            });
+        }
+        Ok(Rig { imus })
+    }
+}
+
+/// The IMU rig in the rig file's form: its geometry, rate, noise and errors, no log columns.
+impl From<Rig> for RigFile {
+    fn from(rig: Rig) -> Self {
+        Self {
+            imus: rig
                 .imus
-                .iter()
-                .map(|i| ImuSpec {
-                    id: i.id.clone(),
-                    position_m: i.position_m,
-                    orientation_deg: i.orientation_deg,
-                    left_handed_accelerometer: false,
-                    rate_hz: i.rate_hz,
-                    noise: i.noise,
-                    errors: None,
+                .into_iter()
+                .map(|s| RigImu {
+                    rate_hz: s.rate_hz,
+                    noise: s.noise,
+                    errors: s.errors,
+                    ..RigImu::at(&s.id, s.position_m, s.orientation_deg)
                 })
                 .collect(),
+            ..Self::default()
         }
+    }
+}
+
+impl TryFrom<RigFile> for Rig {
+    type Error = String;
+
+    fn try_from(file: RigFile) -> Result<Self, String> {
+        file.imu_rig()
     }
 }
 
 /// The lab's CSAD rig: Table 10 of the reference thesis with the cRIO's column names (one
 /// ADIS16364 per IMU, accelerometers in g and left-handed, gyros in deg/s; lab README). Column
 /// names for IMUs 2–4 carry the IMU number (`Acc_x2` …); a lab renames them in its own file.
-pub fn csad_lab_rig() -> LabRig {
+pub fn csad_rig() -> RigFile {
     let table10 = Rig::thesis_table_10();
-    LabRig {
+    RigFile {
         vessel: Some("CSAD".into()),
         imus: table10
             .imus
@@ -395,31 +499,24 @@ pub fn csad_lab_rig() -> LabRig {
                     (k + 1).to_string()
                 };
                 let cols = |p: &str| ["x", "y", "z"].map(|a| format!("{p}_{a}{suffix}"));
-                LabImu {
-                    id: s.id.clone(),
-                    position_m: s.position_m,
-                    orientation_deg: s.orientation_deg,
-                    accelerometer: AxisColumns {
+                RigImu {
+                    accelerometer: Some(AxisColumns {
                         columns: cols("Acc"),
                         unit: "g".into(),
                         signs: [1.0; 3],
                         left_handed: true,
-                    },
-                    gyro: AxisColumns {
+                    }),
+                    gyro: Some(AxisColumns {
                         columns: cols("Gyro"),
                         unit: "deg/s".into(),
                         signs: [1.0; 3],
                         left_handed: false,
-                    },
-                    rate_hz: None,
-                    noise: ImuNoise::default(),
+                    }),
+                    ..RigImu::at(&s.id, s.position_m, s.orientation_deg)
                 }
             })
             .collect(),
-        qualisys: None,
-        pose_columns: None,
-        csv: None,
-        tdms: None,
+        ..RigFile::default()
     }
 }
 
@@ -450,30 +547,77 @@ mod tests {
 
     #[test]
     fn bad_rigs_name_the_field() {
-        let mut rig = csad_lab_rig();
+        let mut rig = csad_rig();
         assert!(rig.validate().is_ok());
-        rig.imus[1].accelerometer.unit = "furlong".into();
+        rig.imus[1].accelerometer.as_mut().unwrap().unit = "furlong".into();
         let e = rig.validate().unwrap_err();
         assert!(
             e.contains("imus[1] (imu2).accelerometer.unit") && e.contains("furlong"),
             "{e}"
         );
-        let mut rig = csad_lab_rig();
-        rig.imus[0].gyro.signs = [1.0, 0.5, 1.0];
+        let mut rig = csad_rig();
+        rig.imus[0].gyro.as_mut().unwrap().signs = [1.0, 0.5, 1.0];
         assert!(rig.validate().unwrap_err().contains("gyro.signs"));
-        let mut rig = csad_lab_rig();
+        let mut rig = csad_rig();
         rig.imus[2].id = "imu1".into();
         assert!(rig.validate().unwrap_err().contains("used twice"));
         let text = r#"{"imus": [], "colour": "red"}"#;
-        assert!(serde_json::from_str::<LabRig>(text)
+        assert!(serde_json::from_str::<RigFile>(text)
             .unwrap_err()
             .to_string()
             .contains("colour"));
     }
 
     #[test]
-    fn the_fuse_rig_is_right_handed_si() {
-        let rig = csad_lab_rig().fuse_rig();
+    fn the_imu_rig_is_right_handed_si() {
+        let rig = csad_rig().imu_rig().unwrap();
         assert_eq!(rig, Rig::thesis_table_10());
+    }
+
+    #[test]
+    fn a_rig_of_geometry_alone_is_a_rig_but_not_for_logs() {
+        let text = r#"{"imus": [{"id": "a", "position_m": [1, 0, 0], "orientation_deg": [0, 0, 0]}]}"#;
+        let rig = RigFile::from_json(text).unwrap();
+        assert!(rig.validate().is_ok());
+        let e = rig.validate_for_logs().unwrap_err();
+        assert!(e.contains("imus[0] (a).accelerometer: not given"), "{e}");
+    }
+
+    #[test]
+    fn the_imu_rig_goes_through_the_file_form_unchanged() {
+        let mut rig = Rig::thesis_table_10().with_noise(ImuNoise::thesis());
+        rig.imus[1].rate_hz = Some(50.0);
+        rig.imus[2].errors = Some(SensorErrors {
+            lever_m: [0.01, 0.0, -0.002],
+            dropout: 0.01,
+            ..SensorErrors::default()
+        });
+        let text = serde_json::to_string(&rig).unwrap();
+        assert!(
+            !text.contains("accelerometer") && !text.contains("vessel"),
+            "{text}"
+        );
+        let back: Rig = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, rig);
+        let as_file = RigFile::from_json(&text).unwrap();
+        assert_eq!(as_file.imu_rig().unwrap(), rig);
+        // The whole lab rig reads as an IMU rig too: its log fields are not needed there.
+        let lab = serde_json::to_string(&csad_rig()).unwrap();
+        assert_eq!(serde_json::from_str::<Rig>(&lab).unwrap(), Rig::thesis_table_10());
+    }
+
+    #[test]
+    fn rigs_of_older_recordings_read_and_left_handed_channels_are_refused() {
+        let old = r#"{"imus": [{"id": "imu1", "position_m": [-0.244, 0.184, 0.082],
+            "orientation_deg": [180, 0, 0], "left_handed_accelerometer": false, "rate_hz": null,
+            "noise": {"gyro_std_rad_s": [0, 0, 0]}}]}"#;
+        let rig: Rig = serde_json::from_str(old).unwrap();
+        assert_eq!(rig.imus[0], Rig::thesis_table_10().imus[0]);
+        let left = old.replace(
+            "\"left_handed_accelerometer\": false",
+            "\"left_handed_accelerometer\": true",
+        );
+        let e = serde_json::from_str::<Rig>(&left).unwrap_err().to_string();
+        assert!(e.contains("imus[0] (imu1).left_handed_accelerometer"), "{e}");
     }
 }

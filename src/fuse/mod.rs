@@ -130,7 +130,6 @@ pub struct Mounting {
     pub id: String,
     pub sensor_to_body: Matrix3<f64>,
     pub lever: Vector3<f64>,
-    pub left_handed_accelerometer: bool,
     /// Noise used for the weights: the rig's, or section 9.1.2's where the rig gives none.
     pub noise: ImuNoise,
 }
@@ -151,7 +150,6 @@ impl From<&ImuSpec> for Mounting {
             id: s.id.clone(),
             sensor_to_body: s.sensor_to_body(),
             lever: s.lever(),
-            left_handed_accelerometer: s.left_handed_accelerometer,
             noise,
         }
     }
@@ -405,14 +403,13 @@ fn fuse_segment(
     let mut gyro_b = Vec::with_capacity(mounting.len());
     let mut f_b = Vec::with_capacity(mounting.len());
     for (i, m) in mounting.iter().enumerate() {
-        let sign = if m.left_handed_accelerometer { -1.0 } else { 1.0 };
         let g: Vec<Vector3<f64>> = al.gyro[i][seg.clone()]
             .iter()
             .map(|v| m.sensor_to_body * v)
             .collect();
         let f: Vec<Vector3<f64>> = al.accel[i][seg.clone()]
             .iter()
-            .map(|v| m.sensor_to_body * (v * sign))
+            .map(|v| m.sensor_to_body * v)
             .collect();
         gyro_b.push(filter_vectors(&g, |x| filter.zero_phase(x)));
         f_b.push(filter_vectors(&f, |x| filter.zero_phase(x)));
@@ -773,9 +770,8 @@ impl CausalFuser {
         let mut g_b = vec![Vector3::zeros(); n];
         let mut f_b = vec![Vector3::zeros(); n];
         for (i, m) in self.mounting.iter().enumerate() {
-            let sign = if m.left_handed_accelerometer { -1.0 } else { 1.0 };
             let gr = m.sensor_to_body * gyro[i];
-            let fr = m.sensor_to_body * (accel[i] * sign);
+            let fr = m.sensor_to_body * accel[i];
             if !self.started {
                 for c in 0..3 {
                     self.gyro_state[i][c] = CausalState::new(&self.filter, gr[c]);

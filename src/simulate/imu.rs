@@ -50,26 +50,18 @@ impl ImuNoise {
 }
 
 /// One IMU of a rig.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ImuSpec {
     pub id: String,
     /// Lever arm l from CO to the sensor in {b} [m].
     pub position_m: [f64; 3],
     /// Orientation of {s} relative to {b}: zyx Euler angles φ, θ, ψ [deg] (as Table 10).
     pub orientation_deg: [f64; 3],
-    /// The accelerometer's axes are left-handed: it reports the negative of the specific force
-    /// in the (right-handed) sensor frame (thesis section 4.1.1, ADIS16364).
-    #[serde(default)]
-    pub left_handed_accelerometer: bool,
     /// Sample rate [Hz]; the case's IMU rate when absent.
-    #[serde(default)]
     pub rate_hz: Option<f64>,
-    #[serde(default)]
     pub noise: ImuNoise,
     /// How the mounted sensor differs from this nominal description (simulation only: the
     /// recording's rig.json gives the nominal rig, as a lab's rig file would).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub errors: Option<SensorErrors>,
 }
 
@@ -176,9 +168,14 @@ impl ImuSpec {
     }
 }
 
-/// The IMUs on a vessel.
+/// The IMUs on a vessel. In JSON (case files, campaign files, a recording's `rig.json`) it is
+/// the one rig file of [`crate::convert::rig`], of which it takes the IMUs' geometry, rate,
+/// noise and errors.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(
+    try_from = "crate::convert::rig::RigFile",
+    into = "crate::convert::rig::RigFile"
+)]
 pub struct Rig {
     pub imus: Vec<ImuSpec>,
 }
@@ -190,7 +187,6 @@ impl Rig {
             id: id.into(),
             position_m: p.map(|mm| mm * 1e-3),
             orientation_deg: o,
-            left_handed_accelerometer: false,
             rate_hz: None,
             noise: ImuNoise::default(),
             errors: None,
@@ -421,9 +417,6 @@ impl ImuModel {
             f_s = s_acc * f_s;
             w_s = s_gyro * w_s;
         }
-        if self.spec.left_handed_accelerometer {
-            f_s = -f_s;
-        }
         ImuSample {
             angular_velocity: w_s,
             specific_force: f_s,
@@ -549,17 +542,6 @@ mod tests {
                 "t={t}: {model:?} vs {expected:?}"
             );
         }
-    }
-
-    #[test]
-    fn the_left_handed_option_flips_the_accelerometer_only() {
-        let mut spec = Rig::thesis_table_10().imus[2].clone();
-        let nu = [0.0, 0.0, 0.0, 0.01, 0.02, 0.03];
-        let right = ImuModel::new(spec.clone()).ideal(&[0.0; 6], &nu, &[0.0; 6], G, None);
-        spec.left_handed_accelerometer = true;
-        let left = ImuModel::new(spec).ideal(&[0.0; 6], &nu, &[0.0; 6], G, None);
-        assert_eq!(left.specific_force, -right.specific_force);
-        assert_eq!(left.angular_velocity, right.angular_velocity);
     }
 
     #[test]
