@@ -456,6 +456,47 @@ fn quiet_keeps_the_results_and_errors_and_drops_the_warnings() {
 }
 
 #[test]
+fn verbose_says_what_was_found_and_chosen_and_changes_no_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let files = inputs(dir.path(), 2);
+    let folder = files[0].parent().unwrap();
+    let plain = seastate(&["fuse", s(folder), "-o", s(&dir.path().join("a"))]);
+    let o = seastate(&[
+        "fuse",
+        "-v",
+        "--jobs",
+        "1",
+        s(folder),
+        "-o",
+        s(&dir.path().join("b")),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains(&format!("{}: 2 recordings", folder.display())),
+        "{err}"
+    );
+    assert!(err.contains("2 recordings on 1 worker thread(s)"), "{err}");
+    // The result lines name the outputs, which differ; their count does not.
+    assert_eq!(
+        o.stdout.split(|b| *b == b'\n').count(),
+        plain.stdout.split(|b| *b == b'\n').count()
+    );
+    assert!(stderr(&plain).is_empty(), "{}", stderr(&plain));
+    // The model and the library it runs on.
+    let o = seastate(&["model", "show", "-v"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("model ") && err.contains("sha256") && err.contains("ONNX Runtime"),
+        "{err}"
+    );
+    // Not both.
+    let o = seastate(&["fuse", "-q", "-v", s(folder), "-o", s(&dir.path().join("c"))]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+#[test]
 fn a_folder_stands_for_its_recordings_in_every_command() {
     let dir = tempfile::tempdir().unwrap();
     let files = inputs(dir.path(), 2);

@@ -2,8 +2,6 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::bail;
-use seastate::annotate::model::model_bytes;
-use seastate::annotate::onnx::OnnxModel;
 use seastate::annotate::output::{annotate_file, AnnotateOptions, AnnotateSummary};
 use seastate::recording::WriterOptions;
 
@@ -56,9 +54,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         super::targets(&super::expand(&a.inputs)?, &a.output)?,
         super::parse_shard(a.shard.as_deref())?,
     );
-    let (bytes, name) = model_bytes(a.model.as_deref())?;
-    // Load once up front so a bad model or a missing runtime is one clear line before any work.
-    let first = OnnxModel::from_bytes(&bytes, &name, 1)?;
+    let (bytes, name, first) = super::load_model(a.model.as_deref())?;
     let kind = first.card.kind.clone();
     let opts = AnnotateOptions {
         stride_s: a.stride,
@@ -67,7 +63,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         fuse: a.fuse,
         writer: WriterOptions::stage("annotate").force(a.force),
     };
-    let jobs = super::jobs(a.jobs, work.len());
+    let jobs = super::jobs(a.jobs, work.len(), "recordings");
     let bar = super::progress(work.len() as u64, "annotate");
     if work.len() < 2 {
         bar.finish_and_clear();

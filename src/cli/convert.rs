@@ -169,7 +169,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         Some(f) => f.join(format!("{}.mcap", r.id)),
         None => a.output.clone(),
     };
-    let jobs = super::jobs(a.jobs, runs.len());
+    let jobs = super::jobs(a.jobs, runs.len(), "runs");
     let bar = super::progress(runs.len() as u64, "convert");
     if runs.len() < 2 {
         bar.finish_and_clear();

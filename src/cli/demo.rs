@@ -7,7 +7,6 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use seastate::annotate::model::model_bytes;
 use seastate::annotate::onnx::OnnxModel;
 use seastate::annotate::output::{annotate_file, AnnotateOptions, AnnotateSummary};
 use seastate::fuse::output::{fuse_file, FuseFileOptions};
@@ -76,8 +75,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    let (bytes, name) = model_bytes(a.model.as_deref())?;
-    let first = OnnxModel::from_bytes(&bytes, &name, 1)?;
+    let (bytes, name, first) = super::load_model(a.model.as_deref())?;
     let window = first.card.window_s;
     if a.duration < window {
         anyhow::bail!(
@@ -90,7 +88,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     let bar = super::progress(3 * SEAS.len() as u64, "demo");
     let results = super::with_models(
         SEAS.len(),
-        super::jobs(None, SEAS.len()),
+        super::jobs(None, SEAS.len(), "sea states"),
         first,
         (&bytes, &name),
         |model, k| one_case(a, k, &dirs, model, &model_vessel, &writer, &|| bar.inc(1)),

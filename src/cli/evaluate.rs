@@ -2,8 +2,6 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context};
-use seastate::annotate::model::model_bytes;
-use seastate::annotate::onnx::OnnxModel;
 use seastate::evaluate::dataset::dataset_pairs;
 use seastate::evaluate::output::{recording_pairs, Skipped};
 use seastate::evaluate::{report, summary_line, Pair};
@@ -98,8 +96,7 @@ fn run_dataset(a: &Args, table: &std::path::Path) -> anyhow::Result<ExitCode> {
     if a.batch == 0 {
         bail!("--batch must be positive");
     }
-    let (bytes, name) = model_bytes(a.model.as_deref())?;
-    let mut model = OnnxModel::from_bytes(&bytes, &name, 1)?;
+    let (_, name, mut model) = super::load_model(a.model.as_deref())?;
     let split = a.split.name();
     let score = dataset_pairs(table, split, &mut model, a.batch)?;
     let n = score.pairs.len();

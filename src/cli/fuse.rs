@@ -125,7 +125,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         super::targets(&super::expand(&args.inputs)?, &args.output)?,
         super::parse_shard(args.shard.as_deref())?,
     );
-    let jobs = super::jobs(args.jobs, work.len());
+    let jobs = super::jobs(args.jobs, work.len(), "recordings");
     let bar = super::progress(work.len() as u64, "fuse");
     if work.len() < 2 {
         bar.finish_and_clear();

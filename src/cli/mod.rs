@@ -29,11 +29,24 @@ pub struct Cli {
     /// Print results and errors only: no warnings, no progress bars.
     #[arg(short, long, global = true)]
     quiet: bool,
+    /// Also say what the command found and chose: the recordings a folder holds, the worker
+    /// threads, the model and the ONNX Runtime library.
+    #[arg(short, long, global = true, conflicts_with = "quiet")]
+    verbose: bool,
     #[command(subcommand)]
     command: Command,
 }
 
 static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+static VERBOSE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// A note for a person who asked for `--verbose`: what the command found or chose, on one line
+/// on stderr.
+pub fn info(message: &str) {
+    if VERBOSE.load(std::sync::atomic::Ordering::Relaxed) {
+        eprintln!("seastate: {}", seastate::text::one_line(message));
+    }
+}
 
 /// A warning for a person, on one line on stderr (not with `--quiet`).
 pub fn warn(message: &str) {
@@ -93,6 +106,7 @@ enum Command {
 pub fn run() -> anyhow::Result<ExitCode> {
     let cli = Cli::parse();
     QUIET.store(cli.quiet, std::sync::atomic::Ordering::Relaxed);
+    VERBOSE.store(cli.verbose, std::sync::atomic::Ordering::Relaxed);
     match cli.command {
         Command::Demo(args) => demo::run(&args),
         Command::Model(args) => model::run(&args),
@@ -154,11 +168,39 @@ pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
     bar
 }
 
-/// Worker threads: the `--jobs` given, else every core, and never more than `work` items.
-pub fn jobs(requested: Option<usize>, work: usize) -> usize {
-    requested
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .clamp(1, work.max(1))
+/// Worker threads: the `--jobs` given, else every core, and never more than `work` items
+/// (`what` they are, for `--verbose`).
+pub fn jobs(requested: Option<usize>, work: usize, what: &str) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let jobs = requested.unwrap_or(cores).clamp(1, work.max(1));
+    info(&format!(
+        "{work} {what} on {jobs} worker thread(s) ({cores} cores)"
+    ));
+    jobs
+}
+
+/// The model of `--model` (the built-in one without it), loaded once up front so that a bad
+/// model or a missing runtime is one clear line before any work; its bytes and name go to the
+/// other workers. With `--verbose`: which model, and which ONNX Runtime library.
+pub fn load_model(
+    path: Option<&Path>,
+) -> anyhow::Result<(
+    std::borrow::Cow<'static, [u8]>,
+    String,
+    seastate::annotate::onnx::OnnxModel,
+)> {
+    use seastate::annotate::onnx::{library_path, sha256_hex, OnnxModel};
+    let (bytes, name) = seastate::annotate::model::model_bytes(path)?;
+    let model = OnnxModel::from_bytes(&bytes, &name, 1)?;
+    info(&format!(
+        "model {name}: {} model, sha256 {}",
+        model.card.kind,
+        sha256_hex(&bytes)
+    ));
+    if let Ok((lib, from)) = library_path() {
+        info(&format!("ONNX Runtime {} ({from})", lib.display()));
+    }
+    Ok((bytes, name, model))
 }
 
 /// Inputs with folders expanded into their *.mcap files (sorted).
@@ -175,6 +217,7 @@ pub fn expand(inputs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
             if files.is_empty() {
                 anyhow::bail!("{}: a folder without .mcap files", p.display());
             }
+            info(&format!("{}: {} recordings", p.display(), files.len()));
             out.extend(files);
         } else {
             out.push(p.clone());

@@ -40,8 +40,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
 }
 
 fn show(path: Option<&PathBuf>, json: bool) -> anyhow::Result<ExitCode> {
-    let (bytes, name) = model_bytes(path.map(PathBuf::as_path))?;
-    let model = OnnxModel::from_bytes(&bytes, &name, 1)?;
+    let (bytes, _, model) = super::load_model(path.map(PathBuf::as_path))?;
     let c = &model.card;
     if json {
         println!("{}", serde_json::to_string_pretty(c)?);

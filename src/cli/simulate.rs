@@ -384,7 +384,7 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
             spec.sea_scale = Some(l);
         }
     }
-    let jobs = super::jobs(a.jobs, indices.len());
+    let jobs = super::jobs(a.jobs, indices.len(), "cases");
     let bar = super::progress(indices.len() as u64, "simulate");
     // Case files are renamed into place unflushed (24 000 fsyncs cost a fifth of a campaign);
     // the manifest, written and flushed last, is the record of what completed. zstd level 1:
