@@ -11,9 +11,10 @@ use std::sync::OnceLock;
 
 use dataset_support::{args, case, copy_without, fuse, simulate, simulated_and_fused};
 use polars::prelude::*;
-use seastate::dataset::build::{build_dataset, curate, BuildOptions, CurateOptions, FileOutcome};
+use seastate::dataset::build::{build_dataset, curate, BuildOptions, CurateOptions, FileOutcome, ShardOf};
 use seastate::dataset::curate::Criteria;
-use seastate::dataset::table::read_table;
+use seastate::dataset::shard::merge_shards;
+use seastate::dataset::table::{read_table, read_windows};
 use seastate::dataset::window::{WindowOptions, WindowSpec};
 use seastate::messages::{sector_of, BodyAcceleration, ModelId, SeaStateEstimate, Time};
 use seastate::recording::{copy_recording, Recording, RecordingWriter, WriterOptions};
@@ -629,4 +630,228 @@ fn json_output_is_one_object_with_the_metadata_and_the_failures() {
         .unwrap()
         .ends_with("not-a-recording.mcap"));
     assert!(!failed[0]["error"].as_str().unwrap().is_empty());
+}
+
+/// Builds shard k of `n` of `inputs` (those at i with i mod n = k − 1, as `--shard`).
+fn shard_tables(inputs: &[PathBuf], n: usize, opts: &BuildOptions, dir: &Path, name: &str) -> Vec<PathBuf> {
+    (1..=n)
+        .map(|k| {
+            let share: Vec<PathBuf> = inputs
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| i % n == k - 1)
+                .map(|(_, p)| p.clone())
+                .collect();
+            let out = dir.join(format!("{name}-{k}-of-{n}.parquet"));
+            let o = BuildOptions {
+                shard: Some(ShardOf { k, n }),
+                ..opts.clone()
+            };
+            let s = build_dataset(&share, &out, &o, &quiet).unwrap();
+            assert_eq!(s.metadata.shard, Some(ShardOf { k, n }));
+            assert_eq!(
+                s.metadata.rows_by_split.keys().collect::<Vec<_>>(),
+                ["none"],
+                "no split in a shard"
+            );
+            out
+        })
+        .collect()
+}
+
+fn windows_of(path: &Path) -> Vec<seastate::dataset::Window> {
+    let channels: Vec<&str> = seastate::dataset::Channel::DEFAULT
+        .iter()
+        .map(|c| c.name())
+        .collect();
+    read_windows(path, &channels).unwrap().0
+}
+
+#[test]
+fn shards_merge_into_the_table_of_one_build() {
+    // The six cases, one of them twice under another file name (a repeat that only the merge
+    // sees when the two copies fall in different shards), balanced by sector, cut every 5 s.
+    let (dir, files) = fixture();
+    let dir = dir.join("shards");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut inputs = files.clone();
+    inputs.push(copy_without(&files[1], &dir.join("ss3-beam-again.mcap"), &[]));
+    let opts = BuildOptions {
+        balance_sectors: true,
+        ..options(5.0)
+    };
+    let whole = build_dataset(&inputs, &dir.join("whole.parquet"), &opts, &quiet).unwrap();
+    assert!(
+        whole.metadata.dropped_windows["duplicate of an earlier window"] > 0,
+        "{:?}",
+        whole.metadata.dropped_windows
+    );
+    for n in [2, 3] {
+        let mut tables = shard_tables(&inputs, n, &opts, &dir, "build");
+        tables.reverse();
+        let out = dir.join(format!("merged-{n}.parquet"));
+        let merged = merge_shards(&tables, &out, true).unwrap();
+        assert_eq!(
+            serde_json::to_value(&merged.metadata).unwrap(),
+            serde_json::to_value(&whole.metadata).unwrap(),
+            "{n} shards"
+        );
+        assert_eq!(
+            windows_of(&out),
+            windows_of(&dir.join("whole.parquet")),
+            "{n} shards"
+        );
+    }
+    // What does not merge, in one line each.
+    let tables = shard_tables(&inputs, 3, &opts, &dir, "again");
+    let e = merge_shards(&tables[..2], &dir.join("x.parquet"), true)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("shard 3/3 is missing"), "{e}");
+    let e = merge_shards(
+        &[
+            tables[0].clone(),
+            tables[0].clone(),
+            tables[1].clone(),
+            tables[2].clone(),
+        ],
+        &dir.join("x.parquet"),
+        true,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("shard 1/3 is given twice"), "{e}");
+    let other = shard_tables(&inputs, 3, &options(10.0), &dir, "stride10");
+    let e = merge_shards(
+        &[tables[0].clone(), other[1].clone(), tables[2].clone()],
+        &dir.join("x.parquet"),
+        true,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("stride10-2-of-3.parquet") && e.contains("stride_s is 10"),
+        "{e}"
+    );
+    let e = merge_shards(&[dir.join("whole.parquet")], &dir.join("x.parquet"), true)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("whole.parquet") && e.contains("not a shard table"),
+        "{e}"
+    );
+    // Merging replaces nothing without force.
+    let e = merge_shards(&tables, &dir.join("whole.parquet"), false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("exists"), "{e}");
+}
+
+#[test]
+fn curated_shards_merge_into_the_n_worst_of_all() {
+    // Two annotated recordings whose picks interleave in score, cut into shards of one file
+    // each: the merge's three worst are the three worst of the whole.
+    let (dir, files) = fixture();
+    let dir = dir.join("curated-shards");
+    std::fs::create_dir_all(&dir).unwrap();
+    let beam = annotate(
+        &files[1],
+        &dir.join("beam.mcap"),
+        &[
+            estimate(0.0, 40.0, 0.075, 1.2, 4, 0.9),
+            estimate(5.0, 40.0, 0.065, 1.2, 4, 0.9),
+            estimate(10.0, 40.0, 0.05, 1.2, 5, 0.6),
+        ],
+    );
+    let following = annotate(
+        &files[2],
+        &dir.join("following.mcap"),
+        &[
+            estimate(0.0, 40.0, 0.12, 1.3, 1, 0.9),
+            estimate(5.0, 40.0, 0.095, 1.3, 1, 0.9),
+            estimate(10.0, 40.0, 0.07, 1.8, 1, 0.9),
+        ],
+    );
+    let inputs = [beam, following];
+    let o = CurateOptions {
+        build: options(5.0),
+        criteria: Criteria::default(),
+        limit: Some(3),
+    };
+    let whole = curate(&inputs, &dir.join("whole.parquet"), &o, &quiet).unwrap();
+    assert_eq!(whole.metadata.rows, 3);
+    let tables: Vec<PathBuf> = (1..=2)
+        .map(|k| {
+            let out = dir.join(format!("picks-{k}-of-2.parquet"));
+            let share = CurateOptions {
+                build: BuildOptions {
+                    shard: Some(ShardOf { k, n: 2 }),
+                    ..o.build.clone()
+                },
+                ..o.clone()
+            };
+            curate(&inputs[k - 1..k], &out, &share, &quiet).unwrap();
+            out
+        })
+        .collect();
+    let merged = merge_shards(&tables, &dir.join("merged.parquet"), true).unwrap();
+    assert_eq!(
+        serde_json::to_value(&merged.metadata).unwrap(),
+        serde_json::to_value(&whole.metadata).unwrap()
+    );
+    assert_eq!(
+        windows_of(&dir.join("merged.parquet")),
+        windows_of(&dir.join("whole.parquet"))
+    );
+}
+
+#[test]
+fn dataset_build_takes_shards_and_merge_completes_them_on_the_command_line() {
+    let (_, files) = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let run = |extra: &[&str], out: &Path| -> serde_json::Value {
+        let mut args = vec![
+            "dataset",
+            "build",
+            "--json",
+            "--stride",
+            "10",
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        args.extend(files.iter().map(|f| f.to_str().unwrap()));
+        let o = common::seastate(&args);
+        assert!(o.status.success(), "{}", common::stderr(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let whole = run(&[], &dir.path().join("whole.parquet"));
+    let mut tables = Vec::new();
+    for k in 1..=2 {
+        let out = dir.path().join(format!("t-{k}-of-2.parquet"));
+        let v = run(&["--shard", &format!("{k}/2")], &out);
+        assert_eq!(v["metadata"]["sources"], 3, "every other input");
+        tables.push(out);
+    }
+    let merged = dir.path().join("merged.parquet");
+    let mut args = vec!["dataset", "merge", "--json", "-o", merged.to_str().unwrap()];
+    args.extend(tables.iter().map(|t| t.to_str().unwrap()));
+    let o = common::seastate(&args);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["metadata"], whole["metadata"]);
+    // A shard table is no training table: merging one alone is refused by name.
+    let o = common::seastate(&[
+        "dataset",
+        "merge",
+        tables[0].to_str().unwrap(),
+        "-o",
+        dir.path().join("x.parquet").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        common::stderr(&o).contains("shard 2/2 is missing"),
+        "{}",
+        common::stderr(&o)
+    );
 }

@@ -4,10 +4,11 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use clap::Subcommand;
 use seastate::dataset::build::{
-    build_dataset, curate, BuildOptions, BuildSummary, CurateOptions, FileOutcome,
+    build_dataset, curate, BuildOptions, BuildSummary, CurateOptions, FileOutcome, ShardOf,
 };
 use seastate::dataset::curate::Criteria;
 use seastate::dataset::select::{parse_range, parse_set, Filters};
+use seastate::dataset::shard::merge_shards;
 use seastate::dataset::source::{SourceOptions, CO_ACCELERATION};
 use seastate::dataset::stats::charts;
 use seastate::dataset::table::table_stats;
@@ -28,6 +29,25 @@ enum Command {
     Stats(StatsArgs),
     /// From annotated recordings, the windows where the model is wrong or least sure.
     Curate(CurateArgs),
+    /// Put the shard tables of one `build --shard K/N` (or `curate --shard K/N`) together: the
+    /// table one run over every input would have written (same rows, split and hash).
+    Merge(MergeArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct MergeArgs {
+    /// The shard tables, every K of N once, in any order.
+    #[arg(required = true)]
+    tables: Vec<PathBuf>,
+    /// Output Parquet file.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Replace an existing output file.
+    #[arg(long)]
+    force: bool,
+    /// One JSON object on stdout instead of the summary lines.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Options shared by `build` and `curate`.
@@ -89,6 +109,11 @@ struct Common {
     /// Worker threads (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
+    /// Work on shard K of N only: the inputs at i with i mod N = K − 1, in the order given
+    /// (folders expanded, sorted), as `simulate --shard`. The table is a shard table, without
+    /// a split; `dataset merge` puts the N of them together.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -150,6 +175,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         Command::Build(a) => run_build(a),
         Command::Stats(a) => run_stats(a),
         Command::Curate(a) => run_curate(a),
+        Command::Merge(a) => run_merge(a),
     }
 }
 
@@ -198,7 +224,21 @@ fn options(c: &Common, keep_unlabelled: bool, balance_sectors: bool) -> anyhow::
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
             .max(1),
         force: c.force,
+        shard: c
+            .shard
+            .is_some()
+            .then(|| super::parse_shard(c.shard.as_deref()))
+            .transpose()?
+            .map(|s| ShardOf { k: s.k, n: s.n }),
     })
+}
+
+/// The inputs of the command line, folders expanded, and of them the shard's share.
+fn inputs(given: &[PathBuf], c: &Common) -> anyhow::Result<Vec<PathBuf>> {
+    Ok(super::shard(
+        super::expand(given)?,
+        super::parse_shard(c.shard.as_deref())?,
+    ))
 }
 
 /// Says what happened to one input, as it finishes: an error for a fault of the file, a
@@ -304,7 +344,7 @@ fn with_progress<T>(n: usize, what: &str, body: impl FnOnce(&(dyn Fn(&FileOutcom
 
 fn run_build(a: &BuildArgs) -> anyhow::Result<ExitCode> {
     let opts = options(&a.common, a.keep_unlabelled, a.balance_sectors)?;
-    let inputs = super::expand(&a.inputs)?;
+    let inputs = inputs(&a.inputs, &a.common)?;
     let summary = with_progress(inputs.len(), "dataset", |on_file| {
         build_dataset(&inputs, &a.common.output, &opts, on_file)
     })?;
@@ -330,7 +370,7 @@ fn run_curate(a: &CurateArgs) -> anyhow::Result<ExitCode> {
         },
         limit: a.limit,
     };
-    let inputs = super::expand(&a.inputs)?;
+    let inputs = inputs(&a.inputs, &a.common)?;
     let summary = with_progress(inputs.len(), "curate", |on_file| {
         curate(&inputs, &a.common.output, &opts, on_file)
     })?;
@@ -346,6 +386,16 @@ fn run_curate(a: &CurateArgs) -> anyhow::Result<ExitCode> {
         );
     }
     Ok(summarise(&summary, "picked windows", a.common.json))
+}
+
+fn run_merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
+    let summary = merge_shards(&a.tables, &a.output, a.force)?;
+    let what = if summary.metadata.curation.is_some() {
+        "picked windows"
+    } else {
+        "windows"
+    };
+    Ok(summarise(&summary, what, a.json))
 }
 
 fn run_stats(a: &StatsArgs) -> anyhow::Result<ExitCode> {

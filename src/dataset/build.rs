@@ -108,6 +108,17 @@ pub struct BuildOptions {
     pub seed: u64,
     pub jobs: usize,
     pub force: bool,
+    /// The inputs are shard K of N of a larger build: the table keeps its windows for
+    /// [`super::shard::merge_shards`], which balances and splits them with the other shards'
+    /// (the steps that need every window), so a shard table has no split.
+    pub shard: Option<ShardOf>,
+}
+
+/// Which shard of a build a table holds (1-based `k` of `n`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+pub struct ShardOf {
+    pub k: usize,
+    pub n: usize,
 }
 
 impl Default for BuildOptions {
@@ -125,6 +136,7 @@ impl Default for BuildOptions {
             seed: 0,
             jobs: std::thread::available_parallelism().map_or(1, |n| n.get()),
             force: false,
+            shard: None,
         }
     }
 }
@@ -196,9 +208,12 @@ pub struct Metadata {
     pub keep_unlabelled: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub curation: Option<CurationInfo>,
+    /// Set in a shard's table, which `dataset merge` completes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shard: Option<ShardOf>,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct CurationInfo {
     pub criteria: Criteria,
     pub limit: Option<usize>,
@@ -227,7 +242,54 @@ impl BuildSummary {
     }
 }
 
-fn metadata(opts: &BuildOptions, windows: &[Window], outcomes: &[FileOutcome], dropped: Counts) -> Metadata {
+/// What the inputs of a build came to, as the metadata counts them.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct InputTally {
+    /// Input files given.
+    pub sources: usize,
+    /// Input files that gave no windows, by reason.
+    pub skipped: Counts,
+    /// Recordings fused in memory.
+    pub fused: usize,
+    /// The vessels of the recordings that gave windows, sorted, each once.
+    pub vessels: Vec<crate::simulate::output::VesselId>,
+}
+
+impl InputTally {
+    pub fn of(outcomes: &[FileOutcome]) -> Self {
+        let mut skipped = Counts::new();
+        for o in outcomes {
+            if let Some(s) = &o.skip {
+                count(&mut skipped, &s.reason(), 1);
+            }
+        }
+        let mut t = Self {
+            sources: outcomes.len(),
+            skipped,
+            fused: outcomes.iter().filter(|o| o.fused).count(),
+            vessels: outcomes
+                .iter()
+                .filter(|o| o.windows > 0)
+                .filter_map(|o| o.vessel.clone())
+                .collect(),
+        };
+        t.vessels.sort();
+        t.vessels.dedup();
+        t
+    }
+
+    /// The tally of two sets of inputs together.
+    pub fn add(&mut self, other: &InputTally) {
+        self.sources += other.sources;
+        merge(&mut self.skipped, &other.skipped);
+        self.fused += other.fused;
+        self.vessels.extend(other.vessels.iter().cloned());
+        self.vessels.sort();
+        self.vessels.dedup();
+    }
+}
+
+fn metadata(opts: &BuildOptions, windows: &[Window], inputs: &InputTally, dropped: Counts) -> Metadata {
     let names: Vec<&str> = opts.source.channels.iter().map(|c| c.name()).collect();
     let mut units: BTreeMap<String, String> = [
         ("hs_m", "m"),
@@ -243,12 +305,6 @@ fn metadata(opts: &BuildOptions, windows: &[Window], outcomes: &[FileOutcome], d
     .collect();
     for c in &opts.source.channels {
         units.insert(c.name().into(), c.unit().into());
-    }
-    let mut skipped = Counts::new();
-    for o in outcomes {
-        if let Some(s) = &o.skip {
-            count(&mut skipped, &s.reason(), 1);
-        }
     }
     let mut rows_by_split = BTreeMap::new();
     for w in windows {
@@ -274,8 +330,8 @@ fn metadata(opts: &BuildOptions, windows: &[Window], outcomes: &[FileOutcome], d
             stratify: ["sector", "sea_state"],
         },
         normalisation: normalisation(windows, &names),
-        sources: outcomes.len(),
-        skipped,
+        sources: inputs.sources,
+        skipped: inputs.skipped.clone(),
         filters: opts.filters.clone(),
         dataset_sha256: content_sha256(windows),
         seastate_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -283,23 +339,15 @@ fn metadata(opts: &BuildOptions, windows: &[Window], outcomes: &[FileOutcome], d
         rows_by_split,
         cases: cases.len(),
         acceleration_topic: opts.source.topic.clone(),
-        fused_on_the_fly: outcomes.iter().filter(|o| o.fused).count(),
-        vessels: {
-            let mut v: Vec<crate::simulate::output::VesselId> = outcomes
-                .iter()
-                .filter(|o| o.windows > 0)
-                .filter_map(|o| o.vessel.clone())
-                .collect();
-            v.sort();
-            v.dedup();
-            v
-        },
+        fused_on_the_fly: inputs.fused,
+        vessels: inputs.vessels.clone(),
         resampling: ResamplingInfo::default(),
         dropped_windows: dropped,
         dedup: opts.dedup,
         balance_sectors: opts.balance_sectors,
         keep_unlabelled: opts.window.keep_unlabelled,
         curation: None,
+        shard: opts.shard,
     }
 }
 
@@ -334,42 +382,39 @@ fn windows_of_file(path: &Path, opts: &BuildOptions) -> (Vec<Window>, FileOutcom
     }
 }
 
-fn merge(into: &mut Counts, from: &Counts) {
+pub(crate) fn merge(into: &mut Counts, from: &Counts) {
     for (k, v) in from {
         count(into, k, *v);
     }
 }
 
-/// The selection, split and statistics over every window, then the table.
-fn finish(
+/// The selection, split and statistics over every window, then the table. A shard's table
+/// stops before the steps that need every window of the build (balancing, the split).
+pub(crate) fn finish(
     mut windows: Vec<Window>,
-    outcomes: Vec<FileOutcome>,
+    inputs: &InputTally,
+    mut dropped: Counts,
     output: &Path,
     opts: &BuildOptions,
     curation: Option<CurationInfo>,
 ) -> Result<BuildSummary, DatasetError> {
-    let mut dropped = Counts::new();
-    for o in &outcomes {
-        merge(&mut dropped, &o.dropped);
-    }
     order_and_number(&mut windows);
-    windows = apply_filters(windows, &opts.filters, &mut dropped);
-    if opts.dedup {
-        windows = dedup(windows, &mut dropped);
+    // A curated shard keeps its N worst picks as they are: filtering or removing repeats
+    // before the merge's own N worst would let a pick the whole build leaves out take a place.
+    if opts.shard.is_none() || curation.is_none() {
+        windows = apply_filters(windows, &opts.filters, &mut dropped);
+        if opts.dedup {
+            windows = dedup(windows, &mut dropped);
+        }
     }
-    if opts.balance_sectors {
+    if opts.balance_sectors && opts.shard.is_none() {
         windows = balance_sectors(windows, opts.seed, &mut dropped);
     }
-    if windows.is_empty() {
-        let skipped: Vec<String> = outcomes
-            .iter()
-            .filter_map(|o| o.skip.as_ref().map(|s| s.reason()))
-            .collect::<std::collections::BTreeSet<_>>()
-            .into_iter()
-            .collect();
+    if windows.is_empty() && opts.shard.is_none() {
+        let skipped: Vec<&str> = inputs.skipped.keys().map(String::as_str).collect();
         return Err(DatasetError::Empty(format!(
             "{} inputs; skipped: {}; windows dropped: {}",
-            outcomes.len(),
+            inputs.sources,
             if skipped.is_empty() {
                 "none".to_string()
             } else {
@@ -386,8 +431,10 @@ fn finish(
             }
         )));
     }
-    assign_splits(&mut windows, &opts.split, opts.seed);
-    let mut meta = metadata(opts, &windows, &outcomes, dropped);
+    if opts.shard.is_none() {
+        assign_splits(&mut windows, &opts.split, opts.seed);
+    }
+    let mut meta = metadata(opts, &windows, inputs, dropped);
     meta.curation = curation;
     let json = serde_json::to_string(&meta).expect("metadata serialises");
     let names: Vec<&str> = opts.source.channels.iter().map(|c| c.name()).collect();
@@ -396,8 +443,17 @@ fn finish(
         output: output.to_path_buf(),
         bytes,
         metadata: meta,
-        outcomes,
+        outcomes: Vec::new(),
     })
+}
+
+/// The windows dropped while reading each input, together.
+fn dropped_of(outcomes: &[FileOutcome]) -> Counts {
+    let mut dropped = Counts::new();
+    for o in outcomes {
+        merge(&mut dropped, &o.dropped);
+    }
+    dropped
 }
 
 /// Builds a dataset from `inputs` into the Parquet file `output`. Each input that gives no
@@ -423,7 +479,16 @@ pub fn build_dataset(
         windows.extend(w);
         outcomes.push(o);
     }
-    finish(windows, outcomes, output, opts, None)
+    let mut summary = finish(
+        windows,
+        &InputTally::of(&outcomes),
+        dropped_of(&outcomes),
+        output,
+        opts,
+        None,
+    )?;
+    summary.outcomes = outcomes;
+    Ok(summary)
 }
 
 /// Options of [`curate`] beyond those of a build (whose filters, split and seed apply too).
@@ -531,11 +596,39 @@ pub fn curate(
         estimates += n;
         outcomes.push(o);
     }
-    let windows = worst(
+    let build = BuildOptions {
+        window: WindowOptions {
+            keep_unlabelled: true,
+            ..opts.build.window
+        },
+        ..opts.build.clone()
+    };
+    let mut summary = finish_curation(
         windows,
-        |w| w.estimate.as_ref().map_or(0.0, |e| e.score),
-        opts.limit,
-    );
+        estimates,
+        &InputTally::of(&outcomes),
+        dropped_of(&outcomes),
+        output,
+        &build,
+        (opts.criteria, opts.limit),
+    )?;
+    summary.outcomes = outcomes;
+    Ok(summary)
+}
+
+/// The N worst picks (in the tables' canonical order, so that ties fall the same way however
+/// the inputs were grouped), what curation did, then [`finish`].
+pub(crate) fn finish_curation(
+    mut windows: Vec<Window>,
+    estimates: usize,
+    inputs: &InputTally,
+    dropped: Counts,
+    output: &Path,
+    build: &BuildOptions,
+    (criteria, limit): (Criteria, Option<usize>),
+) -> Result<BuildSummary, DatasetError> {
+    order_and_number(&mut windows);
+    let windows = worst(windows, |w| w.estimate.as_ref().map_or(0.0, |e| e.score), limit);
     let mut models: Vec<String> = windows
         .iter()
         .filter_map(|w| {
@@ -547,20 +640,13 @@ pub fn curate(
     models.sort();
     models.dedup();
     let info = CurationInfo {
-        criteria: opts.criteria,
-        limit: opts.limit,
+        criteria,
+        limit,
         estimates,
         picked: windows.len(),
         models,
     };
-    let build = BuildOptions {
-        window: WindowOptions {
-            keep_unlabelled: true,
-            ..opts.build.window
-        },
-        ..opts.build.clone()
-    };
-    finish(windows, outcomes, output, &build, Some(info))
+    finish(windows, inputs, dropped, output, build, Some(info))
 }
 
 #[cfg(test)]

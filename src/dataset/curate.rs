@@ -9,7 +9,7 @@ use super::{EstimateTrace, Label, SECTORS};
 use crate::messages::SeaStateEstimate;
 
 /// When a window is picked.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct Criteria {
     /// |Hs estimate − Hs| / Hs above this picks a labelled window.
     pub hs_rel: f64,

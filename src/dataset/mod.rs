@@ -17,6 +17,7 @@ pub mod build;
 pub mod curate;
 pub mod plot;
 pub mod select;
+pub mod shard;
 pub mod source;
 pub mod split;
 pub mod stats;
@@ -131,7 +132,7 @@ impl Channel {
 }
 
 /// Where the data came from: the label's source (`simulation`, or the lab's `wave-maker`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Origin {
     Simulation,

@@ -18,7 +18,7 @@ pub const DROP_DUPLICATE: &str = "duplicate of an earlier window";
 pub const DROP_BALANCE: &str = "left out to balance the sectors";
 
 /// Filters on the label and the source. A label filter leaves out unlabelled windows.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct Filters {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sea_states: Option<BTreeSet<u8>>,

@@ -42,7 +42,7 @@ impl Split {
 }
 
 /// Fractions of the cases for train, validation and test.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct SplitFractions {
     pub train: f64,
     pub validation: f64,

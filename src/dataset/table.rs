@@ -385,6 +385,151 @@ fn lists(df: &DataFrame, path: &Path, name: &str) -> Result<Vec<Option<Vec<f32>>
         .collect()
 }
 
+fn uints(df: &DataFrame, path: &Path, name: &str) -> Result<Vec<Option<u64>>, DatasetError> {
+    Ok(column(df, path, name)?
+        .u64()
+        .map_err(|e| mistyped(path, name, e))?
+        .iter()
+        .collect())
+}
+
+fn ints(df: &DataFrame, path: &Path, name: &str) -> Result<Vec<Option<i64>>, DatasetError> {
+    Ok(column(df, path, name)?
+        .i64()
+        .map_err(|e| mistyped(path, name, e))?
+        .iter()
+        .collect())
+}
+
+/// The windows of a table written by [`write_table`], as they were written (their signal
+/// columns `channels`, their labels, splits and, in a curated table, estimates), with the
+/// metadata JSON. A label's validity is not stored: it reads as the window's start.
+pub fn read_windows(
+    path: &Path,
+    channels: &[&str],
+) -> Result<(Vec<Window>, Option<serde_json::Value>), DatasetError> {
+    use super::{EstimateTrace, Label, Origin, Split};
+    use crate::messages::SeaKind;
+    let (df, metadata) = read_table(path)?;
+    let ids = strings(&df, path, "window_id")?;
+    let files = strings(&df, path, "source_file")?;
+    let cases = strings(&df, path, "case_id")?;
+    let origins = strings(&df, path, "origin")?;
+    let kinds = strings(&df, path, "kind")?;
+    let spectra = strings(&df, path, "spectrum")?;
+    let seeds = uints(&df, path, "seed")?;
+    let sea_states = bytes(&df, path, "sea_state")?;
+    let (hs, tp, dir) = (
+        floats(&df, path, "hs_m")?,
+        floats(&df, path, "tp_s")?,
+        floats(&df, path, "direction_deg")?,
+    );
+    let sectors = bytes(&df, path, "sector")?;
+    let starts_s = floats(&df, path, "window_start_s")?;
+    let starts_ns = ints(&df, path, "window_start_ns")?;
+    let rates = floats(&df, path, "sample_rate_hz")?;
+    let source_rates = floats(&df, path, "source_rate_hz")?;
+    let splits = strings(&df, path, "split")?;
+    let signals = channels
+        .iter()
+        .map(|c| lists(&df, path, c))
+        .collect::<Result<Vec<_>, _>>()?;
+    let curated = df.column("pick_score").is_ok();
+    let estimates = if curated {
+        Some((
+            floats(&df, path, "estimate_hs_m")?,
+            floats(&df, path, "estimate_tp_s")?,
+            bytes(&df, path, "estimate_sector")?,
+            floats(&df, path, "estimate_max_probability")?,
+            floats(&df, path, "estimate_entropy")?,
+            strings(&df, path, "pick_reasons")?,
+            floats(&df, path, "pick_score")?,
+            strings(&df, path, "model_name")?,
+            strings(&df, path, "model_sha256")?,
+        ))
+    } else {
+        None
+    };
+    let mut out = Vec::with_capacity(df.height());
+    for r in 0..df.height() {
+        let id = ids[r].clone().unwrap_or_default();
+        let bad = |what: &str| DatasetError::table(path, format!("row {r} ({id}): {what}"));
+        let k = id
+            .rsplit_once('#')
+            .and_then(|(_, k)| k.parse().ok())
+            .ok_or_else(|| bad("window_id is not CASE#K"))?;
+        let origin = match origins[r].as_deref() {
+            Some("simulation") => Origin::Simulation,
+            Some("lab") => Origin::Lab,
+            other => return Err(bad(&format!("origin {other:?} is not simulation or lab"))),
+        };
+        let start_ns = starts_ns[r].ok_or_else(|| bad("window_start_ns is null"))?;
+        let label = match (hs[r], tp[r], sectors[r]) {
+            (Some(hs_m), Some(tp_s), Some(sector)) => Some(Label {
+                hs_m,
+                tp_s,
+                direction_deg: dir[r].unwrap_or(f64::NAN),
+                sector,
+                sea_state: sea_states[r],
+                kind: match kinds[r].as_deref() {
+                    Some("regular") => SeaKind::Regular,
+                    Some("irregular") => SeaKind::Irregular,
+                    other => return Err(bad(&format!("kind {other:?} is not regular or irregular"))),
+                },
+                spectrum: spectra[r].clone().unwrap_or_default(),
+                seed: seeds[r],
+                origin,
+                valid_from_ns: start_ns,
+                valid_to_ns: start_ns,
+            }),
+            _ => None,
+        };
+        let split = match splits[r].as_deref() {
+            None => None,
+            Some(name) => Some(
+                Split::ALL
+                    .into_iter()
+                    .find(|s| s.name() == name)
+                    .ok_or_else(|| bad(&format!("split {name:?}")))?,
+            ),
+        };
+        let signals = channels
+            .iter()
+            .zip(&signals)
+            .map(|(c, col)| col[r].clone().ok_or_else(|| bad(&format!("column {c} is null"))))
+            .collect::<Result<Vec<_>, _>>()?;
+        let estimate = estimates.as_ref().and_then(|e| {
+            Some(EstimateTrace {
+                hs_m: e.0[r]?,
+                tp_s: e.1[r]?,
+                sector: e.2[r]?,
+                max_probability: e.3[r]?,
+                entropy: e.4[r]?,
+                reasons: e.5[r].clone()?,
+                score: e.6[r]?,
+                model: e.7[r].clone()?,
+                model_sha256: e.8[r].clone()?,
+            })
+        });
+        out.push(Window {
+            source_file: files[r].clone().unwrap_or_default(),
+            case_id: cases[r].clone().unwrap_or_default(),
+            k,
+            start_s: starts_s[r].unwrap_or(f64::NAN),
+            start_ns,
+            sample_rate_hz: rates[r].unwrap_or(f64::NAN),
+            source_rate_hz: source_rates[r].unwrap_or(f64::NAN),
+            origin,
+            seed: seeds[r],
+            label,
+            signals,
+            split,
+            estimate,
+        });
+    }
+    Ok((out, metadata))
+}
+
 /// Reads a table and checks it: counts, label ranges, non-finite values, list lengths, the
 /// one-hot vectors, and the content hash against the metadata's.
 pub fn table_stats(path: &Path) -> Result<TableStats, DatasetError> {
