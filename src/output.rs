@@ -18,7 +18,7 @@ use std::sync::{Mutex, MutexGuard};
 
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
-    #[error("{}: already exists (use --force to overwrite)", path.display())]
+    #[error("{}: already exists", path.display())]
     Exists { path: PathBuf },
     #[error("{}: output folder {} does not exist", path.display(), dir.display())]
     NoFolder { path: PathBuf, dir: PathBuf },

@@ -649,7 +649,7 @@ fn implausible_numbers_get_one_warning_each_and_strict_makes_them_errors() {
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("of gravity on average") && err.contains("(--strict)"),
+        err.contains("of gravity on average") && err.contains("strict plausibility checks"),
         "{err}"
     );
     assert!(!strict.exists());

@@ -286,7 +286,7 @@ fn bad_inputs_are_reported_the_rest_goes_on_and_skips_are_counted_by_reason() {
     let s = build_dataset(&inputs, &dir.join("lib.parquet"), &options(40.0), &quiet).unwrap();
     assert_eq!(s.metadata.rows, 2, "one window from each good case");
     let want: BTreeMap<String, usize> = [
-        ("no /co/acceleration: run `seastate fuse` first or pass --fuse", 1),
+        ("no /co/acceleration: the recording is not fused", 1),
         ("no label (/sea_state/truth)", 1),
         ("shorter than one window", 1),
         ("sample rate below the dataset rate", 1),
@@ -312,10 +312,10 @@ fn bad_inputs_are_reported_the_rest_goes_on_and_skips_are_counted_by_reason() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(1), "{err}");
     for want in [
-        "unfused-raw.mcap: no /co/acceleration: run `seastate fuse` first or pass --fuse",
-        "unlabelled.mcap: skipped: no label (/sea_state/truth); pass --keep-unlabelled",
+        "unfused-raw.mcap: no /co/acceleration: the recording is not fused (run `seastate fuse` first or use --fuse)",
+        "unlabelled.mcap: skipped: no label (/sea_state/truth) (use --keep-unlabelled to keep its windows)",
         "short.mcap: skipped: shorter than one window: the longest stretch without a gap is 401 samples at 20 Hz, a window needs 800",
-        "slow.mcap: sample rate below the dataset rate: 10.000 Hz is slower than the dataset's 20 Hz",
+        "slow.mcap: sample rate below the dataset rate: 10.000 Hz is slower than the dataset's 20 Hz (choose --rate 10 or lower)",
         "notes.mcap: not an MCAP recording",
         "seastate: 3 of 7 recordings failed",
     ] {

@@ -452,7 +452,11 @@ fn quiet_keeps_the_results_and_errors_and_drops_the_warnings() {
     // Errors are not warnings.
     let o = seastate(&["-q", "fuse", s(&cut), "-o", s(&out)]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("already exists"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("already exists (use --force to overwrite)"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

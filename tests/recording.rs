@@ -213,7 +213,8 @@ fn existing_outputs_are_kept_unless_forced() {
         ),
         "{err}"
     );
-    assert!(err.to_string().contains("--force"));
+    // The library says what is wrong; the flag that helps is the command line's to add.
+    assert!(err.to_string().ends_with("out.mcap: already exists"), "{err}");
     assert_eq!(std::fs::read(&p).unwrap(), b"precious");
     let w = RecordingWriter::create(&p, &WriterOptions::stage("t").force(true)).unwrap();
     // Until finish, the old file is untouched.

@@ -26,6 +26,9 @@ pub enum AnnotateError {
     Runtime(String),
     #[error("{0}")]
     Input(String),
+    /// The recording has no acceleration of CO (`/co/acceleration`) to read.
+    #[error("no {0}: the recording is not fused")]
+    NotFused(String),
 }
 
 /// The channels a model may ask for, as named in its `seastate.channels` metadata, and the

@@ -167,10 +167,7 @@ pub fn annotate_file(
     let rec = Recording::open(input)?;
     if !rec.has_topic(CO) {
         if !opts.fuse {
-            return Err(fail(AnnotateError::Input(format!(
-                "no {CO}: run `seastate fuse` first, or pass --fuse to fuse the IMUs here"
-            )))
-            .with_damage(&rec));
+            return Err(fail(AnnotateError::NotFused(CO.to_string())).with_damage(&rec));
         }
         // Fuse into a scratch file beside the output, then annotate that.
         let tmp = output.with_file_name(format!(

@@ -245,9 +245,13 @@ fn inputs(given: &[PathBuf], c: &Common) -> anyhow::Result<Vec<PathBuf>> {
 /// warning for a policy skip (no label, too short) and for what reading found.
 fn tell(o: &FileOutcome) {
     let p = o.path.display();
+    let with_remedy = |s: &seastate::dataset::Skip| match super::remedy::of_skip(s) {
+        Some(r) => format!("{} ({r})", s.message()),
+        None => s.message(),
+    };
     match &o.skip {
-        Some(s) if s.is_error() => eprintln!("seastate: error: {p}: {}", s.message()),
-        Some(s) => super::warn(&format!("{p}: skipped: {}", s.message())),
+        Some(s) if s.is_error() => eprintln!("seastate: error: {p}: {}", with_remedy(s)),
+        Some(s) => super::warn(&format!("{p}: skipped: {}", with_remedy(s))),
         None => {}
     }
     for w in &o.warnings {

@@ -197,7 +197,7 @@ pub fn convert_run(
                     .clone()
                     .or_else(|| run.qualisys_file.clone())
                     .unwrap_or_else(|| PathBuf::from(&run.id)),
-                problem: format!("{first} (--strict)"),
+                problem: format!("{first} (refused by the strict plausibility checks)"),
             }
             .into());
         }

@@ -340,7 +340,7 @@ impl Skip {
             Skip::NotMcap => "not an MCAP recording".into(),
             Skip::Unreadable(_) => "unreadable recording".into(),
             Skip::NoAcceleration { topic } if topic == source::CO_ACCELERATION => {
-                format!("no {topic}: run `seastate fuse` first or pass --fuse")
+                format!("no {topic}: the recording is not fused")
             }
             Skip::NoAcceleration { topic } => format!("no {topic}"),
             Skip::FusionFailed(_) => "fusion on the fly failed".into(),
@@ -361,7 +361,6 @@ impl Skip {
             Skip::MissingChannel { channel, topic } => {
                 format!("{topic} has no values for channel {channel}")
             }
-            Skip::NoLabel => format!("{}; pass --keep-unlabelled to keep its windows", self.reason()),
             Skip::TooShort {
                 samples,
                 needed,
@@ -374,7 +373,7 @@ impl Skip {
                 source_hz,
                 target_hz,
             } => format!(
-                "{}: {source_hz:.3} Hz is slower than the dataset's {target_hz} Hz (choose --rate {source_hz:.0} or lower)",
+                "{}: {source_hz:.3} Hz is slower than the dataset's {target_hz} Hz",
                 self.reason()
             ),
             _ => self.reason(),

@@ -63,7 +63,7 @@ impl ShardMeta {
         if meta.get("shard").is_none() {
             return Err(DatasetError::table(
                 path,
-                "not a shard table (written without `--shard K/N`); only shards of one build merge",
+                "not a shard table (its build was not sharded); only the shards of one build merge",
             ));
         }
         let m: ShardMeta =

@@ -45,15 +45,15 @@ impl WindowSpec {
     pub fn new(window_s: f64, stride_s: f64, rate_hz: f64) -> Result<Self, DatasetError> {
         let bad = |what: &str, v: f64| DatasetError::Options(format!("{what} {v}: must be positive"));
         for (what, v) in [
-            ("--window", window_s),
-            ("--stride", stride_s),
-            ("--rate", rate_hz),
+            ("window length", window_s),
+            ("stride", stride_s),
+            ("sample rate", rate_hz),
         ] {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(bad(what, v));
             }
         }
-        for (what, v) in [("--window", window_s), ("--stride", stride_s)] {
+        for (what, v) in [("window length", window_s), ("stride", stride_s)] {
             if whole(v * rate_hz).is_none() {
                 return Err(DatasetError::Options(format!(
                     "{what} {v} s at {rate_hz} Hz is not a whole number of samples"
