@@ -14,9 +14,11 @@
 # recipe for a vessel of one's own, on a hull the built-in model never saw (default
 # fixtures/vessels/wigley.nc, a Wigley hull of CSAD's size; SEASTATE_VESSEL_DATA and
 # SEASTATE_VESSEL_PARTICULARS choose another): import, check, a Froude-scaled robust campaign
-# (COUNT, default 3000) cut into 40-s windows every 10 s, and 300 held-out cases; a model
-# trained from scratch and one fine-tuned from the built-in model (at most 25 minutes each, side
-# by side, one core each), both scored with the floor (docs/results.md, "A vessel of one's own").
+# (COUNT, default 6000) cut into 40-s windows every 10 s, and 300 held-out cases; a model
+# trained from scratch on both cores (SEASTATE_TRAIN_MINUTES, default 34, so that the whole
+# recipe fits in an hour on a 2-core machine), scored with the floor (docs/results.md, "A vessel
+# of one's own"). SEASTATE_VESSEL_FINETUNE=1 also fine-tunes the built-in model, the two side
+# by side on one core each.
 #
 # SEASTATE_BIN: the seastate executable to use (default: a release build made first).
 # COUNT: cases of the campaign (default: the preset's, 6000 / 24000). Needs about 7 GB
@@ -71,18 +73,28 @@ case "$protocol" in
     particulars="${SEASTATE_VESSEL_PARTICULARS:-$fx/wigley.particulars.json}"
     "$BIN" vessel import "$data" --particulars "$particulars" -o "$work/vessel.json" --force
     "$BIN" vessel check "$work/vessel.json"
-    "$BIN" simulate --vessel "$work/vessel.json" --campaign robust --seed 1 --count "${3:-3000}" -o "$work/sim"
+    "$BIN" simulate --vessel "$work/vessel.json" --campaign robust --seed 1 --count "${3:-6000}" -o "$work/sim"
     "$BIN" simulate --vessel "$work/vessel.json" --campaign robust --seed 77 --count 300 -o "$work/heldout"
     "$BIN" dataset build "$work/sim" --fuse --stride 10 -o "$work/vessel.parquet"
-    "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/scratch.onnx" --time-limit 25 \
-      > "$work/train-scratch.log" 2>&1 &
-    scratch=$!
-    "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/tuned.onnx" --time-limit 25 \
-      --init models/default.onnx.pt --adapt all > "$work/train-tuned.log" 2>&1 &
-    tuned=$!
-    wait "$scratch" || { tail -n 20 "$work/train-scratch.log" >&2; exit 1; }
-    wait "$tuned" || { tail -n 20 "$work/train-tuned.log" >&2; exit 1; }
-    for m in scratch tuned; do
+    models=(scratch)
+    if [[ -n "${SEASTATE_VESSEL_FINETUNE:-}" ]]; then
+      # Both side by side, one core each.
+      models+=(tuned)
+      "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/scratch.onnx" \
+        --time-limit "${SEASTATE_TRAIN_MINUTES:-34}" > "$work/train-scratch.log" 2>&1 &
+      scratch=$!
+      "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/tuned.onnx" \
+        --time-limit "${SEASTATE_TRAIN_MINUTES:-34}" --init models/default.onnx.pt --adapt all \
+        > "$work/train-tuned.log" 2>&1 &
+      tuned=$!
+      wait "$scratch" || { tail -n 20 "$work/train-scratch.log" >&2; exit 1; }
+      wait "$tuned" || { tail -n 20 "$work/train-tuned.log" >&2; exit 1; }
+    else
+      "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/scratch.onnx" --threads 2 \
+        --time-limit "${SEASTATE_TRAIN_MINUTES:-34}" > "$work/train-scratch.log" 2>&1 \
+        || { tail -n 20 "$work/train-scratch.log" >&2; exit 1; }
+    fi
+    for m in "${models[@]}"; do
       "$BIN" model check "$work/$m.onnx"
       "$BIN" annotate --fuse --model "$work/$m.onnx" --stride 20 "$work/heldout" -o "$work/annotated-$m" >/dev/null
       "$BIN" evaluate "$work/annotated-$m" -o "$work/eval-$m"
