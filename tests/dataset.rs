@@ -11,13 +11,14 @@ use std::sync::OnceLock;
 
 use dataset_support::{args, case, copy_without, fuse, simulate, simulated_and_fused};
 use polars::prelude::*;
-use seastate::dataset::build::{build_dataset, curate, BuildOptions, CurateOptions, FileOutcome, ShardOf};
+use seastate::dataset::build::{build_dataset, curate, BuildOptions, CurateOptions, FileOutcome};
 use seastate::dataset::curate::Criteria;
 use seastate::dataset::shard::merge_shards;
 use seastate::dataset::table::{read_table, read_windows};
 use seastate::dataset::window::{WindowOptions, WindowSpec};
 use seastate::messages::{sector_of, BodyAcceleration, ModelId, SeaStateEstimate, Time};
 use seastate::recording::{copy_recording, Recording, RecordingWriter, WriterOptions};
+use seastate::simulate::campaign::Shard;
 
 /// (id, Hs, Tp, direction, seed): six 50-s cases over four sea states and six sectors.
 const CASES: [(&str, f64, f64, f64, u64); 6] = [
@@ -644,11 +645,11 @@ fn shard_tables(inputs: &[PathBuf], n: usize, opts: &BuildOptions, dir: &Path, n
                 .collect();
             let out = dir.join(format!("{name}-{k}-of-{n}.parquet"));
             let o = BuildOptions {
-                shard: Some(ShardOf { k, n }),
+                shard: Some(Shard { k, n }),
                 ..opts.clone()
             };
             let s = build_dataset(&share, &out, &o, &quiet).unwrap();
-            assert_eq!(s.metadata.shard, Some(ShardOf { k, n }));
+            assert_eq!(s.metadata.shard, Some(Shard { k, n }));
             assert_eq!(
                 s.metadata.rows_by_split.keys().collect::<Vec<_>>(),
                 ["none"],
@@ -785,7 +786,7 @@ fn curated_shards_merge_into_the_n_worst_of_all() {
             let out = dir.join(format!("picks-{k}-of-2.parquet"));
             let share = CurateOptions {
                 build: BuildOptions {
-                    shard: Some(ShardOf { k, n: 2 }),
+                    shard: Some(Shard { k, n: 2 }),
                     ..o.build.clone()
                 },
                 ..o.clone()

@@ -4,7 +4,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use clap::Subcommand;
 use seastate::dataset::build::{
-    build_dataset, curate, BuildOptions, BuildSummary, CurateOptions, FileOutcome, ShardOf,
+    build_dataset, curate, BuildOptions, BuildSummary, CurateOptions, FileOutcome,
 };
 use seastate::dataset::curate::Criteria;
 use seastate::dataset::select::{parse_range, parse_set, Filters};
@@ -14,6 +14,7 @@ use seastate::dataset::stats::charts;
 use seastate::dataset::table::table_stats;
 use seastate::dataset::window::{WindowOptions, WindowSpec};
 use seastate::dataset::{Channel, Origin, SplitFractions};
+use seastate::simulate::campaign::Shard;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -224,20 +225,15 @@ fn options(c: &Common, keep_unlabelled: bool, balance_sectors: bool) -> anyhow::
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
             .max(1),
         force: c.force,
-        shard: c
-            .shard
-            .is_some()
-            .then(|| super::parse_shard(c.shard.as_deref()))
-            .transpose()?
-            .map(|s| ShardOf { k: s.k, n: s.n }),
+        shard: c.shard.as_deref().map(Shard::parse).transpose()?,
     })
 }
 
-/// The inputs of the command line, folders expanded, and of them the shard's share.
-fn inputs(given: &[PathBuf], c: &Common) -> anyhow::Result<Vec<PathBuf>> {
+/// The inputs of the command line, folders expanded, and of them the share of `opts.shard`.
+fn inputs(given: &[PathBuf], opts: &BuildOptions) -> anyhow::Result<Vec<PathBuf>> {
     Ok(super::shard(
         super::expand(given)?,
-        super::parse_shard(c.shard.as_deref())?,
+        opts.shard.unwrap_or(Shard::ALL),
     ))
 }
 
@@ -348,7 +344,7 @@ fn with_progress<T>(n: usize, what: &str, body: impl FnOnce(&(dyn Fn(&FileOutcom
 
 fn run_build(a: &BuildArgs) -> anyhow::Result<ExitCode> {
     let opts = options(&a.common, a.keep_unlabelled, a.balance_sectors)?;
-    let inputs = inputs(&a.inputs, &a.common)?;
+    let inputs = inputs(&a.inputs, &opts)?;
     let summary = with_progress(inputs.len(), "dataset", |on_file| {
         build_dataset(&inputs, &a.common.output, &opts, on_file)
     })?;
@@ -374,7 +370,7 @@ fn run_curate(a: &CurateArgs) -> anyhow::Result<ExitCode> {
         },
         limit: a.limit,
     };
-    let inputs = inputs(&a.inputs, &a.common)?;
+    let inputs = inputs(&a.inputs, &opts.build)?;
     let summary = with_progress(inputs.len(), "curate", |on_file| {
         curate(&inputs, &a.common.output, &opts, on_file)
     })?;

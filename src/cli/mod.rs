@@ -189,16 +189,17 @@ pub fn load_model(
     String,
     seastate::annotate::onnx::OnnxModel,
 )> {
-    use seastate::annotate::onnx::{library_path, sha256_hex, OnnxModel};
+    use seastate::annotate::onnx::{library_path, OnnxModel};
     let (bytes, name) = seastate::annotate::model::model_bytes(path)?;
     let model = OnnxModel::from_bytes(&bytes, &name, 1)?;
-    info(&format!(
-        "model {name}: {} model, sha256 {}",
-        model.card.kind,
-        sha256_hex(&bytes)
-    ));
-    if let Ok((lib, from)) = library_path() {
-        info(&format!("ONNX Runtime {} ({from})", lib.display()));
+    if VERBOSE.load(std::sync::atomic::Ordering::Relaxed) {
+        info(&format!(
+            "model {name}: {} model, sha256 {}",
+            model.card.kind, model.card.sha256
+        ));
+        if let Ok((lib, from)) = library_path() {
+            info(&format!("ONNX Runtime {} ({from})", lib.display()));
+        }
     }
     Ok((bytes, name, model))
 }

@@ -49,7 +49,6 @@ fn of_annotate(e: Option<&AnnotateFileError>) -> Option<&'static str> {
             source: AnnotateError::NotFused(_),
             ..
         } => Some("run `seastate fuse` first, or use --fuse to fuse the IMUs here"),
-        AnnotateFileError::Recording(r) => of_output(output_of_recording(Some(r))),
         AnnotateFileError::Damaged { source, .. } => of_annotate(Some(source)),
         _ => None,
     }
@@ -71,6 +70,10 @@ fn output_error<'a>(e: &'a (dyn Error + 'static)) -> Option<&'a OutputError> {
         })
         .or_else(|| match e.downcast_ref::<FuseFileError>()? {
             FuseFileError::Recording(r) => output_of_recording(Some(r)),
+            _ => None,
+        })
+        .or_else(|| match e.downcast_ref::<AnnotateFileError>()? {
+            AnnotateFileError::Recording(r) => output_of_recording(Some(r)),
             _ => None,
         })
         .or_else(|| match e.downcast_ref::<SimulateError>()? {

@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use crate::simulate::campaign::Shard;
+
 use super::curate::{judge, worst, Criteria};
 use super::select::{apply_filters, balance_sectors, dedup, Filters};
 use super::source::{self, SourceOptions};
@@ -111,14 +113,7 @@ pub struct BuildOptions {
     /// The inputs are shard K of N of a larger build: the table keeps its windows for
     /// [`super::shard::merge_shards`], which balances and splits them with the other shards'
     /// (the steps that need every window), so a shard table has no split.
-    pub shard: Option<ShardOf>,
-}
-
-/// Which shard of a build a table holds (1-based `k` of `n`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
-pub struct ShardOf {
-    pub k: usize,
-    pub n: usize,
+    pub shard: Option<Shard>,
 }
 
 impl Default for BuildOptions {
@@ -210,7 +205,7 @@ pub struct Metadata {
     pub curation: Option<CurationInfo>,
     /// Set in a shard's table, which `dataset merge` completes.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub shard: Option<ShardOf>,
+    pub shard: Option<Shard>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]

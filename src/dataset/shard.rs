@@ -10,20 +10,21 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use super::build::{finish, finish_curation, merge, BuildOptions, BuildSummary, InputTally, ShardOf};
+use super::build::{finish, finish_curation, merge, BuildOptions, BuildSummary, InputTally};
 use super::curate::Criteria;
 use super::select::Filters;
 use super::source::SourceOptions;
-use super::table::{read_table, read_windows};
+use super::table::{read_metadata, read_windows};
 use super::window::{WindowOptions, WindowSpec};
 use super::{Channel, Counts, DatasetError, SplitFractions, FORMAT_VERSION};
+use crate::simulate::campaign::Shard;
 use crate::simulate::output::VesselId;
 
 /// What a shard table's metadata says of the build it belongs to.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 struct ShardMeta {
     format_version: u32,
-    shard: ShardOf,
+    shard: Shard,
     channels: Vec<String>,
     window_s: f64,
     stride_s: f64,
@@ -154,8 +155,7 @@ pub fn merge_shards(tables: &[PathBuf], output: &Path, force: bool) -> Result<Bu
     )?;
     let mut metas: Vec<(PathBuf, ShardMeta)> = Vec::with_capacity(tables.len());
     for path in tables {
-        let (_, meta) = read_table(path)?;
-        metas.push((path.clone(), ShardMeta::of(path, meta)?));
+        metas.push((path.clone(), ShardMeta::of(path, read_metadata(path)?)?));
     }
     let Some((first_path, first)) = metas.first().cloned() else {
         return Err(DatasetError::Options("no shard tables to merge".into()));

@@ -299,24 +299,40 @@ pub fn write_table(
 
 /// Reads a table and its metadata JSON (None when the file has no `seastate.dataset` key).
 pub fn read_table(path: &Path) -> Result<(DataFrame, Option<serde_json::Value>), DatasetError> {
-    let fail = |e: &dyn std::fmt::Display| DatasetError::table(path, format!("cannot read as Parquet: {e}"));
+    let mut reader = parquet_reader(path)?;
+    let meta = metadata_json(&mut reader, path)?;
+    let df = reader
+        .finish()
+        .map_err(|e| DatasetError::table(path, format!("cannot read as Parquet: {e}")))?;
+    Ok((df, meta))
+}
+
+/// A table's metadata JSON alone, from the Parquet footer (the rows are not read).
+pub fn read_metadata(path: &Path) -> Result<Option<serde_json::Value>, DatasetError> {
+    metadata_json(&mut parquet_reader(path)?, path)
+}
+
+fn parquet_reader(path: &Path) -> Result<ParquetReader<File>, DatasetError> {
     let file = File::open(path).map_err(|e| DatasetError::table(path, format!("cannot open: {e}")))?;
-    let mut reader = ParquetReader::new(file);
-    let meta = reader
+    Ok(ParquetReader::new(file))
+}
+
+fn metadata_json(
+    reader: &mut ParquetReader<File>,
+    path: &Path,
+) -> Result<Option<serde_json::Value>, DatasetError> {
+    let text = reader
         .get_metadata()
-        .map_err(|e| fail(&e))?
+        .map_err(|e| DatasetError::table(path, format!("cannot read as Parquet: {e}")))?
         .key_value_metadata()
         .as_ref()
         .and_then(|kv| kv.iter().find(|k| k.key == METADATA_KEY))
         .and_then(|k| k.value.clone());
-    let meta = match meta {
-        Some(text) => Some(serde_json::from_str(&text).map_err(|e| {
-            DatasetError::table(path, format!("metadata {METADATA_KEY} is not valid JSON: {e}"))
-        })?),
-        None => None,
-    };
-    let df = reader.finish().map_err(|e| fail(&e))?;
-    Ok((df, meta))
+    text.map(|text| {
+        serde_json::from_str(&text)
+            .map_err(|e| DatasetError::table(path, format!("metadata {METADATA_KEY} is not valid JSON: {e}")))
+    })
+    .transpose()
 }
 
 /// A column by name, with a one-line error naming the file when it is missing or mistyped.

@@ -75,8 +75,8 @@ pub enum CampaignError {
     Invalid(String),
 }
 
-/// Which part of a campaign this run does.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which part of a campaign (or of any batch of inputs: a dataset build) this run does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Shard {
     /// 1-based.
     pub k: usize,
