@@ -11,15 +11,8 @@
 #    windows, hours of recording annotated per minute, peak RSS. Then the same with --stride 40.
 # Results go to docs/performance.md.
 set -euo pipefail
-HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
-REPO="$(cd "$HERE/.." && pwd)"
-cd "$REPO"
-# SEASTATE_BIN: an already built binary (default: build the release one).
-BIN="${SEASTATE_BIN:-}"
-if [[ -z "$BIN" ]]; then
-  cargo build --release --quiet
-  BIN="$REPO/target/release/seastate"
-fi
+# shellcheck source=benches/release-bin.sh
+source "$(dirname "${BASH_SOURCE[0]}")/release-bin.sh"
 WORK="$REPO/target/bench-annotate"
 mkdir -p "$WORK"
 TABLE="${1:-}"

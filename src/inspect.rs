@@ -21,14 +21,19 @@ const LINE_LEAVES: usize = 6;
 /// Running mean, variance (Welford) and range of one numeric field.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Moments {
+    /// Number of values added.
     pub n: u64,
+    /// Mean of the values, in the field's unit.
     pub mean: f64,
     m2: f64,
+    /// Smallest value, in the field's unit (0 before any).
     pub min: f64,
+    /// Largest value, in the field's unit (0 before any).
     pub max: f64,
 }
 
 impl Moments {
+    /// Adds the value `x`.
     pub fn push(&mut self, x: f64) {
         if self.n == 0 {
             self.min = x;
@@ -55,19 +60,28 @@ impl Moments {
 /// Summary statistics of one field, as reported.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FieldSummary {
+    /// Path of the field in the message (`a.z`, `p[1]`).
     pub field: String,
+    /// Number of values summarised.
     pub count: u64,
+    /// Mean, in the field's unit.
     pub mean: f64,
+    /// Population standard deviation, in the field's unit.
     pub std: f64,
+    /// Smallest value, in the field's unit.
     pub min: f64,
+    /// Largest value, in the field's unit.
     pub max: f64,
 }
 
 /// Accumulates what the messages of one topic say.
 #[derive(Debug, Clone, Default)]
 pub struct TopicStats {
+    /// Number of messages counted.
     pub count: u64,
+    /// Earliest log time counted [ns].
     pub first: Option<u64>,
+    /// Latest log time counted [ns].
     pub last: Option<u64>,
     numbers: BTreeMap<String, Moments>,
     strings: BTreeMap<String, BTreeSet<String>>,
@@ -189,6 +203,7 @@ impl TopicStats {
         v
     }
 
+    /// Summaries of the numeric fields, in natural order ([`natural_cmp`]).
     pub fn fields(&self) -> Vec<FieldSummary> {
         self.numbers()
             .into_iter()
@@ -276,51 +291,81 @@ fn g(x: f64) -> String {
 /// One topic of the report.
 #[derive(Debug, Clone, Serialize)]
 pub struct TopicReport {
+    /// The topic.
     pub topic: String,
+    /// Name of the channel's schema; None when it has none.
     pub schema: Option<String>,
+    /// Encoding of the channel's schema (`jsonschema`); None when it has none.
     pub schema_encoding: Option<String>,
+    /// Encoding of the channel's messages (`json`).
     pub message_encoding: String,
+    /// Number of messages read.
     pub count: u64,
+    /// Messages per second over the topic's span [Hz]; None with fewer than two distinct log times.
     pub rate_hz: Option<f64>,
+    /// Log time of the first message [s].
     pub start_s: Option<f64>,
+    /// Log time of the last message [s].
     pub end_s: Option<f64>,
+    /// One line a person reads ([`TopicStats::summary_line`]); for messages not in JSON, their
+    /// count and encoding.
     pub summary: String,
+    /// Summaries of the numeric fields, in natural order (empty for messages not in JSON).
     pub fields: Vec<FieldSummary>,
     /// Messages that failed schema validation or JSON decoding.
     pub invalid: u64,
 }
 
+/// One attachment of the report.
 #[derive(Debug, Clone, Serialize)]
 pub struct AttachmentReport {
+    /// The attachment's name.
     pub name: String,
+    /// The attachment's media type.
     pub media_type: String,
+    /// Size of its data [bytes].
     pub bytes: u64,
+    /// Its log time [s].
     pub log_time_s: f64,
 }
 
+/// One metadata record of the report.
 #[derive(Debug, Clone, Serialize)]
 pub struct MetadataReport {
+    /// The record's name (`seastate` for the tool's own).
     pub name: String,
+    /// Its key-value pairs.
     pub entries: BTreeMap<String, String>,
 }
 
 /// Everything `inspect` says about one file.
 #[derive(Debug, Clone, Serialize)]
 pub struct FileReport {
+    /// The file's path, as given.
     pub file: String,
+    /// Size of the file [bytes].
     pub bytes: u64,
+    /// Whether the file was read through its index (else front to back).
     pub indexed: bool,
+    /// The library its header record names (`seastate VERSION`, ...); None when none was read.
     pub library: Option<String>,
+    /// Number of messages read, all topics together.
     pub messages: u64,
+    /// Earliest log time of any message [s].
     pub start_s: Option<f64>,
+    /// Latest log time of any message [s].
     pub end_s: Option<f64>,
     /// The same in RFC 3339 (UTC), for scripts.
     pub start_time: Option<String>,
+    /// `end_s` in RFC 3339 (UTC), for scripts.
     pub end_time: Option<String>,
     /// Chunk count, compressions and sizes (an indexed file).
     pub chunks: Option<ChunkFigures>,
+    /// One report per topic, sorted by topic.
     pub topics: Vec<TopicReport>,
+    /// The attachments, in the order the file lists them.
     pub attachments: Vec<AttachmentReport>,
+    /// The metadata records, in file order.
     pub metadata: Vec<MetadataReport>,
     /// Notes that do not make the file unusable (read sequentially, no schema, ...).
     pub warnings: Vec<String>,
@@ -329,6 +374,7 @@ pub struct FileReport {
 }
 
 impl FileReport {
+    /// Whether the file has no problems (`inspect` exits 1 when a file has any).
     pub fn ok(&self) -> bool {
         self.problems.is_empty()
     }

@@ -10,6 +10,8 @@
 //! (CSAD). "The thesis" and its equation, table and section numbers in this crate's comments
 //! refer to it.
 
+#![warn(missing_docs)]
+
 pub mod annotate;
 pub mod batch;
 pub mod convert;

@@ -107,7 +107,9 @@ mod json {
 /// Time as Foxglove writes it: seconds and nanoseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize)]
 pub struct Time {
+    /// Whole seconds [s].
     pub sec: u32,
+    /// Nanoseconds past `sec`, 0 to 999 999 999 [ns].
     pub nsec: u32,
 }
 
@@ -136,20 +138,27 @@ pub fn seconds_to_nanos(t: f64) -> u64 {
     (t * 1e9).round() as u64
 }
 
+/// A vector of three components; the field that holds it says its frame and unit.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Vector3 {
+    /// Component along the frame's x axis (north in {n}, towards the bow in {b}).
     pub x: f64,
+    /// Component along the frame's y axis (east in {n}, towards starboard in {b}).
     pub y: f64,
+    /// Component along the frame's z axis (down in {n} and in {b}).
     pub z: f64,
 }
 
 impl Vector3 {
+    /// The vector of components x, y, z.
     pub fn new(x: f64, y: f64, z: f64) -> Self {
         Self { x, y, z }
     }
+    /// The vector of `[x, y, z]`.
     pub fn from_arr(v: [f64; 3]) -> Self {
         Self::new(v[0], v[1], v[2])
     }
+    /// The components as `[x, y, z]`.
     pub fn to_array(self) -> [f64; 3] {
         [self.x, self.y, self.z]
     }
@@ -161,11 +170,16 @@ impl From<[f64; 3]> for Vector3 {
     }
 }
 
+/// A unit quaternion in Foxglove's order: the vector part x, y, z, then the scalar part w.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Quaternion {
+    /// Vector part, x.
     pub x: f64,
+    /// Vector part, y.
     pub y: f64,
+    /// Vector part, z.
     pub z: f64,
+    /// Scalar part.
     pub w: f64,
 }
 
@@ -193,9 +207,12 @@ impl Quaternion {
     }
 }
 
+/// Position and orientation of a frame or a primitive in its parent frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Pose {
+    /// Position of the origin in the parent frame [m].
     pub position: Vector3,
+    /// Orientation relative to the parent frame's axes.
     pub orientation: Quaternion,
 }
 
@@ -205,6 +222,7 @@ pub struct Pose {
 pub mod single {
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
+    /// Writes the vector's components as f32 numbers.
     pub fn serialize<S: Serializer>(v: &super::Vector3, s: S) -> Result<S::Ok, S::Error> {
         super::Vector3Single {
             x: v.x as f32,
@@ -214,13 +232,16 @@ pub mod single {
         .serialize(s)
     }
 
+    /// Reads a vector, any JSON number as f64.
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<super::Vector3, D::Error> {
         super::Vector3::deserialize(d)
     }
 
+    /// The same for an optional vector.
     pub mod option {
         use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
+        /// Writes the vector's components as f32 numbers, `None` as `null`.
         pub fn serialize<S: Serializer>(v: &Option<super::super::Vector3>, s: S) -> Result<S::Ok, S::Error> {
             v.map(|v| super::super::Vector3Single {
                 x: v.x as f32,
@@ -230,6 +251,7 @@ pub mod single {
             .serialize(s)
         }
 
+        /// Reads an optional vector, any JSON number as f64.
         pub fn deserialize<'de, D: Deserializer<'de>>(
             d: D,
         ) -> Result<Option<super::super::Vector3>, D::Error> {
@@ -237,13 +259,16 @@ pub mod single {
         }
     }
 
+    /// The same for a single number.
     pub mod scalar {
         use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
+        /// Writes the number as an f32.
         pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
             (*v as f32).serialize(s)
         }
 
+        /// Reads any JSON number as f64.
         pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
             f64::deserialize(d)
         }
@@ -262,10 +287,15 @@ struct Vector3Single {
 /// → each IMU's sensor frame (from the rig: lever arm l and the zyx mounting angles).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FrameTransform {
+    /// Time of the transform: the pose's, or the recording's start for the rig's frames.
     pub timestamp: Time,
+    /// The parent frame: `ned` or `basin` for the body, `body` for an IMU.
     pub parent_frame_id: String,
+    /// The child frame: `body`, or the IMU's id.
     pub child_frame_id: String,
+    /// Position of the child frame's origin in the parent frame [m] (an IMU's: its lever arm l).
     pub translation: Vector3,
+    /// Orientation of the child frame in the parent frame.
     pub rotation: Quaternion,
 }
 impl MessageType for FrameTransform {
@@ -308,7 +338,9 @@ impl FrameTransform {
 /// that points where the waves go (relative direction β: 0 following, 90 towards starboard).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SceneUpdate {
+    /// Foxglove's deletion commands; seastate writes none.
     pub deletions: Vec<serde_json::Value>,
+    /// Entities to add or replace: the hull and, when the sea has a direction, the wave arrow.
     pub entities: Vec<SceneEntity>,
 }
 impl MessageType for SceneUpdate {
@@ -318,55 +350,91 @@ impl MessageType for SceneUpdate {
 /// One entity of a [`SceneUpdate`]; the primitives seastate draws are boxes, arrows and text.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SceneEntity {
+    /// Time of the entity.
     pub timestamp: Time,
+    /// Frame its primitives are placed in: `body`.
     pub frame_id: String,
+    /// Identifier (`hull`, `waves`); an entity replaces an earlier one of the same id.
     pub id: String,
     /// How long it stays; zero is for ever.
     pub lifetime: Time,
+    /// Whether it follows `frame_id` as that frame moves (true) or stays put in the fixed frame.
     pub frame_locked: bool,
+    /// Foxglove's key-value pairs; seastate writes none.
     pub metadata: Vec<serde_json::Value>,
+    /// Arrows: the direction the waves go.
     pub arrows: Vec<ArrowPrimitive>,
+    /// Boxes: the hull.
     pub cubes: Vec<CubePrimitive>,
+    /// Foxglove's sphere primitives; seastate draws none.
     pub spheres: Vec<serde_json::Value>,
+    /// Foxglove's cylinder primitives; seastate draws none.
     pub cylinders: Vec<serde_json::Value>,
+    /// Foxglove's line primitives; seastate draws none.
     pub lines: Vec<serde_json::Value>,
+    /// Foxglove's triangle-list primitives; seastate draws none.
     pub triangles: Vec<serde_json::Value>,
+    /// Text labels: the wave arrow's.
     pub texts: Vec<TextPrimitive>,
+    /// Foxglove's 3D-model primitives; seastate draws none.
     pub models: Vec<serde_json::Value>,
 }
 
+/// An RGBA colour, each channel in [0, 1].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Color {
+    /// Red, in [0, 1].
     pub r: f64,
+    /// Green, in [0, 1].
     pub g: f64,
+    /// Blue, in [0, 1].
     pub b: f64,
+    /// Opacity, in [0, 1]; 1 is opaque.
     pub a: f64,
 }
 
+/// A box in a [`SceneEntity`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CubePrimitive {
+    /// Centre and orientation of the box in the entity's frame.
     pub pose: Pose,
+    /// Edge lengths along the box's x, y and z axes [m].
     pub size: Vector3,
+    /// Colour of the box.
     pub color: Color,
 }
 
+/// An arrow in a [`SceneEntity`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ArrowPrimitive {
+    /// Position of the tail and orientation in the entity's frame; the identity points along +x.
     pub pose: Pose,
+    /// Length of the shaft [m].
     pub shaft_length: f64,
+    /// Diameter of the shaft [m].
     pub shaft_diameter: f64,
+    /// Length of the head [m].
     pub head_length: f64,
+    /// Diameter of the head at its base [m].
     pub head_diameter: f64,
+    /// Colour of the arrow.
     pub color: Color,
 }
 
+/// A text label in a [`SceneEntity`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TextPrimitive {
+    /// Centre of the text box and orientation of the text in the entity's frame.
     pub pose: Pose,
+    /// Whether the text always faces the camera (true) or keeps `pose.orientation` (false).
     pub billboard: bool,
+    /// Height of one line of text: screen pixels when `scale_invariant`, else [m].
     pub font_size: f64,
+    /// Whether `font_size` is in screen pixels (true) or in the frame's units (false).
     pub scale_invariant: bool,
+    /// Colour of the text.
     pub color: Color,
+    /// The text.
     pub text: String,
 }
 
@@ -477,8 +545,11 @@ pub const TF_TOPIC: &str = "/tf";
 /// `foxglove.PoseInFrame`: pose of CO in NED (simulation) or the basin frame (lab).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PoseInFrame {
+    /// Sample time.
     pub timestamp: Time,
+    /// Frame of the pose: `ned` (simulation) or `basin` (lab).
     pub frame_id: String,
+    /// Position of CO [m] and orientation of {b} in that frame.
     pub pose: Pose,
 }
 impl MessageType for PoseInFrame {
@@ -507,7 +578,9 @@ impl MessageType for PoseInFrame {
 /// `seastate.Imu`: one IMU sample in its sensor frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Imu {
+    /// Sample time.
     pub timestamp: Time,
+    /// IMU id; its sensor frame {s} is described in the rig attachment.
     pub frame_id: String,
     /// [rad/s], stored at single precision.
     #[serde(with = "single")]
@@ -535,7 +608,9 @@ impl MessageType for Imu {
 /// `seastate.BodyAcceleration`: acceleration of CO in {b}.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BodyAcceleration {
+    /// Sample time.
     pub timestamp: Time,
+    /// Frame of the vectors: `body`.
     pub frame_id: String,
     /// [m/s²], gravity removed; stored at single precision.
     #[serde(with = "single")]
@@ -546,6 +621,7 @@ pub struct BodyAcceleration {
     /// [rad/s], stored at single precision.
     #[serde(default, skip_serializing_if = "Option::is_none", with = "single::option")]
     pub angular_velocity: Option<Vector3>,
+    /// How it was obtained: `truth` (simulator) or the fusion method (`thesis`, `gyro-aided`).
     pub method: String,
 }
 impl MessageType for BodyAcceleration {
@@ -573,9 +649,13 @@ impl MessageType for BodyAcceleration {
 /// `seastate.VesselMotion`: exact η, ν, ν̇ at CO (simulation only).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VesselMotion {
+    /// Sample time.
     pub timestamp: Time,
+    /// η: position north, east, down in {n} [m] and zyx Euler angles roll, pitch, yaw [rad].
     pub eta: [f64; 6],
+    /// ν: body velocities u, v, w [m/s] and p, q, r [rad/s] in {b}.
     pub nu: [f64; 6],
+    /// ν̇: time derivative of `nu` [m/s², rad/s²].
     pub nu_dot: [f64; 6],
 }
 impl MessageType for VesselMotion {
@@ -597,12 +677,15 @@ impl MessageType for VesselMotion {
 /// `seastate.WaveElevation`: undisturbed surface elevation, positive up.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WaveElevation {
+    /// Sample time.
     pub timestamp: Time,
     /// [m], stored at single precision.
     #[serde(with = "single::scalar")]
     pub elevation: f64,
+    /// North position in {n} where the elevation was taken [m], when given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub north: Option<f64>,
+    /// East position in {n} where the elevation was taken [m], when given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub east: Option<f64>,
 }
@@ -626,28 +709,39 @@ impl MessageType for WaveElevation {
     }
 }
 
+/// Whether a sea-state label describes a regular or an irregular sea.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SeaKind {
+    /// One regular wave (or calm water): `hs` is the wave height H, `tp` the wave period.
     Regular,
+    /// A sea from a spectrum: long- or short-crested, one system or two.
     Irregular,
 }
 
+/// Where a sea-state label comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LabelSource {
+    /// The simulator's input (`simulation`).
     Simulation,
+    /// The basin wave maker's setting (`wave-maker`).
     WaveMaker,
 }
 
 /// Spectrum and its parameters in a sea-state label.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct SpectrumLabel {
+    /// `regular`, `ittc`, `pierson-moskowitz`, `jonswap` or `two-peaked` (`calm` for calm water).
     pub name: String,
+    /// JONSWAP peak enhancement factor γ; absent for the other spectra.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gamma: Option<f64>,
+    /// Number of wave components (1 for a regular wave, 0 for calm water), when known.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub components: Option<u32>,
+    /// How the components were chosen (the simulator's realisation, or `wave maker`);
+    /// absent for a regular wave and calm water.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub realisation: Option<String>,
     /// cos-2s spreading exponent s of a short-crested sea, D(θ) ∝ cos^{2s}((θ − θ₀)/2);
@@ -673,31 +767,47 @@ pub struct WaveSystemLabel {
     pub direction_deg: f64,
     /// The system's spectrum ('ittc' or 'jonswap').
     pub name: String,
+    /// JONSWAP peak enhancement factor γ of the system; absent for ITTC.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gamma: Option<f64>,
+    /// cos-2s spreading exponent s of the system; absent: long-crested.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub spreading: Option<f64>,
     /// Spectral density at the peak, S(2π/Tp) [m² s/rad]: the dominant system has the larger.
     pub peak_density: f64,
+    /// Whether the label's Tp and direction are this system's.
     pub dominant: bool,
 }
 
 /// `seastate.SeaState`: the label of a recording or a part of it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SeaState {
+    /// Time the label was issued; each repetition of a label has its own.
     pub timestamp: Time,
+    /// Significant wave height Hs [m]; for a regular wave the wave height H.
     pub hs: f64,
+    /// Peak period Tp [s]; for a regular wave the wave period.
     pub tp: f64,
+    /// Relative wave direction β [deg] in [0, 360), waves going to: 0 following sea,
+    /// 90 beam sea towards starboard, 180 head sea.
     pub direction_deg: f64,
+    /// Direction sector 1 to 12 of `direction_deg` (see [`sector_of`]).
     pub sector: u8,
+    /// Regular or irregular sea.
     pub kind: SeaKind,
+    /// Wave spectrum and its parameters; for a two-peaked sea, its systems.
     pub spectrum: SpectrumLabel,
+    /// Sea state code of `hs` (Table 3 of the reference thesis), when known.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sea_state: Option<u8>,
+    /// Random seed of the realisation; `None` (written as `null`) when nothing was random.
     #[serde(default)]
     pub seed: Option<u64>,
+    /// Where the label comes from.
     pub source: LabelSource,
+    /// Start of the interval the label describes.
     pub valid_from: Time,
+    /// End of the interval the label describes.
     pub valid_to: Time,
 }
 impl MessageType for SeaState {
@@ -707,22 +817,33 @@ impl MessageType for SeaState {
 /// Model identity in an estimate.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ModelId {
+    /// The model's name, from its model card.
     pub name: String,
+    /// SHA-256 of the ONNX model's bytes, in hex.
     pub sha256: String,
 }
 
 /// `seastate.SeaStateEstimate`: one estimate per window.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SeaStateEstimate {
+    /// Time the estimate holds for: the end of the window.
     pub timestamp: Time,
+    /// First sample of the window.
     pub window_start: Time,
+    /// Last sample of the window.
     pub window_end: Time,
+    /// Estimated significant wave height Hs [m].
     pub hs: f64,
+    /// Estimated peak period Tp [s].
     pub tp: f64,
+    /// Most probable direction sector, 1 to 12.
     pub sector: u8,
+    /// Probability of each sector 1 to 12, in order.
     pub sector_probabilities: [f64; 12],
+    /// Continuous relative wave direction estimate β [deg], when the model has one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub direction_deg: Option<f64>,
+    /// Averaging horizon of a smoothed estimate [s]; absent for a single window.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub horizon_s: Option<f64>,
     /// Standard deviation of ln Hs (≈ relative standard deviation of Hs), when the model gives one.
@@ -731,6 +852,7 @@ pub struct SeaStateEstimate {
     /// Central 90 % interval of Hs [m]: hs · exp(±1.645 hs_log_std).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hs_interval_90: Option<[f64; 2]>,
+    /// Standard deviation of ln Tp, when the model gives one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tp_log_std: Option<f64>,
     /// Central 90 % interval of Tp [s].
@@ -742,6 +864,7 @@ pub struct SeaStateEstimate {
     /// Why it does not (docs/annotate.md, "The domain flag").
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub flags: Vec<String>,
+    /// The model that produced the estimate.
     pub model: ModelId,
 }
 impl MessageType for SeaStateEstimate {
@@ -751,19 +874,25 @@ impl MessageType for SeaStateEstimate {
 /// One IMU's residual in [`FusionDiagnostics`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ImuResidual {
+    /// IMU id.
     pub imu: String,
     /// Measured minus fitted specific force in {b} [m/s²], stored at single precision.
     #[serde(with = "single")]
     pub residual: Vector3,
+    /// Length of `residual` [m/s²].
     pub norm: f64,
 }
 
 /// `seastate.FusionDiagnostics`: each IMU's residual at one fused sample.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FusionDiagnostics {
+    /// Time of the fused sample.
     pub timestamp: Time,
+    /// Fusion method: `thesis` or `gyro-aided`.
     pub method: String,
+    /// One residual per IMU, in rig order.
     pub residuals: Vec<ImuResidual>,
+    /// Whether the sample leans on IMU values interpolated across a gap.
     pub filled: bool,
 }
 impl MessageType for FusionDiagnostics {
@@ -773,13 +902,21 @@ impl MessageType for FusionDiagnostics {
 /// `seastate.QualisysBody`: one raw QTM 6DOF sample as exported; `None` where untracked.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct QualisysBody {
+    /// Sample time.
     pub timestamp: Time,
+    /// Rigid body name in QTM.
     pub body: String,
+    /// QTM frame number.
     pub frame: u64,
+    /// False when QTM lost the body in this frame.
     pub tracked: bool,
+    /// X, Y, Z in the basin frame, as exported [mm].
     pub position_mm: [Option<f64>; 3],
+    /// Roll, pitch, yaw as exported [deg].
     pub euler_deg: [Option<f64>; 3],
+    /// QTM residual [mm].
     pub residual: Option<f64>,
+    /// Rotation matrix as exported, `Rot[0]` to `Rot[8]`.
     pub rotation: [Option<f64>; 9],
 }
 impl MessageType for QualisysBody {
@@ -789,9 +926,13 @@ impl MessageType for QualisysBody {
 /// `seastate.DpGuidance`: reference model output (3 DOF).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DpGuidance {
+    /// Sample time.
     pub timestamp: Time,
+    /// η_d: desired position north, east [m] and heading [rad] in {n}.
     pub eta_d: [f64; 3],
+    /// η̇_d: first time derivative of `eta_d` [m/s, m/s, rad/s].
     pub eta_d_dot: [f64; 3],
+    /// η̈_d: second time derivative of `eta_d` [m/s², m/s², rad/s²].
     pub eta_d_ddot: [f64; 3],
 }
 impl MessageType for DpGuidance {
@@ -801,9 +942,13 @@ impl MessageType for DpGuidance {
 /// `seastate.DpObserver`: observer estimate (3 DOF).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DpObserver {
+    /// Sample time.
     pub timestamp: Time,
+    /// η̂: estimated position north, east [m] and heading [rad] in {n}.
     pub eta_hat: [f64; 3],
+    /// ν̂: estimated body velocities u, v [m/s] and r [rad/s] in {b}.
     pub nu_hat: [f64; 3],
+    /// b̂: estimated slowly varying force bias in {n} [N, N, N·m].
     pub bias_hat: [f64; 3],
 }
 impl MessageType for DpObserver {
@@ -813,10 +958,16 @@ impl MessageType for DpObserver {
 /// `seastate.DpThrust`: commanded and produced forces.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DpThrust {
+    /// Sample time.
     pub timestamp: Time,
+    /// Commanded generalised force in {b}, after saturation and rate limit: surge, sway [N]
+    /// and yaw [N·m].
     pub tau_commanded: [f64; 3],
+    /// Generalised force the thrusters produce in {b} [N, N, N·m].
     pub tau_actual: [f64; 3],
+    /// Commanded thrust per thruster [N].
     pub thrust_commanded: Vec<f64>,
+    /// Thrust per thruster after saturation, rate limit and thruster dynamics [N].
     pub thrust_actual: Vec<f64>,
 }
 impl MessageType for DpThrust {

@@ -16,29 +16,66 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, MutexGuard};
 
+/// An error writing an output file ([`OutputFile`]) or checking its target.
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
+    /// The target exists and `force` was not given.
     #[error("{}: already exists", path.display())]
-    Exists { path: PathBuf },
+    Exists {
+        /// The target.
+        path: PathBuf,
+    },
+    /// The folder the target would lie in does not exist.
     #[error("{}: output folder {} does not exist", path.display(), dir.display())]
-    NoFolder { path: PathBuf, dir: PathBuf },
+    NoFolder {
+        /// The target.
+        path: PathBuf,
+        /// The missing folder.
+        dir: PathBuf,
+    },
+    /// The target is `-` (standard output), a folder, or a path without a file name.
     #[error("{}: output must be a file path (not a folder, not standard output)", path.display())]
-    NotAFile { path: PathBuf },
+    NotAFile {
+        /// The target.
+        path: PathBuf,
+    },
+    /// Creating, writing, flushing to disk or renaming the file failed (a full disk, ...).
     #[error("{}: {}", path.display(), describe_write_error(source))]
-    Write { path: PathBuf, source: io::Error },
+    Write {
+        /// The target.
+        path: PathBuf,
+        /// The error of the operating system.
+        source: io::Error,
+    },
+    /// An interrupt is removing the unfinished outputs: the file was not created, or not
+    /// renamed into place.
     #[error("{}: not written: the run is being interrupted", path.display())]
-    Interrupted { path: PathBuf },
+    Interrupted {
+        /// The target (for a [`Scratch`] file, its path).
+        path: PathBuf,
+    },
+    /// An output of the run would replace one of its inputs ([`check_targets`]).
     #[error("{}: would replace the input {}; choose another output", path.display(), input.display())]
-    ReplacesInput { path: PathBuf, input: PathBuf },
+    ReplacesInput {
+        /// The output.
+        path: PathBuf,
+        /// The input, as given.
+        input: PathBuf,
+    },
+    /// Two outputs of the run would have the same path ([`check_targets`]).
     #[error("{}: two outputs of this run would have this name (from {} and {}); give the inputs distinct names", path.display(), first.display(), second.display())]
     Collision {
+        /// The output path both would have.
         path: PathBuf,
+        /// The input of the first of the two outputs.
         first: PathBuf,
+        /// The input of the second.
         second: PathBuf,
     },
 }
 
 impl OutputError {
+    /// A [`Write`](Self::Write) error of the target `path`.
     pub fn write(path: &Path, source: io::Error) -> Self {
         Self::Write {
             path: path.to_path_buf(),
@@ -263,6 +300,7 @@ impl Scratch {
         Ok(Self { path })
     }
 
+    /// The scratch file's path.
     pub fn path(&self) -> &Path {
         &self.path
     }

@@ -16,7 +16,9 @@ pub const MESSAGE_ENCODING: &str = "json";
 /// One embedded schema: its registered name and the exact bytes written into files.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SchemaDef {
+    /// The name it is registered under, e.g. `seastate.Imu`.
     pub name: &'static str,
+    /// The schema's JSON text, byte for byte as in `schemas/`.
     pub data: &'static [u8],
 }
 
@@ -54,14 +56,33 @@ pub fn lookup(name: &str) -> Option<&'static SchemaDef> {
 /// A message that does not satisfy its schema, or a schema that cannot be compiled.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum SchemaError {
+    /// The schema's bytes do not parse as JSON.
     #[error("schema {name} is not valid JSON: {detail}")]
-    NotJson { name: String, detail: String },
+    NotJson {
+        /// The name the schema is registered under.
+        name: String,
+        /// What the JSON parser reported.
+        detail: String,
+    },
+    /// The schema is JSON but not a JSON Schema the validator can compile.
     #[error("schema {name} is not a usable JSON Schema: {detail}")]
-    Invalid { name: String, detail: String },
+    Invalid {
+        /// The name the schema is registered under.
+        name: String,
+        /// What the schema compiler reported.
+        detail: String,
+    },
+    /// A message's bytes do not parse as JSON; holds what the JSON parser reported.
     #[error("message is not valid JSON: {0}")]
     MessageNotJson(String),
+    /// A message does not satisfy its schema.
     #[error("message does not match schema {name}: {detail}")]
-    Mismatch { name: String, detail: String },
+    Mismatch {
+        /// The name of the schema it was checked against.
+        name: String,
+        /// The first failing field, by its JSON pointer, and what is wrong with it.
+        detail: String,
+    },
 }
 
 /// A compiled JSON Schema that checks messages.

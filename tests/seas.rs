@@ -551,27 +551,7 @@ fn digest(c: &CaseConfig) -> String {
     let (sea, ..) = build_sea(c).unwrap();
     h.update(serde_json::to_vec(&sea.components).unwrap());
     h.update(sea.direction.to_bits().to_le_bytes());
-    run_case(model(), c, |t, m| {
-        h.update(t.to_le_bytes());
-        let json = match m {
-            Emitted::Label(x) => serde_json::to_vec(&x),
-            Emitted::Imu(i, x) => {
-                h.update((i as u64).to_le_bytes());
-                serde_json::to_vec(&x)
-            }
-            Emitted::Pose(x) | Emitted::Measurement(x) => serde_json::to_vec(&x),
-            Emitted::Motion(x) => serde_json::to_vec(&x),
-            Emitted::CoAcceleration(x) => serde_json::to_vec(&x),
-            Emitted::WaveElevation(x) => serde_json::to_vec(&x),
-            Emitted::Guidance(x) => serde_json::to_vec(&x),
-            Emitted::Observer(x) => serde_json::to_vec(&x),
-            Emitted::Thrust(x) => serde_json::to_vec(&x),
-        };
-        h.update(json.unwrap());
-        Ok::<_, ()>(())
-    })
-    .unwrap()
-    .unwrap();
+    crate::common::hash_case(&mut h, model(), c);
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 

@@ -466,6 +466,42 @@ fn bad_cases_are_refused_by_name() {
     c.record.pose_hz = 30.0;
     let e = err(c);
     assert!(e.contains("record.pose_hz") && e.contains("whole number"), "{e}");
+    // A step that the DP's position sensor rate (50 Hz) is not a whole number of.
+    let mut c = CaseConfig {
+        dt_s: 0.03,
+        imu_rate_hz: 100.0 / 3.0,
+        ..irregular(0.05, 1.2, 0.0, 1.0)
+    };
+    c.record = Record {
+        truth_hz: 0.0,
+        ..Record::nothing()
+    };
+    let e = err(c);
+    assert!(
+        e.contains("dt_s (the DP reads positions at 50 Hz)") && e.contains("whole number"),
+        "{e}"
+    );
+    // The DP's measurements exist at 50 Hz only: 20 Hz (every 2.5th) or 100 Hz cannot be
+    // recorded as asked, where they were once written at 10 and 50 Hz without a word.
+    for hz in [20.0, 100.0] {
+        let mut c = irregular(0.05, 1.2, 0.0, 1.0);
+        c.record.measurement_hz = hz;
+        let e = err(c);
+        assert!(
+            e.contains("record.measurement_hz") && e.contains("50 Hz"),
+            "{hz}: {e}"
+        );
+    }
+    let mut c = irregular(0.05, 1.2, 0.0, 1.0);
+    c.record.measurement_hz = 25.0;
+    assert!(
+        run_case(model(), &c, |_, _| Ok::<_, ()>(())).is_ok(),
+        "25 Hz divides 50 Hz"
+    );
+    let mut c = irregular(0.05, 1.2, 0.0, 1.0);
+    c.dp.measurement_noise = [-0.001, 0.1];
+    let e = err(c);
+    assert!(e.contains("dp.measurement_noise"), "{e}");
 }
 
 #[test]
@@ -507,3 +543,46 @@ fn a_coplanar_rig_is_warned_about() {
         "Table 10 is not coplanar"
     );
 }
+
+/// SHA-256 of every message a case emits (log time, IMU index and the message's JSON, which
+/// writes each f64 by its shortest round-trip form, so equal digests mean equal bits) and of
+/// its summary.
+fn digest(c: &CaseConfig) -> String {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    let summary = crate::common::hash_case(&mut h, model(), c);
+    h.update(serde_json::to_vec(&summary).unwrap());
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+#[test]
+fn the_dp_and_its_position_reference_give_the_messages_they_gave_before() {
+    // Digests of cases the sea golden cases (seas.rs) leave out, computed with the simulator
+    // as it was before run_case was split and the DP's sensor rate and noise came from its
+    // configuration: a set-point heading of 180° (η_d and η̂ wrapped to −π, the heading error
+    // at ±π), the case's own measurement noise (in degrees), the DP off (the position still
+    // measured and recorded), a calm start at a yaw of −π and DP gains off the default.
+    let cases = [
+        serde_json::json!({ "id": "heading-180", "duration_s": 2.0, "seed": 2,
+            "sea": { "kind": "irregular", "spectrum": { "name": "jonswap", "hs": 0.06, "tp": 1.3, "gamma": 3.3 },
+                     "direction_deg": 150.0 },
+            "dp": { "setpoint": [0.1, -0.2, 180], "measurement_noise": [0.002, 0.5] } }),
+        serde_json::json!({ "id": "no-dp", "duration_s": 2.0, "seed": 4,
+            "sea": { "kind": "regular", "height_m": 0.04, "period_s": 1.1, "direction_deg": 200.0 },
+            "dp": { "enabled": false } }),
+        serde_json::json!({ "id": "yaw-pi", "duration_s": 2.0, "seed": 4, "sea": { "kind": "calm" },
+            "dp": { "gains": { "controller": 1.3, "observer": 0.8 } },
+            "initial_offset": [0, 0, 0, 0, 0, -std::f64::consts::PI] }),
+    ];
+    let got: Vec<String> = cases
+        .into_iter()
+        .map(|v| digest(&serde_json::from_value(v).unwrap()))
+        .collect();
+    assert_eq!(got, DP_GOLDEN);
+}
+
+const DP_GOLDEN: [&str; 3] = [
+    "d0346deaac704185b3de66d67c5267e7e6bd9fd07538735deae521370bc66819",
+    "7392a9dcca60cb749ca4dd69d49ee9c9c2b5803431cd90698d854994397fe127",
+    "9110b3e9454e1474409e4b6bfe7dc1cd68f816676ae0c06fb4dce54655762cef",
+];

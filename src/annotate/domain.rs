@@ -51,6 +51,7 @@ pub enum Flag {
 }
 
 impl Flag {
+    /// The flag's kebab-case name, as `flags` of `/sea_state/estimate` carry it.
     pub fn code(self) -> &'static str {
         match self {
             Self::CalmWater => "calm-water",
@@ -75,18 +76,32 @@ impl fmt::Display for Flag {
 /// The `seastate.domain` metadata of a model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Domain {
+    /// Version of the `seastate.domain` layout; 1, the one this build reads.
     pub format_version: u32,
     /// `irregular` or `regular`: the seas the model was trained on.
     pub kind: String,
+    /// The band \[Hz\] of the centroid and regularity features: half the lowest and three times
+    /// the highest peak frequency of the training labels (at most 0.45 × the sample rate).
     pub band_hz: [f64; 2],
+    /// The features' names, in order: `energy_<channel>` each, `centroid_<channel>` each,
+    /// `regularity`.
     pub features: Vec<String>,
+    /// Lower end of each feature's training range: its 0.1 % quantile, less 5 % of the width.
     pub lo: Vec<f64>,
+    /// Upper end of each feature's training range: its 99.9 % quantile, plus 5 % of the width.
     pub hi: Vec<f64>,
+    /// Mean of each feature over the training windows.
     pub mean: Vec<f64>,
+    /// Inverse of the features' covariance over the training windows, row by row.
     pub inverse_covariance: Vec<Vec<f64>>,
+    /// Mahalanobis distance beyond which a window is unlike training: the training windows'
+    /// 99.9 % quantile.
     pub mahalanobis_limit: f64,
+    /// Least and greatest Hs \[m\] of the training labels (flagged 10 % beyond them).
     pub hs_m: [f64; 2],
+    /// Least and greatest Tp \[s\] of the training labels (flagged 5 % beyond them).
     pub tp_s: [f64; 2],
+    /// Number of training windows the domain was measured on; 0 when it does not say.
     #[serde(default)]
     pub windows: usize,
 }

@@ -10,20 +10,31 @@ pub mod domain;
 pub mod model;
 pub mod onnx;
 pub mod output;
+pub mod stream;
 
 use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::fuse::filter::Butterworth;
 pub use domain::{Domain, Flag};
 
+/// Why a model cannot be used or a recording's acceleration cannot be annotated.
 #[derive(Debug, thiserror::Error)]
 pub enum AnnotateError {
+    /// The model cannot be read, loaded or run, or its metadata, interface, outputs or parity
+    /// file do not fit what annotate feeds and reads.
     #[error("model {model}: {problem}")]
-    Model { model: String, problem: String },
+    Model {
+        /// The model's name: its path, or a built-in model's display name.
+        model: String,
+        /// What is wrong with it, naming the metadata key or output concerned.
+        problem: String,
+    },
+    /// The ONNX Runtime library cannot be found, written out or loaded.
     #[error("{0}")]
     Runtime(String),
+    /// The acceleration cannot be windowed: times not strictly increasing, a rate below the
+    /// model's, a value that is not finite, or no stretch without a gap as long as a window.
     #[error("{0}")]
     Input(String),
     /// The recording has no acceleration of CO (`/co/acceleration`) to read.
@@ -46,18 +57,28 @@ pub const CHANNELS: [&str; 6] = [
 /// training recipe).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ModelCard {
+    /// The name annotate reports for the model: its path, or a built-in model's display name.
     pub name: String,
+    /// Hex SHA-256 of the model's ONNX bytes.
     pub sha256: String,
+    /// Window length \[s\] (`seastate.window_s`).
     pub window_s: f64,
+    /// Sample rate of the model's input \[Hz\] (`seastate.sample_rate_hz`).
     pub sample_rate_hz: f64,
+    /// Samples per channel in a window (`seastate.window_samples`): `window_s` × `sample_rate_hz`.
     pub window_samples: usize,
     /// Indices into [`CHANNELS`], in the model's input order.
     pub channels: Vec<usize>,
+    /// Name of the vessel the model was trained for (`seastate.vessel`), when it says.
     pub vessel: Option<String>,
     /// SHA-256 of the vessel file the model was trained for (`seastate.vessel_sha256`).
     pub vessel_sha256: Option<String>,
+    /// SHA-256 of the dataset it was trained on (`seastate.dataset_sha256`), when it says.
     pub dataset_sha256: Option<String>,
+    /// `git describe` of the training code (`seastate.code_version`), when it says.
     pub code_version: Option<String>,
+    /// The recipe's metrics on the test split (`seastate.test_metrics`); `None` when absent or
+    /// not JSON.
     pub test_metrics: Option<serde_json::Value>,
     /// `irregular` or `regular` (`seastate.kind`); irregular for models that do not say.
     pub kind: String,
@@ -73,7 +94,9 @@ pub struct UncertaintyCard {
     /// Share of the variance of ln Hs's error that windows of one recording have in common
     /// (the vessel's and the sea state's bias): averaging windows does not remove it.
     pub hs_persistent_share: f64,
+    /// The same share for ln Tp's error.
     pub tp_persistent_share: f64,
+    /// How the standard deviations and the sector probabilities were calibrated, in words.
     #[serde(default)]
     pub method: Option<String>,
 }
@@ -181,6 +204,7 @@ impl ModelCard {
         })
     }
 
+    /// The names of the model's input channels ([`CHANNELS`]), in its input order.
     pub fn channel_names(&self) -> Vec<&'static str> {
         self.channels.iter().map(|&i| CHANNELS[i]).collect()
     }
@@ -189,21 +213,26 @@ impl ModelCard {
 /// A uniformly sampled stretch of the model's channels at the model's rate.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Segment {
+    /// Time of the first sample \[ns\].
     pub t0_ns: i64,
+    /// Sample interval \[ns\]: 10⁹ over the model's rate.
     pub dt_ns: f64,
     /// [channel][sample]
     pub x: Vec<Vec<f64>>,
 }
 
 impl Segment {
+    /// Samples per channel.
     pub fn len(&self) -> usize {
         self.x.first().map_or(0, Vec::len)
     }
 
+    /// Whether the segment has no samples.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
 
+    /// Time of sample `k` \[ns\], rounded to the nanosecond.
     pub fn time(&self, k: usize) -> i64 {
         self.t0_ns + (k as f64 * self.dt_ns).round() as i64
     }
@@ -212,70 +241,39 @@ impl Segment {
 /// Splits samples at gaps (more than 1.5 median intervals) and resamples each stretch to `rate`:
 /// a zero-phase Butterworth anti-alias low-pass at 0.4 × `rate` when the source is faster (order
 /// 6: −34 dB at the new Nyquist frequency one pass, twice that zero phase), then linear
-/// interpolation onto the new clock. `x` is [channel][sample].
+/// interpolation onto the new clock. `x` is [channel][sample]. The whole record in memory, as
+/// [`stream::WindowStream`] gives it in windows.
 pub fn resample(t_ns: &[i64], x: &[Vec<f64>], rate: f64) -> Result<Vec<Segment>, AnnotateError> {
-    if t_ns.len() < 2 {
+    let mut clock = stream::SampleClock::default();
+    for &t in t_ns {
+        clock.push(t)?;
+    }
+    let Some(dt) = clock.median_ns() else {
         return Ok(Vec::new());
-    }
-    let mut d: Vec<i64> = t_ns.windows(2).map(|w| w[1] - w[0]).collect();
-    if d.iter().any(|v| *v <= 0) {
-        return Err(AnnotateError::Input(
-            "the samples are not in strictly increasing time order".into(),
-        ));
-    }
-    d.sort_unstable();
-    let dt = d[d.len() / 2] as f64;
-    let source_rate = 1e9 / dt;
-    if source_rate < rate * 0.999 {
-        return Err(AnnotateError::Input(format!(
-            "the recording's rate {source_rate:.2} Hz is below the model's {rate} Hz: it cannot be upsampled honestly"
-        )));
-    }
-    let mut segments = Vec::new();
-    let mut start = 0;
-    for k in 1..=t_ns.len() {
-        if k == t_ns.len() || (t_ns[k] - t_ns[k - 1]) as f64 > 1.5 * dt {
-            if k - start >= 2 {
-                segments.push(resample_stretch(
-                    &t_ns[start..k],
-                    &x.iter().map(|c| &c[start..k]).collect::<Vec<_>>(),
-                    rate,
-                    source_rate,
-                )?);
-            }
-            start = k;
-        }
-    }
-    Ok(segments)
-}
-
-fn resample_stretch(t: &[i64], x: &[&[f64]], rate: f64, source_rate: f64) -> Result<Segment, AnnotateError> {
-    let filtered: Vec<Vec<f64>> = if source_rate > rate * 1.001 {
-        let bw = Butterworth::low_pass(6, 0.4 * rate, source_rate)
-            .map_err(|e| AnnotateError::Input(e.to_string()))?;
-        x.iter().map(|c| bw.zero_phase(c)).collect()
-    } else {
-        x.iter().map(|c| c.to_vec()).collect()
     };
-    let dt_ns = 1e9 / rate;
-    let n = (((t[t.len() - 1] - t[0]) as f64) / dt_ns).floor() as usize + 1;
-    let mut out = vec![Vec::with_capacity(n); x.len()];
-    let mut j = 0;
-    for k in 0..n {
-        let tk = t[0] as f64 + k as f64 * dt_ns;
-        while j + 2 < t.len() && (t[j + 1] as f64) <= tk {
-            j += 1;
+    let mut s = stream::WindowStream::new(x.len(), dt, rate, 1, 1)?;
+    let mut segments: Vec<Segment> = Vec::new();
+    let mut sample = |w: stream::Window<'_>| {
+        if segments.len() == w.stretch {
+            segments.push(Segment {
+                t0_ns: w.start_ns,
+                dt_ns: 1e9 / rate,
+                x: vec![Vec::new(); x.len()],
+            });
         }
-        let w = ((tk - t[j] as f64) / (t[j + 1] - t[j]) as f64).clamp(0.0, 1.0);
-        for (c, f) in filtered.iter().enumerate() {
-            out[c].push(f[j] * (1.0 - w) + f[j + 1] * w);
+        for (c, v) in segments[w.stretch].x.iter_mut().zip(&w.x) {
+            c.push(v[0]);
         }
+    };
+    let mut v = vec![0.0; x.len()];
+    for (k, &t) in t_ns.iter().enumerate() {
+        for (v, c) in v.iter_mut().zip(x) {
+            *v = c[k];
+        }
+        s.push(t, &v, &mut sample);
     }
-    Ok(Segment {
-        t0_ns: t[0],
-        dt_ns,
-        x: out,
-    })
+    s.finish(&mut sample);
+    Ok(segments)
 }
 
 /// Start indices of windows of `n` samples every `stride` samples within a segment of `len`.
@@ -289,29 +287,44 @@ pub fn window_starts(len: usize, n: usize, stride: usize) -> Vec<usize> {
 /// One model output for one window.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RawOutput {
+    /// Significant wave height Hs \[m\] (of a regular-wave model: the wave height H).
     pub hs: f64,
+    /// Peak period Tp \[s\] (of a regular-wave model: the period T).
     pub tp: f64,
+    /// Probability of each of the 12 direction sectors of 30°, sector 1 first.
     pub probabilities: [f64; 12],
     /// (sin β, cos β) of a continuous direction head, when the model has one.
     pub direction_sincos: Option<[f64; 2]>,
     /// Standard deviations of ln Hs and ln Tp, when the model gives them.
     pub hs_log_std: Option<f64>,
+    /// Standard deviation of ln Tp; given together with `hs_log_std`.
     pub tp_log_std: Option<f64>,
 }
 
 /// An estimate of one window (or smoothed over a horizon).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Estimate {
+    /// Time of the window's first sample \[ns\] (smoothed: the earliest window's).
     pub window_start_ns: i64,
+    /// Time of the window's last sample \[ns\], the time the estimate holds for.
     pub window_end_ns: i64,
+    /// Significant wave height Hs \[m\] (smoothed: the mean over the horizon).
     pub hs: f64,
+    /// Peak period Tp \[s\] (smoothed: the mean over the horizon).
     pub tp: f64,
+    /// The most probable of the 12 direction sectors of 30°, 1–12 (1 centred on following sea,
+    /// 7 on head sea).
     pub sector: u8,
+    /// Probability of each sector 1 to 12, in order (smoothed: the means).
     pub probabilities: [f64; 12],
+    /// Relative wave direction β \[deg\], 0–360, from the continuous direction head (smoothed:
+    /// the circular mean), when the model has one.
     pub direction_deg: Option<f64>,
+    /// Smoothing horizon \[s\] of a smoothed estimate; `None` for a single window.
     pub horizon_s: Option<f64>,
     /// Standard deviation of ln Hs (≈ the relative standard deviation of Hs).
     pub hs_log_std: Option<f64>,
+    /// Standard deviation of ln Tp, when the model gives one.
     pub tp_log_std: Option<f64>,
     /// Why the window is outside the model's domain; empty inside it.
     pub flags: Vec<Flag>,
@@ -338,6 +351,8 @@ pub fn direction_of(sc: [f64; 2]) -> f64 {
 }
 
 impl Estimate {
+    /// The estimate of one window from its model output and the times \[ns\] of its first and
+    /// last samples; no flags yet, no horizon.
     pub fn from_raw(o: &RawOutput, start_ns: i64, end_ns: i64) -> Self {
         Self {
             window_start_ns: start_ns,
@@ -354,6 +369,7 @@ impl Estimate {
         }
     }
 
+    /// Whether no flag is set: the window is inside the model's domain (or the model has none).
     pub fn in_domain(&self) -> bool {
         self.flags.is_empty()
     }

@@ -71,60 +71,87 @@ pub fn model_bytes(path: Option<&Path>) -> Result<(Cow<'static, [u8]>, String), 
 /// A parity file: inputs and the training framework's outputs on them.
 #[derive(Debug, Clone, Deserialize)]
 pub struct ParityFile {
+    /// Version of the parity file's layout; 1, the one this build reads.
     pub format_version: u32,
+    /// Hex SHA-256 of the ONNX file the parity file was written for.
     pub model_sha256: String,
+    /// Largest difference allowed between ONNX Runtime's and the framework's values (the recipe
+    /// writes 1e-4).
     pub tolerance: f64,
+    /// Where the input windows come from, in words (e.g. the first 16 of the test split); empty
+    /// when it does not say.
     #[serde(default)]
     pub source: String,
+    /// Shape of `input`: `[window, channel, sample]`.
     pub input_shape: Vec<usize>,
+    /// The input windows' values, laid out `[window][channel][sample]`: float32 values written
+    /// as exact decimals.
     pub input: Vec<f64>,
+    /// The framework's outputs on those windows.
     pub outputs: ParityOutputs,
     /// The domain features of the same windows as the recipe computed them.
     #[serde(default)]
     pub domain_features: Option<ParityFeatures>,
 }
 
+/// The recipe's domain features of the parity windows.
 #[derive(Debug, Clone, Deserialize)]
 pub struct ParityFeatures {
+    /// The band \[Hz\] the features were computed in (the model's `band_hz`).
     pub band_hz: [f64; 2],
+    /// Sample rate \[Hz\] of the windows.
     pub sample_rate_hz: f64,
     /// [window][feature]
     pub values: Vec<Vec<f64>>,
 }
 
+/// The training framework's outputs on the parity windows, one tensor per model output.
 #[derive(Debug, Clone, Deserialize)]
 pub struct ParityOutputs {
+    /// Hs \[m\], one per window.
     pub hs: ParityTensor,
+    /// Tp \[s\], one per window.
     pub tp: ParityTensor,
+    /// The 12 sector probabilities of each window.
     pub sector_probabilities: ParityTensor,
+    /// (sin β, cos β) of each window, when the model has a continuous direction head.
     #[serde(default)]
     pub direction_sincos: Option<ParityTensor>,
+    /// Standard deviation of ln Hs of each window, when the model gives them.
     #[serde(default)]
     pub hs_log_std: Option<ParityTensor>,
+    /// Standard deviation of ln Tp of each window, when the model gives them.
     #[serde(default)]
     pub tp_log_std: Option<ParityTensor>,
 }
 
+/// One output as the framework wrote it.
 #[derive(Debug, Clone, Deserialize)]
 pub struct ParityTensor {
+    /// Its shape, window first.
     pub shape: Vec<usize>,
+    /// Its values, flattened in row-major order.
     pub values: Vec<f64>,
 }
 
 /// The largest difference per output between ONNX Runtime and the framework.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ParityReport {
+    /// Windows run through the model.
     pub windows: usize,
+    /// The parity file's tolerance.
     pub tolerance: f64,
     /// (output, largest |ONNX Runtime − framework|).
     pub max_abs_diff: Vec<(&'static str, f64)>,
 }
 
 impl ParityReport {
+    /// The largest difference over all outputs.
     pub fn worst(&self) -> f64 {
         self.max_abs_diff.iter().map(|(_, d)| *d).fold(0.0, f64::max)
     }
 
+    /// Whether the largest difference is within the tolerance.
     pub fn passed(&self) -> bool {
         self.worst() <= self.tolerance
     }

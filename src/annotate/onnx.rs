@@ -35,6 +35,7 @@ pub struct Candidate {
     pub from: &'static str,
     /// The library's path there (for the embedded copy: where it is, or would be, written).
     pub path: PathBuf,
+    /// Whether a file was at `path` when the places were listed.
     pub present: bool,
 }
 
@@ -183,6 +184,7 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 /// A loaded model: its session and card.
 pub struct OnnxModel {
     session: Session,
+    /// What the model says about itself, read from its metadata.
     pub card: ModelCard,
     has_direction: bool,
     has_log_std: bool,

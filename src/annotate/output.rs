@@ -7,31 +7,46 @@ use std::path::{Path, PathBuf};
 
 use super::domain::{features, Flag};
 use super::onnx::OnnxModel;
-use super::{interval_90, resample, smooth, window_starts, AnnotateError, Estimate, CHANNELS};
-use crate::fuse::output::{fuse_file, FuseFileError, FuseFileOptions};
+use super::stream::{SampleClock, Window, WindowStream};
+use super::{interval_90, smooth, AnnotateError, Estimate, CHANNELS};
+use crate::fuse::output::{
+    fuse_in_memory, FuseFileError, FuseFileOptions, FusedChannels, FusedRecording, CO_ACCELERATION, CO_FUSION,
+};
 use crate::messages::{BodyAcceleration, ModelId, SeaState, SeaStateEstimate, Time};
-use crate::recording::{copy_recording_with, Recording, RecordingError, RecordingWriter, WriterOptions};
+use crate::recording::{
+    copy_recording_with, Recording, RecordingError, RecordingWriter, Selection, WriterOptions,
+};
 
+/// Topic of the estimates of single windows (`seastate.SeaStateEstimate`, at each window's end).
 pub const ESTIMATE: &str = "/sea_state/estimate";
+/// Topic of the estimates smoothed over the horizon, one per window.
 pub const SMOOTHED: &str = "/sea_state/estimate_smoothed";
 const CO: &str = "/co/acceleration";
 
+/// Why annotating a file failed.
 #[derive(Debug, thiserror::Error)]
 pub enum AnnotateFileError {
+    /// The input cannot be read, or the output cannot be written.
     #[error(transparent)]
     Recording(#[from] RecordingError),
+    /// Fusing the IMUs of a recording without `/co/acceleration` (with `fuse` set) failed.
     #[error(transparent)]
     Fuse(#[from] FuseFileError),
+    /// The model, or the recording's acceleration, would not do.
     #[error("{path}: {source}")]
     Annotate {
+        /// The input file.
         path: PathBuf,
+        /// What went wrong.
         #[source]
         source: AnnotateError,
     },
     /// A failure of a recording with damaged chunks, which may be why.
     #[error("{source} (the input is damaged: {damage})")]
     Damaged {
+        /// The failure.
         source: Box<AnnotateFileError>,
+        /// The damaged chunks, as the reader describes them.
         damage: String,
     },
 }
@@ -49,26 +64,36 @@ impl AnnotateFileError {
     }
 }
 
+/// Default window stride \[s\]: a 40-s window every 10 s.
+pub const DEFAULT_STRIDE_S: f64 = 10.0;
+/// Default smoothing horizon \[s\]: a DP system takes the sea as stationary over 20 minutes.
+pub const DEFAULT_HORIZON_S: f64 = 1200.0;
+/// Default windows per inference call.
+pub const DEFAULT_BATCH: usize = 64;
+
 /// Options of [`annotate_file`].
 #[derive(Debug, Clone)]
 pub struct AnnotateOptions {
-    /// Window stride [s].
+    /// Window stride \[s\], rounded to whole samples at the model's rate; default 10 s.
     pub stride_s: f64,
-    /// Smoothing horizon [s].
+    /// Smoothing horizon \[s\] of `/sea_state/estimate_smoothed`; default 1200 s (20 minutes).
     pub horizon_s: f64,
-    /// Windows per inference call.
+    /// Windows per inference call (0 is taken as 1); default 64.
     pub batch: usize,
-    /// Fuse the IMUs first when the recording has no `/co/acceleration`.
+    /// Fuse the IMUs first (default fusion) when the recording has no `/co/acceleration`;
+    /// default off (such a recording is an error).
     pub fuse: bool,
+    /// How the output is written; default `WriterOptions::stage("annotate")`, which does not
+    /// replace an existing file.
     pub writer: WriterOptions,
 }
 
 impl Default for AnnotateOptions {
     fn default() -> Self {
         Self {
-            stride_s: 10.0,
-            horizon_s: 1200.0,
-            batch: 64,
+            stride_s: DEFAULT_STRIDE_S,
+            horizon_s: DEFAULT_HORIZON_S,
+            batch: DEFAULT_BATCH,
             fuse: false,
             writer: WriterOptions::stage("annotate"),
         }
@@ -78,8 +103,11 @@ impl Default for AnnotateOptions {
 /// What annotating one file gave.
 #[derive(Debug, Clone)]
 pub struct AnnotateSummary {
+    /// The file written.
     pub output: PathBuf,
+    /// The estimate of each window, in time order, with its flags.
     pub estimates: Vec<Estimate>,
+    /// The smoothed estimate at each window's end, in the same order.
     pub smoothed: Vec<Estimate>,
     /// The recording's label, if it has one (for printing truth against estimate).
     pub truth: Option<SeaState>,
@@ -117,40 +145,109 @@ fn has_flagged_imu(rec: &Recording) -> bool {
         .is_some_and(|imus| imus.iter().any(|i| i["flagged"].as_bool() == Some(true)))
 }
 
-/// The model's channels from `/co/acceleration`: times and [channel][sample].
-fn read_channels(
-    rec: &Recording,
-    channels: &[usize],
-) -> Result<(Vec<i64>, Vec<Vec<f64>>), AnnotateFileError> {
-    let msgs = rec.read_typed::<BodyAcceleration>(CO, (None, None))?;
-    let mut t = Vec::with_capacity(msgs.len());
-    let mut x = vec![Vec::with_capacity(msgs.len()); channels.len()];
-    for m in &msgs {
-        let a = &m.message;
-        let all = [
-            a.linear.x,
-            a.linear.y,
-            a.linear.z,
-            a.angular.x,
-            a.angular.y,
-            a.angular.z,
-        ];
-        for (c, &i) in channels.iter().enumerate() {
-            if !all[i].is_finite() {
-                return Err(AnnotateFileError::Annotate {
-                    path: rec.path().to_path_buf(),
-                    source: AnnotateError::Input(format!(
-                        "{CO}: {} is not a finite number at {:.3} s: nothing written",
-                        CHANNELS[i],
-                        m.message.timestamp.seconds()
-                    )),
-                });
+/// Where the model's channels come from: the recording's `/co/acceleration`, or its IMUs
+/// fused in memory.
+enum Source<'a> {
+    Topic(&'a Recording),
+    Fused(&'a FusedRecording),
+}
+
+impl Source<'_> {
+    /// Calls `take` with each sample's time [ns] and the model's `channels` (indices into
+    /// [`CHANNELS`]), in time order; a value that is not finite is an error naming it.
+    fn for_each(
+        &self,
+        channels: &[usize],
+        mut take: impl FnMut(i64, &[f64]) -> Result<(), AnnotateFileError>,
+    ) -> Result<(), AnnotateFileError> {
+        let mut x = vec![0.0; channels.len()];
+        let mut pick = |t_ns: i64, all: [f64; 6], path: &Path| {
+            for (v, &i) in x.iter_mut().zip(channels) {
+                if !all[i].is_finite() {
+                    return Err(AnnotateFileError::Annotate {
+                        path: path.to_path_buf(),
+                        source: AnnotateError::Input(format!(
+                            "{CO}: {} is not a finite number at {:.3} s: nothing written",
+                            CHANNELS[i],
+                            Time::from_nanos(t_ns.max(0) as u64).seconds()
+                        )),
+                    });
+                }
+                *v = all[i];
             }
-            x[c].push(all[i]);
+            take(t_ns, &x)
+        };
+        match self {
+            Source::Topic(rec) => {
+                rec.expect_schema::<BodyAcceleration>(CO)?;
+                for (k, m) in rec.messages(&Selection::topics([CO]))?.enumerate() {
+                    let a: BodyAcceleration = rec.decode(&m?, k as u64)?;
+                    let (l, w) = (&a.linear, &a.angular);
+                    pick(
+                        a.timestamp.nanos() as i64,
+                        [l.x, l.y, l.z, w.x, w.y, w.z],
+                        rec.path(),
+                    )?;
+                }
+            }
+            Source::Fused(f) => {
+                let s = &f.series;
+                for k in 0..s.t_ns.len() {
+                    let (l, w) = (&s.a[k], &s.alpha[k]);
+                    pick(s.t_ns[k], [l.x, l.y, l.z, w.x, w.y, w.z], Path::new(""))?;
+                }
+            }
         }
-        t.push(a.timestamp.nanos() as i64);
+        Ok(())
     }
-    Ok((t, x))
+}
+
+/// Windows waiting for one inference call: the model's input laid out [batch, channel, sample]
+/// in single precision, and each window's times and domain features.
+struct Batch {
+    capacity: usize,
+    x: Vec<f32>,
+    windows: Vec<Pending>,
+}
+
+struct Pending {
+    start_ns: i64,
+    end_ns: i64,
+    features: Option<Vec<f64>>,
+}
+
+impl Batch {
+    fn new(capacity: usize, window_values: usize) -> Self {
+        Self {
+            capacity,
+            x: Vec::with_capacity(capacity * window_values),
+            windows: Vec::with_capacity(capacity),
+        }
+    }
+
+    fn push(&mut self, w: &Window<'_>, features: Option<Vec<f64>>) {
+        for c in &w.x {
+            self.x.extend(c.iter().map(|v| *v as f32));
+        }
+        self.windows.push(Pending {
+            start_ns: w.start_ns,
+            end_ns: w.end_ns,
+            features,
+        });
+    }
+
+    fn len(&self) -> usize {
+        self.windows.len()
+    }
+
+    fn is_full(&self) -> bool {
+        self.len() >= self.capacity
+    }
+
+    fn clear(&mut self) {
+        self.x.clear();
+        self.windows.clear();
+    }
 }
 
 /// Annotates `input` into `output` with `model`.
@@ -165,44 +262,28 @@ pub fn annotate_file(
         source,
     };
     let rec = Recording::open(input)?;
-    if !rec.has_topic(CO) {
-        if !opts.fuse {
-            return Err(fail(AnnotateError::NotFused(CO.to_string())).with_damage(&rec));
-        }
-        // Fuse into a scratch file beside the output, then annotate that.
-        let tmp = output.with_file_name(format!(
-            ".{}.{}.fused.tmp",
-            output
-                .file_name()
-                .map_or_else(|| "annotate".into(), |n| n.to_string_lossy().into_owned()),
-            std::process::id()
-        ));
-        let scratch = crate::output::Scratch::new(tmp.clone()).map_err(RecordingError::from)?;
-        let fopts = FuseFileOptions {
-            writer: WriterOptions {
-                force: true,
-                sync: false,
-                ..WriterOptions::stage("fuse")
-            },
-            ..Default::default()
-        };
-        let r = fuse_file(input, &tmp, &fopts).map(|fused| {
-            annotate_fused(&tmp, input, output, model, opts).map(|mut s| {
-                // What fusion says about the input (a cut, damaged chunks) is about this file.
-                s.warnings.extend(
-                    fused
-                        .report
-                        .warnings
-                        .iter()
-                        .map(|w| format!("{}: fusion: {w}", input.display())),
-                );
-                s
-            })
-        });
-        drop(scratch);
-        return r?;
+    let fused = if rec.has_topic(CO) {
+        None
+    } else if opts.fuse {
+        let mut f = fuse_in_memory(&rec, &FuseFileOptions::default()).map_err(|e| e.with_damage(&rec))?;
+        f.series.report.warnings.extend(rec.recovery_note());
+        Some(f)
+    } else {
+        return Err(fail(AnnotateError::NotFused(CO.to_string())).with_damage(&rec));
+    };
+    let mut s = annotate_recording(&rec, fused.as_ref(), input, output, model, opts)
+        .map_err(|e| e.with_damage(&rec))?;
+    if let Some(f) = &fused {
+        // What fusion says about the input (a cut, damaged chunks) is about this file.
+        s.warnings.extend(
+            f.series
+                .report
+                .warnings
+                .iter()
+                .map(|w| format!("{}: fusion: {w}", input.display())),
+        );
     }
-    annotate_fused(input, input, output, model, opts)
+    Ok(s)
 }
 
 /// A warning when the recording was simulated with another vessel than the model was trained
@@ -222,19 +303,9 @@ fn other_vessel(rec: &Recording, card: &super::ModelCard) -> Option<String> {
     })
 }
 
-fn annotate_fused(
-    path: &Path,
-    shown: &Path,
-    output: &Path,
-    model: &mut OnnxModel,
-    opts: &AnnotateOptions,
-) -> Result<AnnotateSummary, AnnotateFileError> {
-    let rec = Recording::open(path)?;
-    annotate_recording(&rec, shown, output, model, opts).map_err(|e| e.with_damage(&rec))
-}
-
 fn annotate_recording(
     rec: &Recording,
+    fused: Option<&FusedRecording>,
     shown: &Path,
     output: &Path,
     model: &mut OnnxModel,
@@ -244,47 +315,84 @@ fn annotate_recording(
         path: shown.to_path_buf(),
         source,
     };
-    let card = model.card.clone();
-    let (t, x) = read_channels(rec, &card.channels).map_err(|e| match e {
+    let relabel = |e: AnnotateFileError| match e {
         AnnotateFileError::Annotate { source, .. } => fail(source),
         other => other,
-    })?;
-    let segments = resample(&t, &x, card.sample_rate_hz).map_err(fail)?;
+    };
+    let card = model.card.clone();
+    let source = fused.map_or(Source::Topic(rec), Source::Fused);
+    // First pass: the channel's clock.
+    let mut clock = SampleClock::default();
+    source
+        .for_each(&card.channels, |t, _| clock.push(t).map_err(fail))
+        .map_err(relabel)?;
+    let windows_in = |longest: usize| {
+        fail(AnnotateError::Input(format!(
+            "{CO} spans {:.1} s without a gap, shorter than the model's {} s window: nothing written",
+            longest as f64 / card.sample_rate_hz,
+            card.window_s
+        )))
+    };
+    let Some(dt_ns) = clock.median_ns() else {
+        return Err(windows_in(0));
+    };
+    // Second pass: windows, run through the model a batch at a time.
     let n = card.window_samples;
     let stride = ((opts.stride_s * card.sample_rate_hz).round() as usize).max(1);
-    let mut windows: Vec<(usize, usize)> = Vec::new();
-    for (s, seg) in segments.iter().enumerate() {
-        windows.extend(window_starts(seg.len(), n, stride).into_iter().map(|k| (s, k)));
-    }
-    if windows.is_empty() {
-        let longest = segments.iter().map(|s| s.len()).max().unwrap_or(0) as f64 / card.sample_rate_hz;
-        return Err(fail(AnnotateError::Input(format!(
-            "{CO} spans {longest:.1} s without a gap, shorter than the model's {} s window: nothing written",
-            card.window_s
-        ))));
-    }
-    let sensor_fault = has_flagged_imu(rec);
-    let mut estimates = Vec::with_capacity(windows.len());
-    for chunk in windows.chunks(opts.batch.max(1)) {
-        let mut batch = Vec::with_capacity(chunk.len() * card.channels.len() * n);
-        for &(s, k) in chunk {
-            for c in &segments[s].x {
-                batch.extend(c[k..k + n].iter().map(|v| *v as f32));
-            }
+    let mut stream =
+        WindowStream::new(card.channels.len(), dt_ns, card.sample_rate_hz, n, stride).map_err(fail)?;
+    let sensor_fault = match fused {
+        Some(f) => f.series.report.imus.iter().any(|q| q.flagged),
+        None => has_flagged_imu(rec),
+    };
+    let mut batch = Batch::new(opts.batch.max(1), card.channels.len() * n);
+    let mut estimates: Vec<Estimate> = Vec::new();
+    let mut failed: Option<AnnotateError> = None;
+    let mut run = |batch: &mut Batch, model: &mut OnnxModel, estimates: &mut Vec<Estimate>| {
+        if batch.len() == 0 || failed.is_some() {
+            return;
         }
-        let raw = model.infer(batch, chunk.len()).map_err(fail)?;
-        for (o, &(s, k)) in raw.iter().zip(chunk) {
-            let seg = &segments[s];
-            let mut e = Estimate::from_raw(o, seg.time(k), seg.time(k + n - 1));
-            if let Some(d) = &card.domain {
-                let x: Vec<&[f64]> = seg.x.iter().map(|c| &c[k..k + n]).collect();
-                e.flags = d.check(&features(&x, card.sample_rate_hz, d.band_hz), e.hs, e.tp);
-                if sensor_fault {
-                    e.flags.push(Flag::SensorFault);
+        match model.infer(std::mem::take(&mut batch.x), batch.len()) {
+            Ok(raw) => {
+                for (o, w) in raw.iter().zip(batch.windows.drain(..)) {
+                    let mut e = Estimate::from_raw(o, w.start_ns, w.end_ns);
+                    if let (Some(d), Some(f)) = (&card.domain, &w.features) {
+                        e.flags = d.check(f, e.hs, e.tp);
+                        if sensor_fault {
+                            e.flags.push(Flag::SensorFault);
+                        }
+                    }
+                    estimates.push(e);
                 }
             }
-            estimates.push(e);
+            Err(e) => failed = Some(e),
         }
+        batch.clear();
+    };
+    let mut take = |w: Window<'_>| {
+        batch.push(
+            &w,
+            card.domain
+                .as_ref()
+                .map(|d| features(&w.x, card.sample_rate_hz, d.band_hz)),
+        );
+        if batch.is_full() {
+            run(&mut batch, model, &mut estimates);
+        }
+    };
+    source
+        .for_each(&card.channels, |t, x| {
+            stream.push(t, x, &mut take);
+            Ok(())
+        })
+        .map_err(relabel)?;
+    stream.finish(&mut take);
+    run(&mut batch, model, &mut estimates);
+    if let Some(e) = failed {
+        return Err(fail(e));
+    }
+    if estimates.is_empty() {
+        return Err(windows_in(stream.longest()));
     }
     let persistent = card
         .uncertainty
@@ -325,9 +433,23 @@ fn annotate_recording(
         model: id.clone(),
     };
     w.attach_json("model.json", 0, &card)?;
-    let mut next = 0usize;
-    copy_recording_with(rec, &mut w, &[ESTIMATE, SMOOTHED], |w, m| {
+    let fused_channels = match fused {
+        Some(f) => {
+            w.attach_json("fusion.json", 0, &f.series.report)?;
+            Some(FusedChannels::declare(&mut w)?)
+        }
+        None => None,
+    };
+    let skip: &[&str] = match fused {
+        Some(_) => &[ESTIMATE, SMOOTHED, CO_ACCELERATION, CO_FUSION],
+        None => &[ESTIMATE, SMOOTHED],
+    };
+    let (mut next, mut next_fused) = (0usize, 0usize);
+    copy_recording_with(rec, &mut w, skip, |w, m| {
         let until = m.map_or(i64::MAX, |m| m.log_time as i64);
+        if let (Some(ch), Some(f)) = (&fused_channels, fused) {
+            next_fused = ch.write_until(w, f, next_fused, until)?;
+        }
         while next < estimates.len() && estimates[next].window_end_ns <= until {
             let t = estimates[next].window_end_ns.max(0) as u64;
             w.write(est_ch, t, &message(&estimates[next]))?;
@@ -336,6 +458,9 @@ fn annotate_recording(
         }
         Ok(())
     })?;
+    if fused.is_some() {
+        w.record_stage("fuse")?;
+    }
     let out = w.finish()?;
     Ok(AnnotateSummary {
         output: out,

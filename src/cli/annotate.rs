@@ -2,7 +2,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::bail;
-use seastate::annotate::output::{annotate_file, AnnotateOptions, AnnotateSummary};
+use seastate::annotate::output::{
+    annotate_file, AnnotateOptions, AnnotateSummary, DEFAULT_BATCH, DEFAULT_HORIZON_S, DEFAULT_STRIDE_S,
+};
 use seastate::recording::WriterOptions;
 
 #[derive(Debug, clap::Args)]
@@ -18,16 +20,16 @@ pub struct Args {
     #[arg(long, value_name = "NAME|FILE")]
     model: Option<PathBuf>,
     /// Window stride [s].
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = DEFAULT_STRIDE_S)]
     stride: f64,
     /// Smoothing horizon [s] of `/sea_state/estimate_smoothed` (a DP system assumes 20 minutes).
-    #[arg(long, default_value_t = 1200.0)]
+    #[arg(long, default_value_t = DEFAULT_HORIZON_S)]
     horizon: f64,
     /// Fuse the IMUs first when a recording has no /co/acceleration.
     #[arg(long)]
     fuse: bool,
     /// Windows per inference call.
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = DEFAULT_BATCH)]
     batch: usize,
     /// Replace existing output files.
     #[arg(long)]

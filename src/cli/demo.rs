@@ -142,9 +142,9 @@ fn one_case(
     fuse_file(&sim, &fused, &fuse)?;
     tick();
     let opts = AnnotateOptions {
-        stride_s: 10.0,
+        stride_s: seastate::annotate::output::DEFAULT_STRIDE_S,
         horizon_s: a.duration,
-        batch: 64,
+        batch: seastate::annotate::output::DEFAULT_BATCH,
         fuse: false,
         writer: writer("annotate"),
     };

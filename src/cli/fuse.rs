@@ -5,7 +5,7 @@ use anyhow::bail;
 use seastate::fuse::filter::BiasRemoval;
 use seastate::fuse::fusion::Method;
 use seastate::fuse::output::{fuse_file, FuseFileOptions, FuseSummary};
-use seastate::fuse::{AttitudeSource, FuseConfig};
+use seastate::fuse::{AttitudeSource, FuseConfig, DEFAULT_MAX_GAP_S, DEFAULT_ORDER};
 use seastate::recording::WriterOptions;
 
 #[derive(Debug, clap::Args)]
@@ -26,13 +26,13 @@ pub struct Args {
     #[arg(long)]
     cutoff: Option<f64>,
     /// Butterworth order.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = DEFAULT_ORDER)]
     order: usize,
     /// Bias removal: mean (over the record), none, or a window in seconds (e.g. 60).
     #[arg(long, default_value = "mean", value_parser = parse_bias)]
     bias: BiasRemoval,
     /// Longest gap in an IMU's samples bridged by interpolation [s]; longer gaps split the output.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = DEFAULT_MAX_GAP_S)]
     max_gap: f64,
     /// Output rate [Hz] (default: the IMU rate).
     #[arg(long)]

@@ -3,10 +3,12 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use seastate::recording::WriterOptions;
-use seastate::simulate::campaign::{CampaignSpec, ManifestRow, PRESETS};
-use seastate::simulate::case::{CaseConfig, DpCase, Record, SeaConfig, VesselModel};
+use seastate::simulate::campaign::{CampaignRunError, CampaignSpec, ManifestRow, RunOptions, PRESETS};
+use seastate::simulate::case::{
+    CaseConfig, DpCase, Record, SeaConfig, VesselModel, DEFAULT_DT_S, DEFAULT_DURATION_S, DEFAULT_IMU_RATE_HZ,
+};
 use seastate::simulate::imu::{ImuNoise, Rig};
-use seastate::simulate::output::{recorded_summary, simulate_to_file};
+use seastate::simulate::output::simulate_to_file;
 use seastate::simulate::vessel::Vessel;
 use seastate::simulate::waves::{Realisation, Spectrum};
 
@@ -75,10 +77,10 @@ pub struct Args {
     #[arg(long, default_value_t = 180.0)]
     direction: f64,
     /// Length of the record [s].
-    #[arg(long, default_value_t = 40.0)]
+    #[arg(long, default_value_t = DEFAULT_DURATION_S)]
     duration: f64,
     /// Integration step [s].
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = DEFAULT_DT_S)]
     dt: f64,
     /// Seed of every random choice.
     #[arg(long, default_value_t = 0)]
@@ -89,7 +91,7 @@ pub struct Args {
     #[arg(long, value_name = "TIME")]
     epoch: Option<String>,
     /// IMU sample rate [Hz].
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = DEFAULT_IMU_RATE_HZ)]
     imu_rate: f64,
     /// IMU noise: none or thesis (section 9.1.2 of the reference thesis).
     #[arg(long, value_enum, default_value_t = NoiseArg::None)]
@@ -339,163 +341,84 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
     }
     spec.validate()?;
     let shard = super::parse_shard(a.shard.as_deref())?;
-    let dir = &a.output;
-    match dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() && !p.is_dir() => {
-            bail!("{}: output folder {} does not exist", dir.display(), p.display())
-        }
-        _ => {}
-    }
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("{}: cannot create the output folder", dir.display()))?;
-    let manifest = if shard.n == 1 {
-        dir.join("manifest.csv")
-    } else {
-        dir.join(format!("manifest-{}-of-{}.csv", shard.k, shard.n))
-    };
-    if manifest.exists() && !a.force {
-        bail!(
-            "{}: already exists: the campaign is complete (use --force to run it again)",
-            manifest.display()
-        );
-    }
-    for stale in seastate::output::remove_stale_temps(dir) {
-        eprintln!(
-            "seastate: removed {}, left by a run that was stopped",
-            stale.display()
-        );
-    }
-    let indices: Vec<usize> = (0..spec.len()).filter(|&i| shard.holds(i)).collect();
     let model = load_vessel(a.vessel.as_ref())?;
     if let Some(l) = a.sea_scale {
         if !(l.is_finite() && l > 0.0) {
             bail!("--sea-scale {l}: must be a positive number");
         }
         spec.sea_scale = Some(l);
-    } else if spec.sea_scale.is_none() && spec.preset.is_some() {
-        let l = seastate::simulate::waves::froude_scale(model.vessel.lpp);
-        if l != 1.0 {
-            super::warn(&format!(
-                "{}: Lpp {} m, so the preset's seas and rig are Froude-scaled by {l:.4} (Hs × {l:.4}, Tp × {:.4}; --sea-scale 1 keeps Table 3)",
-                model.vessel.name,
-                model.vessel.lpp,
-                l.sqrt()
-            ));
-            spec.sea_scale = Some(l);
-        }
+    } else if let Some(l) = spec.scale_to_vessel(model.vessel.lpp) {
+        super::warn(&format!(
+            "{}: Lpp {} m, so the preset's seas and rig are Froude-scaled by {l:.4} (Hs × {l:.4}, Tp × {:.4}; --sea-scale 1 keeps Table 3)",
+            model.vessel.name,
+            model.vessel.lpp,
+            l.sqrt()
+        ));
     }
-    let jobs = super::jobs(a.jobs, indices.len(), "cases");
-    let bar = super::progress(indices.len() as u64, "simulate");
-    // Case files are renamed into place unflushed (24 000 fsyncs cost a fifth of a campaign);
-    // the manifest, written and flushed last, is the record of what completed. zstd level 1:
-    // on these JSON chunks it is both faster than the default 3 and a few % smaller; chunks of
-    // 512 KiB fit level 1's window, so zstd never compresses from a wrapped buffer
-    // (docs/performance.md).
-    let options = WriterOptions {
-        sync: false,
-        compression_level: 1,
-        chunk_size: 512 << 10,
-        ..WriterOptions::stage("simulate").force(a.force)
+    let count = (0..spec.len()).filter(|&i| shard.holds(i)).count();
+    let opts = RunOptions {
+        shard,
+        jobs: super::jobs(a.jobs, count, "cases"),
+        epoch_ns: epoch_ns(a)?,
+        force: a.force,
     };
-    let kept = std::sync::atomic::AtomicUsize::new(0);
-    let epoch = epoch_ns(a)?;
-    let rows = seastate::batch::for_each(
-        indices.len(),
-        jobs,
-        |k| {
-            let row = campaign_case(&spec, indices[k], epoch, dir, &model, &options, &kept, &bar);
-            bar.inc(1);
-            row
-        },
-        |k, p| {
-            bar.inc(1);
-            ManifestRow::failed(
-                indices[k],
-                "",
-                "",
-                0,
-                &format!("case {}: internal error: {p}", indices[k]),
+    let bar = super::progress(count as u64, "simulate");
+    let on_case = |row: &ManifestRow| {
+        bar.inc(1);
+        if row.status != "ok" {
+            let id = if row.case_id.is_empty() {
+                row.index.to_string()
+            } else {
+                row.case_id.clone()
+            };
+            // A file of another or an unfinished case is kept unless forced.
+            let hint = if row.error.ends_with("not replaced") {
+                " (use --force)"
+            } else {
+                ""
+            };
+            bar.suspend(|| eprintln!("seastate: error: case {id}: {}{hint}", row.error));
+        }
+    };
+    let run = match seastate::simulate::campaign::run_campaign(&spec, &model, &a.output, &opts, &on_case) {
+        Err(CampaignRunError::Complete(m)) => {
+            bail!(
+                "{}: already exists: the campaign is complete (use --force to run it again)",
+                m.display()
             )
-        },
-    );
+        }
+        r => r?,
+    };
     bar.finish_and_clear();
-    let mut text = String::from(ManifestRow::HEADER);
-    text.push('\n');
-    for r in &rows {
-        text.push_str(&r.to_csv());
-        text.push('\n');
-    }
-    seastate::output::write_file(&manifest, text.as_bytes(), a.force)?;
-    let kept = kept.into_inner();
-    if kept > 0 {
+    for stale in &run.removed {
         eprintln!(
-            "{}: {kept} cases were already complete and are kept (use --force to simulate them again)",
-            dir.display()
+            "seastate: removed {}, left by a run that was stopped",
+            stale.display()
         );
     }
-    let failed = rows.iter().filter(|r| r.status != "ok").count();
+    if run.kept > 0 {
+        eprintln!(
+            "{}: {} cases were already complete and are kept (use --force to simulate them again)",
+            a.output.display(),
+            run.kept
+        );
+    }
+    let failed = run.failed();
     // The result on stdout, diagnostics on stderr, as every command.
     println!(
         "{}: {} cases, {} failed; manifest {}",
-        dir.display(),
-        rows.len(),
+        a.output.display(),
+        run.rows.len(),
         failed,
-        manifest.display()
+        run.manifest.display()
     );
     Ok(if failed > 0 {
         eprintln!(
             "seastate: {failed} of {} cases failed (their rows in the manifest say why)",
-            rows.len()
+            run.rows.len()
         );
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
     })
-}
-
-/// One case of a campaign: kept when its file is already there, whole and of this case (a run
-/// that was stopped and is resumed), else simulated.
-#[allow(clippy::too_many_arguments)]
-fn campaign_case(
-    spec: &CampaignSpec,
-    index: usize,
-    epoch: Option<u64>,
-    dir: &std::path::Path,
-    model: &VesselModel,
-    options: &WriterOptions,
-    kept: &std::sync::atomic::AtomicUsize,
-    bar: &indicatif::ProgressBar,
-) -> ManifestRow {
-    let mut case = match spec.case(index) {
-        Ok(c) => c,
-        Err(e) => return ManifestRow::failed(index, "", "", 0, &e.to_string()),
-    };
-    if let Some(e) = epoch {
-        case.epoch_ns = e;
-    }
-    let file = format!("{}.mcap", case.id);
-    let path = dir.join(&file);
-    if path.exists() && !options.force {
-        return match recorded_summary(&path, &case) {
-            Ok(summary) => {
-                kept.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                ManifestRow::ok(index, &file, &case, &summary)
-            }
-            Err(why) => {
-                let e = format!(
-                    "{}: already exists and {why}; not replaced (use --force)",
-                    path.display()
-                );
-                bar.suspend(|| eprintln!("seastate: error: case {}: {e}", case.id));
-                ManifestRow::failed(index, &file, &case.id, case.seed, &e)
-            }
-        };
-    }
-    match simulate_to_file(model, &case, &path, options) {
-        Ok(summary) => ManifestRow::ok(index, &file, &case, &summary),
-        Err(e) => {
-            bar.suspend(|| eprintln!("seastate: error: case {}: {e}", case.id));
-            ManifestRow::failed(index, &file, &case.id, case.seed, &e.to_string())
-        }
-    }
 }

@@ -14,7 +14,10 @@ use super::table::LABVIEW_EPOCH_OFFSET_S;
 pub struct RawColumns {
     /// ns since the Unix epoch.
     pub t_ns: Vec<i64>,
+    /// Column names as the rig gives them: per IMU, its three accelerometer columns, then its
+    /// three gyro columns.
     pub names: Vec<String>,
+    /// One vector per column, as long as `t_ns`, in the rig's log units and axis signs.
     pub values: Vec<Vec<f64>>,
 }
 
@@ -171,8 +174,11 @@ pub fn tdms_bytes(group: &str, raw: &RawColumns) -> Vec<u8> {
 /// A pose of CO in the z-down basin frame at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BasinPose {
+    /// Time [ns since the Unix epoch].
     pub t_ns: i64,
+    /// Position of CO in the basin frame [m].
     pub position_m: Vector3<f64>,
+    /// Rotation from {b} to the basin frame (R_b^f).
     pub r: Matrix3<f64>,
 }
 

@@ -23,9 +23,13 @@ use crate::simulate::kinematics::rotation;
 /// specific force [m/s²] in its right-handed sensor frame.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ImuStream {
+    /// The IMU's `id` in the rig file (its channel is `/imu/<id>`).
     pub id: String,
+    /// Time of each sample [ns since the Unix epoch].
     pub t_ns: Vec<i64>,
+    /// Angular velocity of each sample [rad/s], in the right-handed sensor frame.
     pub gyro: Vec<[f64; 3]>,
+    /// Specific force of each sample [m/s²], in the right-handed sensor frame.
     pub accel: Vec<[f64; 3]>,
 }
 
@@ -293,17 +297,30 @@ fn orthonormalised(r: &Matrix3<f64>) -> Matrix3<f64> {
 /// The wave maker's settings for one run (from the run sheet).
 #[derive(Debug, Clone, PartialEq)]
 pub enum WaveSettings {
+    /// Calm water: no `/sea_state/truth` label.
     Calm,
+    /// Regular waves (`waves=regular`, or `--height`).
     Regular {
+        /// Wave height H [m] (the label's `hs`, as the simulator's).
         height_m: f64,
+        /// Wave period [s] (the label's `tp`).
         period_s: f64,
+        /// Relative wave direction, waves going to [deg] (0 following, 90 towards starboard,
+        /// 180 head).
         direction_deg: f64,
     },
+    /// Irregular waves (`waves=irregular`, or `--hs`).
     Irregular {
+        /// Significant wave height Hs [m].
         hs_m: f64,
+        /// Peak period Tp [s].
         tp_s: f64,
+        /// Relative wave direction, waves going to [deg] (0 following, 90 towards starboard,
+        /// 180 head).
         direction_deg: f64,
+        /// Name of the wave maker's spectrum, as the run sheet writes it (default `jonswap`).
         spectrum: String,
+        /// The spectrum's peak enhancement factor γ, where the run sheet gives one (no default).
         gamma: Option<f64>,
     },
 }
@@ -322,6 +339,8 @@ pub const MAX_RATE_RAD_S: f64 = 5.0;
 /// The largest wave height and the period range a model basin makes [m, s] (the deepest
 /// basins make about 0.5 m; a 1:90 model's seas are centimetres at periods of about 0.5–2.5 s).
 pub const MAX_BASIN_WAVE_M: f64 = 0.5;
+/// The wave periods a model basin makes, shortest and longest [s]: a period outside is warned
+/// about (ms typed, or a full-scale period).
 pub const BASIN_PERIOD_S: [f64; 2] = [0.2, 10.0];
 
 /// One warning per implausible number of a run: gravity off after the unit conversion, rates

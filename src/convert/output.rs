@@ -22,12 +22,18 @@ use crate::messages::{FrameTransform, Imu, PoseInFrame, QualisysBody, SeaState, 
 use crate::recording::{RecordingError, RecordingWriter, WriterOptions};
 use crate::simulate::imu::Rig;
 
+/// An error converting one run, or exporting one recording.
 #[derive(Debug, thiserror::Error)]
 pub enum ConvertRunError {
+    /// A lab log or QTM export cannot be read or used with the rig, a strict plausibility check
+    /// failed, or the recording to export lacks what the format needs.
     #[error(transparent)]
     Read(#[from] ConvertError),
+    /// The recording cannot be written (`convert`) or read (`export`).
     #[error(transparent)]
     Recording(#[from] RecordingError),
+    /// The exported file is refused (it exists without `--force`, or is the input) or cannot be
+    /// written.
     #[error(transparent)]
     Output(#[from] crate::output::OutputError),
 }
@@ -36,8 +42,11 @@ pub enum ConvertRunError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LogFormat {
+    /// NI TDMS (`.tdms`, or a file starting with the `TDSm` tag).
     Tdms,
+    /// NI VeriStand text log (its header row names `Absolute Time`).
     Veristand,
+    /// Generic delimited text laid out as the rig's `csv` says (`.csv`, or other text).
     Csv,
 }
 
@@ -107,10 +116,13 @@ pub fn read_log(path: &Path, rig: &RigFile) -> Result<(LogFormat, Table)> {
 /// How the Qualisys clock was put on the run's clock, for `run.json`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ClockAlignment {
+    /// How the capture was placed: QTM's `TIME_STAMP`, or the IMU log's start.
     pub method: QualisysClock,
+    /// The run's `clock_offset_s` added to the Qualisys times [s].
     pub offset_s: f64,
     /// First Qualisys sample and first IMU sample [ns since the Unix epoch].
     pub qualisys_start_ns: i64,
+    /// `None` when the run has no IMU samples.
     pub imu_start_ns: Option<i64>,
     /// Time both cover [s] (0 when they do not overlap: a warning says so).
     pub overlap_s: f64,
@@ -119,25 +131,40 @@ pub struct ClockAlignment {
 /// One source file of a run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Source {
+    /// The file's path (a run sheet's paths joined to the sheet's folder).
     pub file: String,
+    /// What it was read as: `tdms`, `veristand`, `csv` or `qtm-6d-tsv`.
     pub format: String,
+    /// The file's size [bytes] (0 where it cannot be read).
     pub bytes: u64,
+    /// Data rows read (QTM: frames).
     pub rows: usize,
 }
 
 /// What converting a run did: the `run.json` attachment and the summary's row.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunReport {
+    /// The run's name (the run sheet's `run`, or the log's file stem).
     pub run: String,
+    /// 1-based line of the run in the run sheet; `None` for a run given by `--imu`/`--qualisys`.
     pub sheet_line: Option<usize>,
+    /// Every field of the run sheet's row, by column name (empty for a run given by flags).
     pub fields: std::collections::BTreeMap<String, String>,
+    /// The IMU log and the QTM export read, in that order.
     pub sources: Vec<Source>,
+    /// Per IMU: its id, the samples written and their median rate [Hz] (`None` under two distinct times).
     pub imu_samples: Vec<(String, usize, Option<f64>)>,
+    /// Frames of the QTM export (0 without one).
     pub qualisys_frames: usize,
+    /// Frames of the rig's body left out of `/vessel/pose` (untracked, or overflowing the pose).
     pub untracked_frames: usize,
+    /// Messages on `/vessel/pose`.
     pub poses: usize,
+    /// How the Qualisys capture was put on the IMU log's clock; `None` without a QTM export.
     pub clock: Option<ClockAlignment>,
+    /// The `/sea_state/truth` label from the wave maker's settings; `None` for calm water.
     pub label: Option<SeaState>,
+    /// Every warning of the run (readers, plausibility, clocks), one line each.
     pub warnings: Vec<String>,
 }
 
@@ -465,9 +492,14 @@ fn write_run(
 /// Lab formats `export` writes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ExportFormat {
+    /// NI VeriStand text log: tab-separated, `Absolute Time`, six decimals, decimal comma.
     Veristand,
+    /// NI TDMS: one little-endian segment of float64 waveform channels in the rig's `tdms.group`
+    /// (default `IMU`).
     Tdms,
+    /// CSV with a `time_ns` column and shortest round-trip decimals.
     Csv,
+    /// QTM 6DOF TSV of the rig's Qualisys body, from `/vessel/pose`.
     Qtm,
 }
 

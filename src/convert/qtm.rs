@@ -99,12 +99,19 @@ pub fn rotation_from_angles_deg(angles_deg: [f64; 3]) -> Matrix3<f64> {
 /// A date and time of day without a time zone, as the lab PC's clock showed it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub struct LocalDateTime {
+    /// Year, four digits.
     pub year: i32,
+    /// Month, 1–12.
     pub month: u8,
+    /// Day of the month, from 1.
     pub day: u8,
+    /// Hour, 0–23.
     pub hour: u8,
+    /// Minute, 0–59.
     pub minute: u8,
+    /// Second, 0–59 (no leap second).
     pub second: u8,
+    /// Fraction of the second [ns], from up to nine decimals.
     pub nanosecond: u32,
 }
 

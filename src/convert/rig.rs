@@ -41,8 +41,10 @@ pub struct RigFile {
     /// Name of the vessel (informative; the hydrodynamic data is the simulator's business).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vessel: Option<String>,
+    /// The IMUs of the rig (default none).
     #[serde(default)]
     pub imus: Vec<RigImu>,
+    /// The vessel's Qualisys body and its frames, for QTM 6DOF exports (default none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub qualisys: Option<QualisysSetup>,
     /// Pose columns of a DP log (positions in the basin frame, z down; heading).
@@ -66,11 +68,13 @@ pub struct CsvLayout {
     /// `point` or `comma`.
     #[serde(default = "point")]
     pub decimal: String,
+    /// Lines starting with this (after leading blanks) are skipped (default none).
     #[serde(default)]
     pub comment: Option<String>,
     /// Lines before the header row.
     #[serde(default)]
     pub header_line: usize,
+    /// Name of the column that holds each row's time, in `time_unit` since `epoch` (required).
     pub time_column: String,
     /// `s`, `ms`, `us` or `ns`.
     #[serde(default = "seconds")]
@@ -150,6 +154,7 @@ pub struct TdmsLayout {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RigImu {
+    /// The IMU's name, unique in the rig: its channel is `/imu/<id>`.
     pub id: String,
     /// Lever arm from CO in {b} [m].
     pub position_m: [f64; 3],
@@ -165,6 +170,7 @@ pub struct RigImu {
     /// rate (the case's IMU rate when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rate_hz: Option<f64>,
+    /// Noise and bias of the sensor: `fuse` weighs by it, `simulate` adds it (default: none).
     #[serde(default, skip_serializing_if = "ImuNoise::is_silent")]
     pub noise: ImuNoise,
     /// How the mounted sensor differs from this nominal description (simulation only: the
@@ -245,6 +251,8 @@ pub struct QualisysSetup {
     /// Where CO is in the body's local frame [m], and how {b} is rotated from it (zyx, deg).
     #[serde(default)]
     pub co_in_body_m: [f64; 3],
+    /// zyx Euler angles [deg] of {b} relative to the body's local frame (default [0, 0, 0];
+    /// [180, 0, 0] when the body was defined z up).
     #[serde(default)]
     pub body_to_b_deg: [f64; 3],
     /// UTC offset of the QTM PC's clock [h] (1 for CET), for its `TIME_STAMP`.
@@ -256,14 +264,20 @@ pub struct QualisysSetup {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PoseColumns {
+    /// x of CO in the basin frame (z down).
     pub x: ScaledColumn,
+    /// y of CO in the basin frame.
     pub y: ScaledColumn,
+    /// z of CO in the basin frame, down; 0 if absent.
     #[serde(default)]
     pub z: Option<ScaledColumn>,
+    /// Roll φ of {b} in the basin frame (zyx Euler angles); 0 if absent.
     #[serde(default)]
     pub roll: Option<ScaledColumn>,
+    /// Pitch θ of {b} in the basin frame; 0 if absent.
     #[serde(default)]
     pub pitch: Option<ScaledColumn>,
+    /// Yaw ψ, the heading, of {b} in the basin frame.
     pub yaw: ScaledColumn,
 }
 
@@ -271,7 +285,10 @@ pub struct PoseColumns {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScaledColumn {
+    /// The column's name in the log.
     pub column: String,
+    /// Unit of its values, read into [m] or [rad]: `m`, `mm` or `cm` for positions; `deg` or `rad`
+    /// for angles.
     pub unit: String,
 }
 
@@ -326,6 +343,7 @@ impl QualisysSetup {
         rotation(a, b, c)
     }
 
+    /// CO in the body's local frame [m].
     pub fn co_in_body(&self) -> Vector3<f64> {
         Vector3::from(self.co_in_body_m)
     }

@@ -38,14 +38,22 @@ pub enum QualisysClock {
 pub struct Run {
     /// 1-based line of the sheet.
     pub line: usize,
+    /// The run's name, the `run` field (letters, digits, `-_.`): the output is `<run>.mcap`.
     pub id: String,
+    /// The IMU log (VeriStand text, TDMS or CSV): `imu_file`, resolved against the sheet's folder.
     pub imu_file: Option<PathBuf>,
+    /// The Qualisys 6DOF TSV export: `qualisys_file`, resolved against the sheet's folder.
     pub qualisys_file: Option<PathBuf>,
+    /// The wave maker's settings: `waves` with `height_m`, `period_s` or `hs_m`, `tp_s`,
+    /// `spectrum`, `gamma`, and `direction_deg`.
     pub waves: WaveSettings,
     /// Whether the row says what the waves were (`waves`, or their heights); calm water by
     /// omission is warned about.
     pub waves_given: bool,
+    /// How the Qualisys capture is placed on the IMU log's clock (`qualisys_clock`; default
+    /// [`QualisysClock::TimeStamp`]).
     pub qualisys_clock: QualisysClock,
+    /// Seconds added to the Qualisys times [s] (`clock_offset_s`; default 0).
     pub clock_offset_s: f64,
     /// Every field of the row as written, by column name.
     pub fields: BTreeMap<String, String>,

@@ -96,8 +96,11 @@ pub enum Delimiter {
     /// decimal points).
     #[default]
     Auto,
+    /// Tab (`\t`), as VeriStand and QTM write.
     Tab,
+    /// Comma (`,`); not with decimal commas.
     Comma,
+    /// Semicolon (`;`), as spreadsheets write in a decimal-comma locale.
     Semicolon,
 }
 
@@ -136,9 +139,13 @@ impl DecimalSeparator {
 /// Unit of a time column.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TimeUnit {
+    /// Seconds [s] (`s`).
     Seconds,
+    /// Milliseconds [ms] (`ms`).
     Milliseconds,
+    /// Microseconds [µs] (`us`).
     Microseconds,
+    /// Nanoseconds [ns] (`ns`).
     Nanoseconds,
 }
 
@@ -176,15 +183,20 @@ impl Epoch {
 /// A column that holds the time of each row.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TimeColumn {
+    /// The column's header name (exact match).
     pub name: String,
+    /// Unit of its numbers.
     pub unit: TimeUnit,
+    /// The time its zero stands for.
     pub epoch: Epoch,
 }
 
 /// How to read a delimited text file.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct TableOptions {
+    /// Field separator (default [`Delimiter::Auto`]).
     pub delimiter: Delimiter,
+    /// Decimal separator of the numbers, times included (default [`DecimalSeparator::Point`]).
     pub decimal: DecimalSeparator,
     /// Lines starting with this (after leading blanks) are skipped, before and after the header.
     pub comment_prefix: Option<String>,

@@ -49,7 +49,9 @@ const DAQMX_DIGITAL_LINE_SCALER: u32 = 0x6913_0000;
 /// A TDMS timestamp: `seconds` since 1904-01-01 00:00:00 UTC plus `fractions` of 2⁻⁶⁴ s.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct Timestamp {
+    /// Whole seconds since 1904-01-01 00:00:00 UTC [s] (negative before it).
     pub seconds: i64,
+    /// Fraction of the second after `seconds` [2⁻⁶⁴ s].
     pub fractions: u64,
 }
 
@@ -65,18 +67,31 @@ impl Timestamp {
 /// A property value, typed as in the file.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Property {
+    /// `tdsTypeI8` (data type code 0x01).
     I8(i8),
+    /// `tdsTypeI16` (0x02).
     I16(i16),
+    /// `tdsTypeI32` (0x03).
     I32(i32),
+    /// `tdsTypeI64` (0x04).
     I64(i64),
+    /// `tdsTypeU8` (0x05).
     U8(u8),
+    /// `tdsTypeU16` (0x06).
     U16(u16),
+    /// `tdsTypeU32` (0x07).
     U32(u32),
+    /// `tdsTypeU64` (0x08).
     U64(u64),
+    /// `tdsTypeSingleFloat` (0x09; also `tdsTypeSingleFloatWithUnit`, 0x19).
     F32(f32),
+    /// `tdsTypeDoubleFloat` (0x0A; also `tdsTypeDoubleFloatWithUnit`, 0x1A).
     F64(f64),
+    /// `tdsTypeString` (0x20): UTF-8, invalid sequences replaced.
     String(String),
+    /// `tdsTypeBoolean` (0x21): one byte, true unless 0.
     Bool(bool),
+    /// `tdsTypeTimeStamp` (0x44), such as `wf_start_time`.
     Timestamp(Timestamp),
 }
 
@@ -120,20 +135,31 @@ impl Property {
 pub enum ChannelData {
     /// A channel that never had raw data in the file, so has no data type.
     Empty,
+    /// `tdsTypeI8` (data type code 0x01).
     I8(Vec<i8>),
+    /// `tdsTypeI16` (0x02).
     I16(Vec<i16>),
+    /// `tdsTypeI32` (0x03).
     I32(Vec<i32>),
+    /// `tdsTypeI64` (0x04).
     I64(Vec<i64>),
+    /// `tdsTypeU8` (0x05).
     U8(Vec<u8>),
+    /// `tdsTypeU16` (0x06).
     U16(Vec<u16>),
+    /// `tdsTypeU32` (0x07).
     U32(Vec<u32>),
+    /// `tdsTypeU64` (0x08).
     U64(Vec<u64>),
     /// `tdsTypeSingleFloat` (also `tdsTypeSingleFloatWithUnit`, stored the same way).
     F32(Vec<f32>),
     /// `tdsTypeDoubleFloat` (also `tdsTypeDoubleFloatWithUnit`, stored the same way).
     F64(Vec<f64>),
+    /// `tdsTypeBoolean` (0x21): one byte per value, true unless 0.
     Bool(Vec<bool>),
+    /// `tdsTypeString` (0x20): UTF-8, invalid sequences replaced.
     String(Vec<String>),
+    /// `tdsTypeTimeStamp` (0x44).
     Timestamp(Vec<Timestamp>),
 }
 
@@ -158,6 +184,7 @@ impl ChannelData {
         }
     }
 
+    /// Whether the channel holds no values.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -186,8 +213,12 @@ impl ChannelData {
 /// A channel: object `/'group'/'channel'`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Channel {
+    /// The channel's name, from its object path (a doubled quote read as one).
     pub name: String,
+    /// The object's properties from the metadata, by name (a later segment's value replaces an
+    /// earlier one's), such as the waveform properties `wf_start_time` and `wf_increment`.
     pub properties: BTreeMap<String, Property>,
+    /// The channel's raw data, every segment's chunks appended in file order.
     pub data: ChannelData,
 }
 
@@ -245,8 +276,12 @@ impl Channel {
 /// A group: object `/'group'`, and its channels in the order they first appear in the file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Group {
+    /// The group's name, from its object path (a doubled quote read as one).
     pub name: String,
+    /// The object's properties from the metadata, by name (a later segment's value replaces an
+    /// earlier one's).
     pub properties: BTreeMap<String, Property>,
+    /// The group's channels, in the order they first appear in the file.
     pub channels: Vec<Channel>,
 }
 

@@ -64,14 +64,20 @@ fn check_output(inputs: &[PathBuf], output: &Path, force: bool) -> Result<(), Da
 /// What became of one input.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FileOutcome {
+    /// The input as given.
     pub path: PathBuf,
     /// Windows it gave (before the dataset-wide selection).
     pub windows: usize,
+    /// Windows of it cut but not kept (a label change inside, a NaN sample, ...), by reason.
     pub dropped: Counts,
+    /// Why it gave no window, when it was skipped.
     pub skip: Option<Skip>,
+    /// Its acceleration was fused in memory (`--fuse`).
     pub fused: bool,
     /// The vessel it was simulated with, where it says.
     pub vessel: Option<crate::simulate::output::VesselId>,
+    /// What reading it found that a person should hear: samples out of order or repeated,
+    /// fusion's warnings, a truncated or damaged file.
     pub warnings: Vec<String>,
 }
 
@@ -100,19 +106,32 @@ impl FileOutcome {
 /// Options of [`build_dataset`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct BuildOptions {
+    /// What each recording is read for (default: heave, roll and pitch acceleration of
+    /// `/co/acceleration`, no fusion).
     pub source: SourceOptions,
+    /// How windows are cut (default: 40-s windows at 20 Hz side by side, unlabelled recordings
+    /// skipped).
     pub window: WindowOptions,
+    /// Which windows to keep by label and origin (default: no filter).
     pub filters: Filters,
     /// Drop windows whose samples repeat an earlier window's.
+    /// Default: true (off with `--keep-duplicates`).
     pub dedup: bool,
+    /// Bring every sector down to the smallest sector's window count by dropping whole cases
+    /// (default: false).
     pub balance_sectors: bool,
+    /// Fractions of the cases for train, validation and test (default: 0.7, 0.2, 0.1).
     pub split: SplitFractions,
+    /// Seed of the split and of balancing (default: 0).
     pub seed: u64,
+    /// Worker threads reading the inputs (default: the cores available).
     pub jobs: usize,
+    /// Replace an existing output file (default: false).
     pub force: bool,
     /// The inputs are shard K of N of a larger build: the table keeps its windows for
     /// [`super::shard::merge_shards`], which balances and splits them with the other shards'
     /// (the steps that need every window), so a shard table has no split.
+    /// Default: none, the whole build.
     pub shard: Option<Shard>,
 }
 
@@ -136,21 +155,33 @@ impl Default for BuildOptions {
     }
 }
 
+/// How the table was split, as its metadata says.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SplitInfo {
+    /// Seed of the split's draw.
     pub seed: u64,
+    /// Fractions of the cases for train, validation and test.
     pub fractions: SplitFractions,
+    /// What the split keeps together on one side: always `case`.
     pub by: &'static str,
+    /// The fields cases are stratified by: `sector` and `sea_state`.
     pub stratify: [&'static str; 2],
 }
 
+/// How the sources were brought to the table's rate, as its metadata says.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ResamplingInfo {
+    /// The anti-alias low-pass: a Butterworth run forwards and backwards (zero phase).
     pub anti_alias: &'static str,
+    /// Order of the Butterworth ([`ANTI_ALIAS_ORDER`]).
     pub order: usize,
+    /// Cut-off as a fraction of the table's rate ([`ANTI_ALIAS_FRACTION`]: 8 Hz at 20 Hz).
     pub cutoff_fraction_of_rate: f64,
+    /// What a source at a whole multiple of the rate gets: `decimate` (every M-th sample).
     pub whole_multiple: &'static str,
+    /// What a faster source at another rate gets: Catmull–Rom interpolation after the filter.
     pub other_rates: &'static str,
+    /// What a source slower than the rate gets: `refused`.
     pub slower_sources: &'static str,
 }
 
@@ -170,37 +201,59 @@ impl Default for ResamplingInfo {
 /// The metadata JSON stored with the table (docs/dataset.md).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Metadata {
+    /// Version of the table layout and of this JSON ([`FORMAT_VERSION`]).
     pub format_version: u32,
+    /// The signal columns, in order (`--channels`).
     pub channels: Vec<String>,
+    /// Unit of each numeric column by name (`m/s^2`, `rad/s^2`, `rad/s`, `m`, `s`, `deg`, `ns`, `Hz`).
     pub units: BTreeMap<String, String>,
+    /// Window length [s].
     pub window_s: f64,
+    /// Step from one window's start to the next [s].
     pub stride_s: f64,
+    /// The table's sample rate [Hz].
     pub sample_rate_hz: f64,
+    /// N: samples per window and channel (window length × rate).
     pub window_samples: usize,
+    /// How the cases were split.
     pub split: SplitInfo,
+    /// Per channel, the mean and population standard deviation over the training rows only; a
+    /// channel is absent when there is no training row (as in a shard's table).
     pub normalisation: BTreeMap<String, ChannelStats>,
     /// Input files given.
     pub sources: usize,
     /// Input files that gave no windows, by reason.
     pub skipped: Counts,
+    /// The filters in force (`hs_m`/`tp_s` as [min, max], an open side written as `null`).
     pub filters: Filters,
+    /// SHA-256 of the content, row by row in table order ([`content_sha256`]).
     pub dataset_sha256: String,
+    /// Version of the seastate crate that wrote the table.
     pub seastate_version: String,
+    /// Rows of the table.
     pub rows: usize,
+    /// Rows per split by name (`train`, `validation`, `test`; `none` for rows without one).
     pub rows_by_split: BTreeMap<String, usize>,
+    /// Distinct case ids among the rows.
     pub cases: usize,
+    /// The `seastate.BodyAcceleration` topic the windows were cut from (`--topic`).
     pub acceleration_topic: String,
     /// Recordings fused in memory (`--fuse`).
     pub fused_on_the_fly: usize,
     /// The vessels the recordings that gave windows were simulated with (none for lab
     /// recordings): a model trained on the table is a model of these.
     pub vessels: Vec<crate::simulate::output::VesselId>,
+    /// How the sources were brought to the table's rate.
     pub resampling: ResamplingInfo,
     /// Windows cut but not kept, by reason.
     pub dropped_windows: Counts,
+    /// Windows repeating an earlier window's samples were dropped.
     pub dedup: bool,
+    /// The sectors were balanced to the smallest sector's window count (`--balance-sectors`).
     pub balance_sectors: bool,
+    /// Windows without a label were kept (`--keep-unlabelled`; always so in a curated table).
     pub keep_unlabelled: bool,
+    /// What curation did, in a curated table.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub curation: Option<CurationInfo>,
     /// Set in a shard's table, which `dataset merge` completes.
@@ -208,20 +261,29 @@ pub struct Metadata {
     pub shard: Option<Shard>,
 }
 
+/// What curation did, as a curated table's metadata says.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct CurationInfo {
+    /// When a window was picked.
     pub criteria: Criteria,
+    /// At most this many picks were kept, the worst first (`--limit`); `None`: all of them.
     pub limit: Option<usize>,
+    /// Estimates read from the inputs.
     pub estimates: usize,
+    /// Windows picked, after the limit and before filters and de-duplication.
     pub picked: usize,
+    /// The models whose estimates were picked, as `name sha256`, sorted, each once.
     pub models: Vec<String>,
 }
 
 /// What a build did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BuildSummary {
+    /// The table written.
     pub output: PathBuf,
+    /// Size of the table [bytes].
     pub bytes: u64,
+    /// The metadata the table holds.
     pub metadata: Metadata,
     /// Per input, in input order.
     pub outcomes: Vec<FileOutcome>,
@@ -251,6 +313,7 @@ pub struct InputTally {
 }
 
 impl InputTally {
+    /// The tally of one set of inputs from their outcomes.
     pub fn of(outcomes: &[FileOutcome]) -> Self {
         let mut skipped = Counts::new();
         for o in outcomes {
@@ -489,7 +552,10 @@ pub fn build_dataset(
 /// Options of [`curate`] beyond those of a build (whose filters, split and seed apply too).
 #[derive(Debug, Clone, PartialEq)]
 pub struct CurateOptions {
+    /// Reading, windowing, filters, de-duplication, split and seed, as for a build; unlabelled
+    /// windows are always kept.
     pub build: BuildOptions,
+    /// When a window is picked (defaults: [`Criteria::default`]).
     pub criteria: Criteria,
     /// Keep only the N worst picks.
     pub limit: Option<usize>,
@@ -497,6 +563,8 @@ pub struct CurateOptions {
 
 /// Windows dropped in curation because the estimate's window is not a dataset window.
 pub const DROP_WINDOW_LENGTH: &str = "estimate window length differs from the dataset's";
+/// Windows dropped in curation because no gap-free stretch of the acceleration holds the
+/// estimate's window.
 pub const DROP_NOT_IN_SIGNAL: &str = "estimate window not covered by the acceleration";
 
 /// The picked windows of one annotated recording, with the number of estimates it had.

@@ -52,18 +52,28 @@ pub fn count(counts: &mut Counts, reason: &str, n: usize) {
 /// A signal channel of `seastate.BodyAcceleration`, one list column of the table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Channel {
+    /// Surge acceleration of CO in {b}, x to the bow [m/s²].
     LinearX,
+    /// Sway acceleration of CO in {b}, y to starboard [m/s²].
     LinearY,
+    /// Heave acceleration of CO in {b}, z down [m/s²].
     LinearZ,
+    /// Roll acceleration, about x of {b} [rad/s²].
     AngularX,
+    /// Pitch acceleration, about y of {b} [rad/s²].
     AngularY,
+    /// Yaw acceleration, about z of {b} [rad/s²].
     AngularZ,
+    /// Roll rate, the fused gyros about x of {b} [rad/s].
     AngularVelocityX,
+    /// Pitch rate, the fused gyros about y of {b} [rad/s].
     AngularVelocityY,
+    /// Yaw rate, the fused gyros about z of {b} [rad/s].
     AngularVelocityZ,
 }
 
 impl Channel {
+    /// Every channel, in the message's order: linear, angular, angular velocity.
     pub const ALL: [Channel; 9] = [
         Channel::LinearX,
         Channel::LinearY,
@@ -94,6 +104,7 @@ impl Channel {
         }
     }
 
+    /// The unit as the metadata writes it: `m/s^2`, `rad/s^2` or `rad/s`.
     pub fn unit(self) -> &'static str {
         match self {
             Channel::LinearX | Channel::LinearY | Channel::LinearZ => "m/s^2",
@@ -102,6 +113,7 @@ impl Channel {
         }
     }
 
+    /// From a column name (`linear_z`, ...); an unknown name is an options error that lists them.
     pub fn parse(name: &str) -> Result<Self, DatasetError> {
         Channel::ALL
             .into_iter()
@@ -135,11 +147,14 @@ impl Channel {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Origin {
+    /// A simulated recording.
     Simulation,
+    /// A lab recording: the wave maker's label, or none and no sign of a simulation.
     Lab,
 }
 
 impl Origin {
+    /// The `origin` column's value: `simulation` or `lab`.
     pub fn name(self) -> &'static str {
         match self {
             Origin::Simulation => "simulation",
@@ -147,6 +162,7 @@ impl Origin {
         }
     }
 
+    /// From `simulation` or `lab` (`--origin`).
     pub fn parse(s: &str) -> Result<Self, DatasetError> {
         match s.trim() {
             "simulation" => Ok(Origin::Simulation),
@@ -170,17 +186,27 @@ impl From<LabelSource> for Origin {
 /// A sea-state label as the table needs it, with its validity interval [ns].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Label {
+    /// Significant wave height Hs [m]; the wave height H for a regular wave.
     pub hs_m: f64,
+    /// Peak period Tp [s]; the wave period for a regular wave.
     pub tp_s: f64,
+    /// Relative direction the waves travel to [deg]: 0 following, 180 head sea (docs/channels.md).
     pub direction_deg: f64,
+    /// Direction sector, 1..12 (docs/channels.md).
     pub sector: u8,
     /// Table 3 number of the label, when it has one (irregular seas).
     pub sea_state: Option<u8>,
+    /// Regular or irregular waves.
     pub kind: SeaKind,
+    /// The spectrum's name (`regular`, `ittc`, `pierson-moskowitz`, `jonswap`, ...).
     pub spectrum: String,
+    /// The label's seed; `None` when nothing was random (a regular wave).
     pub seed: Option<u64>,
+    /// From the label's source: `simulation`, or the lab's `wave-maker`.
     pub origin: Origin,
+    /// Start of the validity interval, log time [ns].
     pub valid_from_ns: i64,
+    /// End of the validity interval, log time [ns]: a window ending by then is within it.
     pub valid_to_ns: i64,
 }
 
@@ -213,6 +239,7 @@ impl Label {
     }
 }
 
+/// The `kind` column's value: `regular` or `irregular`.
 pub fn kind_name(k: SeaKind) -> &'static str {
     match k {
         SeaKind::Regular => "regular",
@@ -223,22 +250,33 @@ pub fn kind_name(k: SeaKind) -> &'static str {
 /// What a curated row adds: the model's estimate for the window and why it was picked.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EstimateTrace {
+    /// Estimated Hs [m].
     pub hs_m: f64,
+    /// Estimated Tp [s].
     pub tp_s: f64,
+    /// Estimated sector, 1..12.
     pub sector: u8,
+    /// Largest of the 12 sector probabilities.
     pub max_probability: f64,
     /// Entropy of the sector probabilities over ln 12: 0 sure, 1 uniform.
     pub entropy: f64,
+    /// Why it was picked: `hs`, `tp`, `sector`, `uncertain`, comma separated.
     pub reasons: String,
+    /// How badly: the largest relative error over its tolerance; for a wrong sector 1 + the
+    /// chosen sector's probability − the true one's; unlabelled, 1 − the largest probability.
     pub score: f64,
+    /// Name of the model that made the estimate.
     pub model: String,
+    /// SHA-256 of that model.
     pub model_sha256: String,
 }
 
 /// One row of the table: a window of the selected channels, its label and where it came from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Window {
+    /// The recording's path as given.
     pub source_file: String,
+    /// The `case.json` attachment's `id`, else the file stem.
     pub case_id: String,
     /// Position among the case's windows in time order (the `#k` of the window id).
     pub k: usize,
@@ -246,24 +284,32 @@ pub struct Window {
     pub start_s: f64,
     /// Start as absolute log time [ns].
     pub start_ns: i64,
+    /// The table's rate [Hz].
     pub sample_rate_hz: f64,
     /// Rate of the acceleration channel before resampling [Hz].
     pub source_rate_hz: f64,
+    /// Simulation or lab: the label's source, else what the recording shows (docs/dataset.md).
     pub origin: Origin,
     /// The label's seed, else the case's (case.json), when either is known.
     pub seed: Option<u64>,
+    /// The label whose validity holds the window; `None` for an unlabelled window.
     pub label: Option<Label>,
     /// [channel][sample], N = window length × rate samples each.
     pub signals: Vec<Vec<f32>>,
+    /// The side of the split; `None` for an unlabelled window, before the split and in a shard's
+    /// table.
     pub split: Option<Split>,
+    /// The model's estimate and why the window was picked, in a curated table.
     pub estimate: Option<EstimateTrace>,
 }
 
 impl Window {
+    /// The window id, `<case_id>#<k>`: unique in a table.
     pub fn id(&self) -> String {
         format!("{}#{}", self.case_id, self.k)
     }
 
+    /// The label's sector, 1..12; `None` unlabelled.
     pub fn sector(&self) -> Option<u8> {
         self.label.as_ref().map(|l| l.sector)
     }
@@ -294,30 +340,51 @@ pub fn order_and_number(windows: &mut [Window]) {
 /// message adds the numbers.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Skip {
+    /// Not an MCAP file, or an empty one.
     NotMcap,
+    /// The reader failed (a corrupt file, a message breaking its schema, an internal error): its line.
     Unreadable(String),
+    /// The acceleration topic is missing and fusion on the fly was not asked for.
     NoAcceleration {
+        /// The topic looked for.
         topic: String,
     },
+    /// Fusion on the fly failed (no rig, too few IMUs): fusion's message.
     FusionFailed(String),
+    /// A message lacks a selected channel (an angular velocity not written).
     MissingChannel {
+        /// The channel's column name.
         channel: &'static str,
+        /// The acceleration topic.
         topic: String,
     },
+    /// No `/sea_state/truth` label, and unlabelled windows are not kept.
     NoLabel,
+    /// No gap-free stretch holds one window.
     TooShort {
+        /// Samples of the longest gap-free stretch at the dataset rate (of the whole series when it
+        /// has too few timestamps to take a rate from).
         samples: usize,
+        /// Samples a window needs, N (2 when there is no rate to take).
         needed: usize,
+        /// The dataset rate [Hz].
         rate_hz: f64,
     },
+    /// The source is slower than the dataset rate: nothing above its Nyquist frequency can be
+    /// recovered.
     RateTooLow {
+        /// The source's rate, from the median step between timestamps [Hz].
         source_hz: f64,
+        /// The dataset rate [Hz].
         target_hz: f64,
     },
+    /// No `/sea_state/estimate` to curate: the recording is not annotated.
     NoEstimates,
     /// Any of the above for a recording with damaged chunks, which may be why.
     Damaged {
+        /// Why the recording was skipped.
         skip: Box<Skip>,
+        /// The reader's note on the damaged chunks.
         damage: String,
     },
 }
@@ -390,14 +457,27 @@ impl Skip {
 /// Errors of the dataset stage.
 #[derive(Debug, thiserror::Error)]
 pub enum DatasetError {
+    /// A recording could not be read.
     #[error(transparent)]
     Recording(#[from] crate::recording::RecordingError),
+    /// A table cannot be written or read, or is not what was asked for (not a seastate dataset,
+    /// a column missing or mistyped, a shard of another build).
     #[error("{}: {detail}", path.display())]
-    Table { path: PathBuf, detail: String },
+    Table {
+        /// The table.
+        path: PathBuf,
+        /// What is wrong, in one line.
+        detail: String,
+    },
+    /// The output file is refused (it exists and `force` is not set, or it would replace an input)
+    /// or cannot be written.
     #[error(transparent)]
     Output(#[from] crate::output::OutputError),
+    /// Options that do not hold (an unknown channel, a window not a whole number of samples, bad
+    /// fractions or ranges), or shard tables that are not one complete set.
     #[error("{0}")]
     Options(String),
+    /// No window was left to write; the message lists what was skipped and dropped.
     #[error("no windows left to write: {0}")]
     Empty(String),
 }

@@ -5,8 +5,11 @@
 /// An RGB colour.
 pub type Rgb = [u8; 3];
 
+/// The background.
 pub const WHITE: Rgb = [255, 255, 255];
+/// Text and axes.
 pub const BLACK: Rgb = [0, 0, 0];
+/// Grid lines and the legend's frame.
 pub const GREY: Rgb = [200, 200, 200];
 /// Colours of stacked series: train, validation, test, then others.
 pub const PALETTE: [Rgb; 5] = [
@@ -20,8 +23,11 @@ pub const PALETTE: [Rgb; 5] = [
 /// An RGB image, row-major, 3 bytes a pixel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Canvas {
+    /// Width [px].
     pub width: usize,
+    /// Height [px].
     pub height: usize,
+    /// The pixels, row by row from the top, 3 bytes (R, G, B) each.
     pub rgb: Vec<u8>,
 }
 
@@ -145,6 +151,7 @@ pub const CHAR_W: usize = 6 * SCALE;
 pub const CHAR_H: usize = 7 * SCALE;
 
 impl Canvas {
+    /// A white canvas of `width` × `height` pixels.
     pub fn new(width: usize, height: usize) -> Self {
         Self {
             width,
@@ -153,6 +160,7 @@ impl Canvas {
         }
     }
 
+    /// The colour at (x, y) [px], x from the left, y from the top.
     pub fn pixel(&self, x: usize, y: usize) -> Rgb {
         let i = 3 * (y * self.width + x);
         [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
@@ -174,10 +182,12 @@ impl Canvas {
         }
     }
 
+    /// A horizontal line from x0 to x1 inclusive at y [px], clipped to the canvas.
     pub fn hline(&mut self, x0: i64, x1: i64, y: i64, c: Rgb) {
         self.fill(x0, y, x1 + 1, y + 1, c);
     }
 
+    /// A vertical line from y0 to y1 inclusive at x [px], clipped to the canvas.
     pub fn vline(&mut self, x: i64, y0: i64, y1: i64, c: Rgb) {
         self.fill(x, y0, x + 1, y1 + 1, c);
     }
@@ -235,6 +245,7 @@ impl Canvas {
     }
 }
 
+/// Width of `s` in the chart's font [px].
 pub fn text_width(s: &str) -> usize {
     s.chars().count() * CHAR_W
 }
@@ -243,7 +254,12 @@ pub fn text_width(s: &str) -> usize {
 #[derive(Debug, Clone, PartialEq)]
 pub enum XAxis {
     /// Equal bins over [lo, hi].
-    Bins { lo: f64, hi: f64 },
+    Bins {
+        /// Left edge of the first bin, in the axis' unit.
+        lo: f64,
+        /// Right edge of the last bin, in the axis' unit.
+        hi: f64,
+    },
     /// One named bar per category.
     Categories(Vec<String>),
 }
@@ -251,17 +267,24 @@ pub enum XAxis {
 /// One stacked series: a count per bin or category.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bars {
+    /// The legend's entry.
     pub name: String,
+    /// Height of each bar, in bin or category order.
     pub counts: Vec<f64>,
 }
 
 /// A bar chart: stacked series over bins or categories, axes labelled, legend when stacked.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Chart {
+    /// Title above the chart.
     pub title: String,
+    /// Label of the horizontal axis, with its unit.
     pub x_label: String,
+    /// Label of the vertical axis.
     pub y_label: String,
+    /// The horizontal axis: bins or categories.
     pub x: XAxis,
+    /// The series, stacked from the bottom in palette order.
     pub series: Vec<Bars>,
 }
 
@@ -300,6 +323,7 @@ const TOP: i64 = 60;
 const BOTTOM: i64 = 90;
 
 impl Chart {
+    /// Number of bars: the length of the first series (0 without one).
     pub fn bins(&self) -> usize {
         self.series.first().map_or(0, |s| s.counts.len())
     }

@@ -20,20 +20,25 @@ pub const DROP_BALANCE: &str = "left out to balance the sectors";
 /// Filters on the label and the source. A label filter leaves out unlabelled windows.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct Filters {
+    /// Table 3 sea states to keep; a label without one (a regular wave) is left out.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sea_states: Option<BTreeSet<u8>>,
     /// Inclusive [min, max] of Hs [m].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hs_m: Option<(f64, f64)>,
+    /// Inclusive [min, max] of Tp [s].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tp_s: Option<(f64, f64)>,
+    /// Direction sectors (1..12) to keep.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sectors: Option<BTreeSet<u8>>,
+    /// Keep only windows from simulation or only from the lab.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub origin: Option<Origin>,
 }
 
 impl Filters {
+    /// Whether no filter is set.
     pub fn is_empty(&self) -> bool {
         *self == Filters::default()
     }
@@ -42,6 +47,7 @@ impl Filters {
         self.sea_states.is_some() || self.hs_m.is_some() || self.tp_s.is_some() || self.sectors.is_some()
     }
 
+    /// Whether `w` passes every filter (a label filter leaves out an unlabelled window).
     pub fn keeps(&self, w: &Window) -> bool {
         if self.origin.is_some_and(|o| o != w.origin) {
             return false;

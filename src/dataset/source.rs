@@ -8,8 +8,7 @@ use nalgebra::Vector3;
 
 use super::window::{RecordingData, Series};
 use super::{Channel, Label, Origin, Skip};
-use crate::fuse::output::{read_imu_series, read_pose, recording_rig};
-use crate::fuse::{fuse_offline, FuseConfig, Mounting};
+use crate::fuse::output::FuseFileOptions;
 use crate::messages::{BodyAcceleration, SeaState, SeaStateEstimate};
 use crate::recording::{Recording, RecordingError, Selection};
 use crate::simulate::output::recorded_vessel;
@@ -25,9 +24,12 @@ pub const ESTIMATE: &str = "/sea_state/estimate";
 #[derive(Debug, Clone, PartialEq)]
 pub struct SourceOptions {
     /// The `seastate.BodyAcceleration` topic windows are cut from.
+    /// Default: [`CO_ACCELERATION`].
     pub topic: String,
+    /// The signal channels, in column order (default: heave, roll and pitch acceleration).
     pub channels: Vec<Channel>,
     /// Fuse the IMUs in memory (default configuration) when the topic is missing.
+    /// Default: false.
     pub fuse: bool,
 }
 
@@ -44,11 +46,14 @@ impl Default for SourceOptions {
 /// One recording's data and what a person should hear about it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SourceData {
+    /// The selected channels, the labels and the case's identity.
     pub data: RecordingData,
     /// The acceleration was fused in memory (`--fuse`).
     pub fused: bool,
     /// The vessel the recording was simulated with (its `vessel.json`), where it says.
     pub vessel: Option<crate::simulate::output::VesselId>,
+    /// What a person should hear: samples out of order or repeated, fusion's warnings, a
+    /// truncated or damaged file.
     pub warnings: Vec<String>,
 }
 
@@ -175,20 +180,9 @@ fn fused_value(c: Channel, a: &Vector3<f64>, alpha: &Vector3<f64>, omega: &Vecto
 /// would (gravity from `vessel.json` when it has one).
 fn fuse_in_memory(rec: &Recording, channels: &[Channel]) -> Result<(Series, Vec<String>), Skip> {
     let failed = |e: &dyn std::fmt::Display| Skip::FusionFailed(e.to_string());
-    let rig = recording_rig(rec, None).map_err(|e| failed(&e))?;
-    let mut cfg = FuseConfig::default();
-    if let Some(g) = rec
-        .attachment_json("vessel.json")
-        .map_err(unreadable(rec.path()))?
-        .and_then(|v| v.get("g").and_then(|g| g.as_f64()))
-        .filter(|g| g.is_finite() && *g > 0.0)
-    {
-        cfg.g = g;
-    }
-    let mounting: Vec<Mounting> = rig.imus.iter().map(Mounting::from).collect();
-    let imus = read_imu_series(rec, &rig).map_err(|e| failed(&e))?;
-    let pose = read_pose(rec).map_err(|e| failed(&e))?;
-    let f = fuse_offline(&imus, &mounting, pose.as_ref(), &cfg).map_err(|e| failed(&e))?;
+    let fused =
+        crate::fuse::output::fuse_in_memory(rec, &FuseFileOptions::default()).map_err(|e| failed(&e))?;
+    let f = fused.series;
     let values = channels
         .iter()
         .map(|&c| {

@@ -17,17 +17,23 @@ use serde::Serialize;
 use super::{DatasetError, Label, Window};
 use crate::simulate::waves::thesis_sea_state;
 
+/// A side of the split: what a row is for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Split {
+    /// Training rows; the normalisation statistics come from these alone.
     Train,
+    /// Validation rows.
     Validation,
+    /// Test rows.
     Test,
 }
 
 impl Split {
+    /// The sides in report order: train, validation, test.
     pub const ALL: [Split; 3] = [Split::Train, Split::Validation, Split::Test];
 
+    /// The `split` column's value: `train`, `validation` or `test`.
     pub fn name(self) -> &'static str {
         match self {
             Split::Train => "train",
@@ -36,6 +42,7 @@ impl Split {
         }
     }
 
+    /// From its column value; `None` for any other text.
     pub fn parse(s: &str) -> Option<Self> {
         Split::ALL.into_iter().find(|x| x.name() == s)
     }
@@ -44,8 +51,11 @@ impl Split {
 /// Fractions of the cases for train, validation and test.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct SplitFractions {
+    /// Fraction of the cases for training (default: 0.7).
     pub train: f64,
+    /// Fraction of the cases for validation (default: 0.2).
     pub validation: f64,
+    /// Fraction of the cases for testing (default: 0.1).
     pub test: f64,
 }
 
@@ -90,6 +100,7 @@ impl SplitFractions {
         }
     }
 
+    /// The fractions as [train, validation, test].
     pub fn as_array(&self) -> [f64; 3] {
         [self.train, self.validation, self.test]
     }
@@ -99,6 +110,7 @@ impl SplitFractions {
 /// wave) takes the sea state whose Hs range holds its height, so it is stratified too.
 pub type Stratum = (u8, Option<u8>);
 
+/// The stratum of a case with this label: its sector and its sea state.
 pub fn stratum_of(label: &Label) -> Stratum {
     (
         label.sector,

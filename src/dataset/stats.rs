@@ -13,7 +13,9 @@ use crate::inspect::Moments;
 /// Mean and population standard deviation of one channel.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ChannelStats {
+    /// Mean, in the channel's unit.
     pub mean: f64,
+    /// Population standard deviation, in the channel's unit.
     pub std: f64,
 }
 
@@ -48,13 +50,21 @@ pub fn normalisation(windows: &[Window], names: &[&str]) -> BTreeMap<String, Cha
 /// The fields of one row that the report needs.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct StatRow {
+    /// The row's case id.
     pub case_id: String,
+    /// The `split` column; `None` when null.
     pub split: Option<String>,
+    /// The `origin` column; `None` when null.
     pub origin: Option<String>,
+    /// Direction sector, 1..12; `None` unlabelled.
     pub sector: Option<u8>,
+    /// Table 3 sea state; `None` unlabelled or without one (a regular wave).
     pub sea_state: Option<u8>,
+    /// Hs [m]; `None` unlabelled.
     pub hs_m: Option<f64>,
+    /// Tp [s]; `None` unlabelled.
     pub tp_s: Option<f64>,
+    /// Relative wave direction [deg]; `None` unlabelled.
     pub direction_deg: Option<f64>,
     /// The one-hot vector agrees with the sector (1 at sector − 1, 0 elsewhere, length 12).
     pub onehot_ok: bool,
@@ -63,16 +73,22 @@ pub struct StatRow {
 /// What a check of one signal column found.
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct SignalCheck {
+    /// The signal column.
     pub name: String,
+    /// Samples read, non-finite ones included.
     pub samples: u64,
+    /// Samples that are NaN or infinite.
     pub non_finite: u64,
     /// Rows whose list is null or not N samples long.
     pub wrong_length: u64,
+    /// Smallest finite sample, in the channel's unit (+∞ when there is none).
     pub min: f64,
+    /// Largest finite sample, in the channel's unit (−∞ when there is none).
     pub max: f64,
 }
 
 impl SignalCheck {
+    /// A check of the column `name` that has seen no row.
     pub fn new(name: &str) -> Self {
         Self {
             name: name.to_string(),
@@ -115,10 +131,15 @@ fn split_column(s: &Option<String>) -> usize {
 /// Range and mean of one label over the rows that have it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Range {
+    /// Rows with a finite value.
     pub count: u64,
+    /// Smallest finite value.
     pub min: f64,
+    /// Largest finite value.
     pub max: f64,
+    /// Mean of the finite values.
     pub mean: f64,
+    /// Rows whose value is NaN or infinite.
     pub non_finite: u64,
 }
 
@@ -144,6 +165,7 @@ fn range_of(values: impl Iterator<Item = Option<f64>>) -> Range {
 /// The report of a table.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Report {
+    /// Rows of the table.
     pub rows: usize,
     /// Cases per split column (train, validation, test, none).
     pub cases: [usize; 4],
@@ -153,16 +175,22 @@ pub struct Report {
     pub by_sector: Vec<[usize; 4]>,
     /// Sea state (None: without a Table 3 number) → counts per split column.
     pub by_sea_state: BTreeMap<Option<u8>, [usize; 4]>,
+    /// Rows by `origin` (`null` for a null value).
     pub by_origin: BTreeMap<String, usize>,
+    /// Hs [m] over the labelled rows.
     pub hs_m: Range,
+    /// Tp [s] over the labelled rows.
     pub tp_s: Range,
+    /// Relative wave direction [deg] over the labelled rows.
     pub direction_deg: Range,
     /// Rows whose one-hot vector disagrees with the sector.
     pub onehot_mismatch: usize,
+    /// The check of each signal column, in column order.
     pub signals: Vec<SignalCheck>,
 }
 
 impl Report {
+    /// The report of `rows`, with the checks of the signal columns.
     pub fn new(rows: &[StatRow], signals: Vec<SignalCheck>) -> Self {
         let mut by_sector = vec![[0usize; 4]; SECTORS + 1];
         let mut by_sea_state: BTreeMap<Option<u8>, [usize; 4]> = BTreeMap::new();

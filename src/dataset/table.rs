@@ -64,6 +64,7 @@ impl ContentHash {
         }
     }
 
+    /// Takes one window, as its row is written.
     pub fn window(&mut self, w: &Window) {
         let l = w.label.as_ref();
         let signals: Vec<&[f32]> = w.signals.iter().map(Vec::as_slice).collect();
@@ -78,6 +79,7 @@ impl ContentHash {
         );
     }
 
+    /// The digest as lowercase hex.
     pub fn hex(self) -> String {
         self.0.finalize().iter().map(|b| format!("{b:02x}")).collect()
     }
@@ -341,6 +343,7 @@ pub fn column<'a>(df: &'a DataFrame, path: &Path, name: &str) -> Result<&'a Colu
         .map_err(|_| DatasetError::table(path, format!("no column {name}; is this a seastate dataset?")))
 }
 
+/// The error for a column `name` of the wrong type, naming the file.
 pub fn mistyped(path: &Path, name: &str, e: PolarsError) -> DatasetError {
     DatasetError::table(path, format!("column {name}: {e}"))
 }
@@ -348,11 +351,15 @@ pub fn mistyped(path: &Path, name: &str, e: PolarsError) -> DatasetError {
 /// What `stats` reads from a table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TableStats {
+    /// The fields of each row that the report needs, in table order.
     pub rows: Vec<super::stats::StatRow>,
+    /// The report of the rows.
     pub report: super::stats::Report,
+    /// The table's `seastate.dataset` metadata JSON; `None` when it has none.
     pub metadata: Option<serde_json::Value>,
     /// The content hash recomputed from the table, and whether it equals the metadata's.
     pub sha256: String,
+    /// Whether `sha256` equals the metadata's `dataset_sha256`; `None` when it has none.
     pub sha256_matches: Option<bool>,
 }
 
@@ -652,20 +659,28 @@ pub fn table_stats(path: &Path) -> Result<TableStats, DatasetError> {
 /// The label columns of one row.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RowLabel {
+    /// Hs [m] (the wave height H for a regular wave).
     pub hs_m: f64,
+    /// Tp [s] (the period for a regular wave).
     pub tp_s: f64,
+    /// Relative direction the waves travel to [deg]; NaN when null.
     pub direction_deg: f64,
+    /// Direction sector, 1..12.
     pub sector: u8,
+    /// Table 3 sea state, when the label has one.
     pub sea_state: Option<u8>,
 }
 
 /// Labelled windows of one split, as `evaluate --dataset` scores them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SplitWindows {
+    /// The window id of each row read, in table order.
     pub window_ids: Vec<String>,
+    /// The labels, in the same order.
     pub labels: Vec<RowLabel>,
     /// The channels read, in the order asked for.
     pub channels: Vec<String>,
+    /// N: samples per window and channel.
     pub window_samples: usize,
     /// Laid out [window][channel][sample].
     pub signals: Vec<f32>,
@@ -674,10 +689,12 @@ pub struct SplitWindows {
 }
 
 impl SplitWindows {
+    /// Number of windows.
     pub fn len(&self) -> usize {
         self.labels.len()
     }
 
+    /// Whether there is no window.
     pub fn is_empty(&self) -> bool {
         self.labels.is_empty()
     }

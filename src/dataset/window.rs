@@ -18,8 +18,11 @@ pub const GAP_FACTOR: f64 = 1.5;
 /// Window length, stride and rate of a dataset.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WindowSpec {
+    /// Window length [s] (default: 40, the thesis' case length).
     pub window_s: f64,
+    /// Step from one window's start to the next [s] (default: 40, the window length: no overlap).
     pub stride_s: f64,
+    /// Sample rate of the windows [Hz] (default: 20).
     pub rate_hz: f64,
 }
 
@@ -72,6 +75,7 @@ impl WindowSpec {
         whole(self.window_s * self.rate_hz).unwrap_or(1)
     }
 
+    /// S: samples from one window's start to the next.
     pub fn stride_samples(&self) -> usize {
         whole(self.stride_s * self.rate_hz).unwrap_or(1)
     }
@@ -108,16 +112,19 @@ impl WindowSpec {
 /// Samples of several channels on one clock.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Series {
+    /// Sample times, log time [ns].
     pub t_ns: Vec<i64>,
     /// [channel][sample]
     pub values: Vec<Vec<f64>>,
 }
 
 impl Series {
+    /// Number of samples.
     pub fn len(&self) -> usize {
         self.t_ns.len()
     }
 
+    /// Whether there is no sample.
     pub fn is_empty(&self) -> bool {
         self.t_ns.is_empty()
     }
@@ -280,6 +287,8 @@ pub enum LabelMatch<'a> {
     Outside,
 }
 
+/// The label a window [start_ns, end_ns) of log time [ns] takes: the first whose validity
+/// holds it whole; else whether it overlaps one.
 pub fn match_label(labels: &[Label], start_ns: i64, end_ns: i64) -> LabelMatch<'_> {
     if let Some(l) = labels
         .iter()
@@ -307,31 +316,42 @@ pub const DROP_NON_FINITE: &str = "NaN or infinite sample";
 /// What the adapter read from one recording: the selected channels and the labels.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordingData {
+    /// The recording's path as given.
     pub source_file: String,
+    /// The `case.json` attachment's `id`, else the file stem.
     pub case_id: String,
     /// Origin when no label says (case.json: simulation; else lab).
     pub origin: Origin,
     /// The case's seed from case.json, when it has one.
     pub case_seed: Option<u64>,
+    /// The selected channels at the source rate, in time order, each timestamp once.
     pub series: Series,
+    /// The labels of `/sea_state/truth`, sorted by the start of their validity.
     pub labels: Vec<Label>,
 }
 
 /// How windows are cut.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WindowOptions {
+    /// Window length, stride and rate.
     pub spec: WindowSpec,
     /// Keep windows without a label (null label columns, no split) instead of skipping.
+    /// False in the default build options; curation always keeps them.
     pub keep_unlabelled: bool,
 }
 
 /// The windows of one recording and what was dropped on the way.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Windowed {
+    /// The windows, in time order within each gap-free stretch, not yet numbered.
     pub windows: Vec<Window>,
+    /// Windows cut but not kept, by reason.
     pub dropped: Counts,
+    /// The source's rate, from the median step between timestamps [Hz].
     pub source_rate_hz: f64,
+    /// How the source was brought to the dataset rate.
     pub resampling: Option<Resampling>,
+    /// What a person should hear about the recording, reported with the input.
     pub warnings: Vec<String>,
 }
 

@@ -10,19 +10,30 @@ use crate::annotate::{AnnotateError, Estimate};
 use crate::dataset::table::read_split;
 use crate::dataset::DatasetError;
 
+/// Why a model could not be scored on a dataset's split.
 #[derive(Debug, thiserror::Error)]
 pub enum DatasetEvalError {
+    /// The table's split cannot be read.
     #[error(transparent)]
     Dataset(#[from] DatasetError),
+    /// The model fails to run on a batch of windows.
     #[error(transparent)]
     Model(#[from] AnnotateError),
+    /// The table's sample rate is not the model's, the split has no labelled window, or a
+    /// window holds a non-finite sample.
     #[error("{path}: {problem}")]
-    Mismatch { path: String, problem: String },
+    Mismatch {
+        /// The table's path.
+        path: String,
+        /// What is wrong, naming the window where one is.
+        problem: String,
+    },
 }
 
 /// The pairs of a split and how long inference took.
 #[derive(Debug, Clone)]
 pub struct DatasetScore {
+    /// One pair per labelled window of the split, in the table's order.
     pub pairs: Vec<Pair>,
     /// Seconds spent in the model alone (batches through ONNX Runtime), not reading the table.
     pub inference_s: f64,

@@ -16,16 +16,25 @@ use serde::Serialize;
 /// One estimate with the label it should match.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pair {
+    /// The label's significant wave height Hs [m].
     pub hs_true: f64,
+    /// The label's peak period Tp [s].
     pub tp_true: f64,
+    /// The label's direction sector, 1 to 12.
     pub sector_true: u8,
+    /// The label's relative wave direction β [deg].
     pub direction_true: f64,
+    /// The label's sea state code (Table 3 of the reference thesis), when it has one.
     pub sea_state: Option<u8>,
+    /// Estimated Hs [m].
     pub hs: f64,
+    /// Estimated Tp [s].
     pub tp: f64,
+    /// Estimated direction sector, 1 to 12.
     pub sector: u8,
     /// The estimate's standard deviations of ln Hs and ln Tp, when it has them.
     pub hs_log_std: Option<f64>,
+    /// The estimate's standard deviation of ln Tp, when it has one.
     pub tp_log_std: Option<f64>,
     /// The probability the estimate gave its sector.
     pub confidence: Option<f64>,
@@ -51,13 +60,19 @@ impl Pair {
 /// error with its reliability bins.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Calibration {
+    /// Number of pairs that state both standard deviations.
     pub n: usize,
+    /// Share of true Hs inside the central 50 % interval hs·exp(±Z50 σ), 0 to 1.
     pub hs_coverage_50: f64,
+    /// Share of true Hs inside the central 90 % interval hs·exp(±Z90 σ), 0 to 1.
     pub hs_coverage_90: f64,
+    /// Share of true Tp inside the central 50 % interval tp·exp(±Z50 σ), 0 to 1.
     pub tp_coverage_50: f64,
+    /// Share of true Tp inside the central 90 % interval tp·exp(±Z90 σ), 0 to 1.
     pub tp_coverage_90: f64,
     /// Mean stated standard deviation of ln Hs and ln Tp.
     pub hs_mean_log_std: f64,
+    /// Mean stated standard deviation of ln Tp.
     pub tp_mean_log_std: f64,
 }
 
@@ -94,8 +109,11 @@ pub fn calibration(pairs: &[Pair]) -> Option<Calibration> {
 /// One confidence bin of the reliability diagram.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ReliabilityBin {
+    /// Lower edge of the bin's confidences (lo, hi]; the first bin holds 0 too.
     pub lo: f64,
+    /// Upper edge of the bin's confidences, included.
     pub hi: f64,
+    /// Number of estimates in the bin.
     pub n: usize,
     /// Mean stated probability of the chosen sector.
     pub confidence: f64,
@@ -107,11 +125,15 @@ pub struct ReliabilityBin {
 /// (Guo et al. 2017, "On calibration of modern neural networks": Σ_b n_b/n |acc_b − conf_b|).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SectorCalibration {
+    /// Number of pairs that state the probability of their sector.
     pub n: usize,
+    /// Expected calibration error, 0 to 1.
     pub ece: f64,
+    /// The bins 0.1 wide over [0, 1] that hold an estimate, in order.
     pub bins: Vec<ReliabilityBin>,
 }
 
+/// Calibration of the pairs that state the probability of their sector; `None` when none does.
 pub fn sector_calibration(pairs: &[Pair]) -> Option<SectorCalibration> {
     let with: Vec<(f64, bool)> = pairs
         .iter()
@@ -153,6 +175,7 @@ pub fn sector_calibration(pairs: &[Pair]) -> Option<SectorCalibration> {
 /// Statistics of percentage errors 100·(estimate − truth)/truth.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ErrorStats {
+    /// Number of pairs.
     pub n: usize,
     /// Mean of |error| [%] (the thesis' figure).
     pub mean_abs_pct: f64,
@@ -162,6 +185,7 @@ pub struct ErrorStats {
     pub bias_pct: f64,
     /// 90th percentile of |error| [%].
     pub p90_abs_pct: f64,
+    /// Largest |error| [%].
     pub max_abs_pct: f64,
 }
 
@@ -202,7 +226,9 @@ pub fn sector_distance(a: u8, b: u8) -> u8 {
 /// Sector scores.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SectorStats {
+    /// Number of pairs.
     pub n: usize,
+    /// Share of pairs whose sector is right, 0 to 1.
     pub accuracy: f64,
     /// Right or one sector off (30° sectors: within ±45° of the true direction's sector centre).
     pub within_one: f64,
@@ -210,6 +236,7 @@ pub struct SectorStats {
     pub confusion: [[usize; 12]; 12],
 }
 
+/// Sector scores of the pairs (sectors outside 1 to 12 taken as the nearest); `None` for no pairs.
 pub fn sector_stats(pairs: &[Pair]) -> Option<SectorStats> {
     if pairs.is_empty() {
         return None;
@@ -239,15 +266,21 @@ fn pct(est: f64, truth: f64) -> f64 {
 /// Hs, Tp and sector scores of a set of pairs.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Scores {
+    /// Percentage errors of Hs; `None` for no pairs.
     pub hs: Option<ErrorStats>,
+    /// Percentage errors of Tp; `None` for no pairs.
     pub tp: Option<ErrorStats>,
+    /// Sector scores; `None` for no pairs.
     pub sector: Option<SectorStats>,
+    /// Coverage of the stated Hs and Tp intervals; `None` when no estimate states them.
     pub calibration: Option<Calibration>,
+    /// Calibration of the stated sector probabilities; `None` when no estimate states one.
     pub sector_calibration: Option<SectorCalibration>,
     /// Share of the estimates flagged outside their model's domain, where they say.
     pub flagged: Option<f64>,
 }
 
+/// Every score of `pairs`: Hs, Tp, sector, calibration and the flagged share.
 pub fn scores(pairs: &[Pair]) -> Scores {
     let said: Vec<bool> = pairs.iter().filter_map(|p| p.in_domain).collect();
     Scores {
@@ -263,11 +296,15 @@ pub fn scores(pairs: &[Pair]) -> Scores {
 /// The whole report: overall and per sea state (Table 3 numbers; `unknown` for others).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Report {
+    /// What was evaluated, in words.
     pub what: String,
+    /// Scores of all the pairs.
     pub overall: Scores,
+    /// Scores of the pairs of each sea state, keyed by its code as text (`unknown`: none).
     pub by_sea_state: BTreeMap<String, Scores>,
 }
 
+/// The report on `pairs`, titled `what`: overall and per sea state.
 pub fn report(what: &str, pairs: &[Pair]) -> Report {
     let mut groups: BTreeMap<String, Vec<Pair>> = BTreeMap::new();
     for p in pairs {

@@ -9,7 +9,9 @@ use crate::recording::{Recording, RecordingError};
 /// What was left out of an evaluation, and why.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct Skipped {
+    /// Estimates whose window no label overlaps.
     pub no_label: usize,
+    /// Estimates whose window overlaps a label but lies in none whole (the label changes in it).
     pub label_changes_in_window: usize,
     /// Estimates spanning less than the asked minimum (a smoothed one before its horizon filled).
     pub shorter_than_min_span: usize,

@@ -23,26 +23,38 @@ use serde::Serialize;
 /// [m/s²] in its sensor frame.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ImuSeries {
+    /// The IMU's id in the rig; its channel is `/imu/<id>`.
     pub id: String,
+    /// Time of each sample \[ns\], as read (unsorted, repeated or missing ones included).
     pub t_ns: Vec<i64>,
+    /// Angular velocity of each sample in {s} \[rad/s\].
     pub gyro: Vec<[f64; 3]>,
+    /// Specific force of each sample in {s} \[m/s²\].
     pub accel: Vec<[f64; 3]>,
 }
 
 /// What cleaning and aligning did to one IMU.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct ImuTiming {
+    /// The IMU's id in the rig.
     pub id: String,
+    /// Samples as read, before cleaning.
     pub samples: usize,
+    /// Nominal rate, from the median interval of the cleaned samples \[Hz\].
     pub rate_hz: f64,
+    /// Samples taken out for a NaN or infinite value.
     pub non_finite: usize,
+    /// Samples with an earlier time than the sample before them, sorted into place.
     pub out_of_order: usize,
+    /// Samples taken out for repeating an earlier timestamp (the first is kept).
     pub duplicate_times: usize,
     /// Gaps bridged by interpolation, and the samples filled in them.
     pub gaps_bridged: usize,
+    /// Clock instants inside the bridged gaps, filled by interpolation and flagged.
     pub samples_filled: usize,
     /// Gaps too long to bridge (each ends a segment).
     pub gaps_split: usize,
+    /// Longest gap, bridged or not \[s\]; 0 when no interval exceeds 1.5 nominal ones.
     pub longest_gap_s: f64,
 }
 
@@ -51,9 +63,11 @@ pub struct ImuTiming {
 pub struct AlignReport {
     /// Matched sample by sample (true) or resampled onto one clock (false).
     pub matched: bool,
+    /// Rate of the common clock, the fastest IMU's nominal rate \[Hz\].
     pub rate_hz: f64,
     /// Largest distance from a clock instant to the nearest real sample of any IMU [s].
     pub max_skew_s: f64,
+    /// What cleaning and aligning did to each IMU, in rig order.
     pub imus: Vec<ImuTiming>,
     /// Contiguous stretches of the clock, as (start, end) times [s] from the first sample.
     pub segments: Vec<(f64, f64)>,
@@ -103,26 +117,42 @@ impl AlignReport {
 /// All IMUs on one clock. Vectors are indexed [imu][sample].
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Aligned {
+    /// The common clock \[ns\].
     pub t_ns: Vec<i64>,
+    /// Angular velocity of each IMU on the clock, still in its {s} \[rad/s\] (zero where unusable).
     pub gyro: Vec<Vec<Vector3<f64>>>,
+    /// Specific force of each IMU on the clock, still in its {s} \[m/s²\] (zero where unusable).
     pub accel: Vec<Vec<Vector3<f64>>>,
     /// Whether any IMU's value at that instant was interpolated across a gap.
     pub filled: Vec<bool>,
     /// Index ranges of the contiguous segments of `t_ns`.
     pub segments: Vec<Range<usize>>,
+    /// What cleaning and aligning did.
     pub report: AlignReport,
 }
 
+/// Why the IMUs cannot be put on one clock.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum AlignError {
+    /// An IMU has fewer than two samples left after cleaning.
     #[error("/imu/{id}: {samples} samples, {usable} of them usable; fusion needs at least two")]
     TooShort {
+        /// The IMU's id.
         id: String,
+        /// Its samples as read.
         samples: usize,
+        /// Its samples left after cleaning.
         usable: usize,
     },
+    /// One IMU's samples end before another's begin, so there is no span to resample over.
     #[error("the IMUs share no time span (imu {a} ends before imu {b} starts)")]
-    NoOverlap { a: String, b: String },
+    NoOverlap {
+        /// The IMU whose samples end first.
+        a: String,
+        /// The IMU whose samples start last.
+        b: String,
+    },
+    /// No IMU series was given.
     #[error("no IMU channels to fuse")]
     NoImus,
 }

@@ -144,11 +144,13 @@ pub fn from_gyros(omega: &[Vector3<f64>], h: f64) -> Vec<(f64, f64)> {
 /// zero, as in DP; the gyro carries the wave-frequency motion.
 #[derive(Debug, Clone)]
 pub struct Complementary {
+    /// Time constant of the pull towards the accelerometer tilt \[s\].
     pub tau: f64,
     angles: Option<(f64, f64)>,
 }
 
 impl Complementary {
+    /// A filter with time constant `tau` \[s\]; its first sample takes the accelerometer tilt.
     pub fn new(tau: f64) -> Self {
         Self { tau, angles: None }
     }

@@ -9,10 +9,18 @@ use std::f64::consts::PI;
 
 use thiserror::Error;
 
+/// Why a low-pass cannot be designed.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum FilterError {
+    /// The cut-off is not strictly between 0 and half the sample rate (or is NaN).
     #[error("low-pass cut-off {cutoff_hz} Hz must lie between 0 and half the sample rate ({nyquist_hz} Hz)")]
-    Cutoff { cutoff_hz: f64, nyquist_hz: f64 },
+    Cutoff {
+        /// The cut-off asked for \[Hz\].
+        cutoff_hz: f64,
+        /// Half the sample rate \[Hz\].
+        nyquist_hz: f64,
+    },
+    /// The order is not between 1 and 12.
     #[error("filter order {0} must be between 1 and 12")]
     Order(usize),
 }
@@ -20,7 +28,9 @@ pub enum FilterError {
 /// One second-order section, a0 = 1: H(z) = (b0 + b1 z⁻¹ + b2 z⁻²) / (1 + a1 z⁻¹ + a2 z⁻²).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Biquad {
+    /// Numerator coefficients b0, b1, b2.
     pub b: [f64; 3],
+    /// Denominator coefficients a1, a2 (a0 = 1).
     pub a: [f64; 2],
 }
 
@@ -51,9 +61,14 @@ impl Biquad {
 /// A Butterworth low-pass filter as a cascade of second-order sections.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Butterworth {
+    /// Order N, 1 to 12.
     pub order: usize,
+    /// The −3 dB point of one pass \[Hz\].
     pub cutoff_hz: f64,
+    /// Sample rate of the signals it filters \[Hz\].
     pub sample_rate_hz: f64,
+    /// The sections, applied in turn: one per conjugate pole pair, then for an odd order a
+    /// first-order one (b2 = a2 = 0) for the real pole.
     pub sections: Vec<Biquad>,
 }
 
@@ -193,6 +208,8 @@ impl CausalState {
         Self { states }
     }
 
+    /// Filters the next sample `x` through `filter`, the filter this state was made for, and
+    /// returns the output.
     #[inline]
     pub fn push(&mut self, filter: &Butterworth, x: f64) -> f64 {
         filter
@@ -240,6 +257,8 @@ pub struct BackwardDifference {
 }
 
 impl BackwardDifference {
+    /// Takes the next sample `x`, `h` \[s\] after the last, and returns the derivative at it
+    /// (0 at the first sample, the first difference at the second).
     pub fn push(&mut self, x: f64, h: f64) -> f64 {
         let d = match self.past {
             [Some(x1), Some(x2)] => (3.0 * x - 4.0 * x1 + x2) / (2.0 * h),

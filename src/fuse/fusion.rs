@@ -17,22 +17,41 @@ use thiserror::Error;
 
 use crate::simulate::kinematics::skew;
 
+/// Why a fusion cannot be built for a rig.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum FusionError {
+    /// The rig has fewer IMUs than the method needs (four for `thesis`, two for `gyro-aided`).
     #[error("the {method} fusion needs at least {needed} IMUs; the rig has {found}{hint}")]
     TooFew {
+        /// The method's name.
         method: &'static str,
+        /// The IMUs it needs.
         needed: usize,
+        /// The IMUs the rig has.
         found: usize,
+        /// Why, and what else would do, appended to the message.
         hint: &'static str,
     },
+    /// W(l) of the thesis' fusion is ill-conditioned (cond > 10⁸): the IMUs lie in one plane.
     #[error(
         "the IMUs {ids} are coplanar (cond(W) = {cond:.3e}): the 12-unknown fusion of eq. 43-44 needs \
          at least one IMU out of the plane of the others; move one IMU off the plane or fuse gyro-aided"
     )]
-    Coplanar { ids: String, cond: f64 },
+    Coplanar {
+        /// The IMUs' ids, comma-separated.
+        ids: String,
+        /// cond(W(l)).
+        cond: f64,
+    },
+    /// The whitened gyro-aided design matrix is ill-conditioned (cond > 10⁸) or its normal
+    /// equations are singular.
     #[error("the IMU geometry leaves the accelerations undetermined (cond = {cond:.3e}); {hint}")]
-    Degenerate { cond: f64, hint: &'static str },
+    Degenerate {
+        /// cond of the whitened design matrix W^½A.
+        cond: f64,
+        /// What is wrong.
+        hint: &'static str,
+    },
 }
 
 /// The fusion method.
@@ -46,6 +65,7 @@ pub enum Method {
 }
 
 impl Method {
+    /// The name in reports, output messages and on the command line: `thesis` or `gyro-aided`.
     pub fn name(self) -> &'static str {
         match self {
             Method::Thesis => "thesis",
@@ -120,6 +140,8 @@ pub struct ThesisFusion {
 }
 
 impl ThesisFusion {
+    /// W(l) for IMUs `ids` at lever arms `levers` from CO in {b} \[m\], and its pseudo-inverse;
+    /// fails for fewer than four IMUs or for coplanar ones.
     pub fn new(ids: &[String], levers: &[Vector3<f64>]) -> Result<Self, FusionError> {
         if levers.len() < 4 {
             return Err(FusionError::TooFew {
@@ -188,6 +210,9 @@ pub struct GyroAided {
 }
 
 impl GyroAided {
+    /// The weighted least-squares gain for IMUs at lever arms `levers` from CO in {b} \[m\] with
+    /// row noise `noise` (`ids` is not used); fails for fewer than two IMUs or a degenerate
+    /// geometry.
     pub fn new(ids: &[String], levers: &[Vector3<f64>], noise: &RowNoise) -> Result<Self, FusionError> {
         let _ = ids;
         if levers.len() < 2 {

@@ -34,11 +34,16 @@ use fusion::{gravity_body, FusionError, GyroAided, Method, RowNoise, ThesisFusio
 /// Settings of the fusion stage (defaults: docs/fuse.md).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FuseConfig {
+    /// Fusion method; default [`Method::GyroAided`] (the [`Default`] impl; `--method` repeats it).
     pub method: Method,
     /// Low-pass cut-off [Hz] (default: [`DEFAULT_CUTOFF_HZ`], or 0.4 of the output rate when
     /// that is lower) and Butterworth order.
     pub cutoff_hz: Option<f64>,
+    /// Order of the Butterworth low-pass, 1 to 12 (per pass; offline it runs twice, zero phase);
+    /// default 4 (the [`Default`] impl; `--order` repeats it).
     pub order: usize,
+    /// How the gyro and accelerometer biases are estimated and removed; default
+    /// [`BiasRemoval::Mean`], the mean over the record (the [`Default`] impl; `--bias` repeats it).
     pub bias: BiasRemoval,
     /// Longest gap bridged by interpolation [s].
     pub max_gap_s: f64,
@@ -46,6 +51,8 @@ pub struct FuseConfig {
     pub output_rate_hz: Option<f64>,
     /// Local gravity [m/s²].
     pub g: f64,
+    /// Where roll and pitch for gravity come from; default [`AttitudeSource::Auto`] (the
+    /// [`Default`] impl; `--attitude` repeats it).
     pub attitude: AttitudeSource,
     /// Time constant of the causal path's complementary attitude filter [s].
     pub complementary_tau_s: f64,
@@ -56,9 +63,9 @@ impl Default for FuseConfig {
         Self {
             method: Method::GyroAided,
             cutoff_hz: None,
-            order: 4,
+            order: DEFAULT_ORDER,
             bias: BiasRemoval::Mean,
-            max_gap_s: 0.1,
+            max_gap_s: DEFAULT_MAX_GAP_S,
             output_rate_hz: None,
             g: 9.81,
             attitude: AttitudeSource::Auto,
@@ -66,6 +73,11 @@ impl Default for FuseConfig {
         }
     }
 }
+
+/// Default Butterworth order of the low-pass: −24 dB per octave beyond the cut-off.
+pub const DEFAULT_ORDER: usize = 4;
+/// Default longest gap in an IMU's samples bridged by interpolation \[s\]: ten samples at 100 Hz.
+pub const DEFAULT_MAX_GAP_S: f64 = 0.1;
 
 /// Default low-pass cut-off [Hz]. Waves at model scale (1:90) lie below about 3 Hz; the
 /// simulated roll acceleration still has 2 % of its RMS between 5 and 10 Hz in beam seas
@@ -92,18 +104,26 @@ impl FuseConfig {
 pub enum AttitudeSource {
     /// The pose when the recording has one, else the gyros.
     Auto,
+    /// The recording's pose (`/vessel/pose`); an error when it has none.
     Pose,
+    /// The gyros: integrated and detrended offline, a complementary filter on the causal path.
     Gyros,
 }
 
+/// Why fusion failed.
 #[derive(Debug, thiserror::Error)]
 pub enum FuseError {
+    /// The fusion cannot be built for the rig: too few IMUs, coplanar or degenerate geometry.
     #[error(transparent)]
     Fusion(#[from] FusionError),
+    /// The IMUs cannot be put on one clock: none, too few usable samples, or no shared span.
     #[error(transparent)]
     Align(#[from] align::AlignError),
+    /// The low-pass cannot be designed: cut-off or order out of range.
     #[error(transparent)]
     Filter(#[from] filter::FilterError),
+    /// The settings do not fit the data (an output rate above the IMU rate or not positive, a
+    /// cut-off not below half the output rate), or nothing is long enough to fuse.
     #[error("{0}")]
     Config(String),
     /// The attitude was to come from the pose, and the recording has none.
@@ -127,8 +147,11 @@ pub fn attitude_source(choice: AttitudeSource, has_pose: bool) -> Result<&'stati
 /// One IMU's mounting and noise, as fusion needs them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mounting {
+    /// The IMU's id in the rig; its channel is `/imu/<id>`.
     pub id: String,
+    /// R_s^b: rotation from the IMU's {s} to {b}, from the rig's zyx angles (Table 10).
     pub sensor_to_body: Matrix3<f64>,
+    /// Lever arm l_i from CO to the IMU in {b} \[m\].
     pub lever: Vector3<f64>,
     /// Noise used for the weights: the rig's, or section 9.1.2's where the rig gives none.
     pub noise: ImuNoise,
@@ -158,13 +181,16 @@ impl From<&ImuSpec> for Mounting {
 /// Roll and pitch samples of a pose channel.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct PoseTrack {
+    /// Time of each pose \[ns\].
     pub t_ns: Vec<i64>,
+    /// Roll φ and pitch θ of each pose, its zyx Euler angles \[rad\].
     pub angles: Vec<(f64, f64)>,
 }
 
 /// Quality of one IMU as fusion sees it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ImuQuality {
+    /// The IMU's id in the rig.
     pub id: String,
     /// RMS of the residual y_i − (a + α×l_i) [m/s²].
     pub residual_rms: f64,
@@ -174,39 +200,59 @@ pub struct ImuQuality {
     pub others_without_rms: Option<f64>,
     /// What its noise alone would give, filtered to the cut-off [m/s²].
     pub expected_rms: f64,
+    /// Flagged as failed or mis-mounted: the others fit far better without it (and a warning
+    /// says so).
     pub flagged: bool,
 }
 
 /// What fusion did, for the output's `fusion.json` attachment and the command's report.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FuseReport {
+    /// The method's name: `gyro-aided` or `thesis`.
     pub method: &'static str,
     /// Condition number of the fusion's design matrix (W(l), or the whitened gyro-aided one).
     pub cond: f64,
+    /// Fused by the causal (streaming) path rather than zero phase.
     pub causal: bool,
+    /// Low-pass cut-off used, the default made concrete \[Hz\].
     pub cutoff_hz: f64,
+    /// Butterworth order used.
     pub order: usize,
     /// Lag of the causal path's filter for signals well below the cut-off [s] (0 offline).
     pub filter_lag_s: f64,
+    /// Bias removal used: `mean`, `none` or `window S s`.
     pub bias: String,
+    /// Where roll and pitch came from: `pose` or `gyros`.
     pub attitude: &'static str,
+    /// Rate of the output samples \[Hz\] (on the causal path, the first IMU's rate).
     pub output_rate_hz: f64,
+    /// How the IMUs were put on one clock (on the causal path only `matched`, `rate_hz` and
+    /// `max_skew_s` are filled).
     pub alignment: AlignReport,
+    /// Each IMU's residual and flag, in rig order (empty on the causal path).
     pub imus: Vec<ImuQuality>,
+    /// One line per thing a person should know about: timestamp faults, segments left out,
+    /// flagged IMUs, a recovered input.
     pub warnings: Vec<String>,
 }
 
 /// The fused series.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FusedSeries {
+    /// Output times \[ns\]: the IMU clock's, or every 1/rate from each segment's start when the
+    /// output rate is lower.
     pub t_ns: Vec<i64>,
+    /// Linear acceleration of CO in {b}, gravity removed \[m/s²\].
     pub a: Vec<Vector3<f64>>,
+    /// Angular acceleration α in {b} \[rad/s²\].
     pub alpha: Vec<Vector3<f64>>,
+    /// Body rate ω in {b}: the bias-removed gyros' noise-weighted mean \[rad/s\].
     pub omega: Vec<Vector3<f64>>,
     /// [sample][imu]
     pub residual: Vec<Vec<Vector3<f64>>>,
     /// The sample leans on values interpolated across a gap.
     pub filled: Vec<bool>,
+    /// What fusion did (the `fusion.json` attachment).
     pub report: FuseReport,
 }
 
@@ -656,10 +702,15 @@ fn decimate_into(out: &mut FusedSeries, s: Segment, rate: f64, out_rate: f64) {
 /// One output of the causal path.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CausalSample {
+    /// Time of the sample \[ns\].
     pub t_ns: i64,
+    /// Linear acceleration of CO in {b}, gravity removed \[m/s²\].
     pub a: Vector3<f64>,
+    /// Angular acceleration α in {b} \[rad/s²\].
     pub alpha: Vector3<f64>,
+    /// Body rate ω in {b}: the mean of the bias-removed gyros \[rad/s\].
     pub omega: Vector3<f64>,
+    /// Each IMU's residual, measured minus fitted specific force in {b}, in rig order \[m/s²\].
     pub residual: Vec<Vector3<f64>>,
 }
 
@@ -678,6 +729,8 @@ pub struct CausalFuser {
     diff: [BackwardDifference; 3],
     attitude: attitude::Complementary,
     started: bool,
+    /// What fusion does, set when built; the caller fills in the attitude source, the
+    /// alignment and the warnings.
     pub report: FuseReport,
 }
 
@@ -719,6 +772,8 @@ impl RunningMean {
 }
 
 impl CausalFuser {
+    /// A fuser for IMUs mounted as `mounting` and sampled at `rate_hz` \[Hz\]; fails when the
+    /// low-pass or the fusion cannot be built for them.
     pub fn new(mounting: &[Mounting], rate_hz: f64, cfg: &FuseConfig) -> Result<Self, FuseError> {
         let cfg = &cfg.resolved(rate_hz);
         let filter = Butterworth::low_pass(cfg.order, cfg.cutoff(), rate_hz)?;

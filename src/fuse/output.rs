@@ -24,28 +24,47 @@ use crate::simulate::imu::Rig;
 
 /// Topics this stage writes (replaced when the input already has them).
 pub const CO_ACCELERATION: &str = "/co/acceleration";
+/// Each IMU's residual per sample and the `filled` flag (`seastate.FusionDiagnostics`); written,
+/// and replaced, as [`CO_ACCELERATION`].
 pub const CO_FUSION: &str = "/co/fusion";
+/// The vessel's pose, read for roll and pitch when the attitude comes from it.
 pub const POSE: &str = "/vessel/pose";
 
+/// Why fusing a file failed.
 #[derive(Debug, thiserror::Error)]
 pub enum FuseFileError {
+    /// Reading the input or writing the output failed.
     #[error(transparent)]
     Recording(#[from] RecordingError),
+    /// Fusion of the recording's IMUs failed.
     #[error("{path}: {source}")]
     Fuse {
+        /// The input recording.
         path: PathBuf,
+        /// Why fusion failed.
         #[source]
         source: FuseError,
     },
+    /// The rig (the `rig.json` attachment or the override) does not parse or is not valid.
     #[error("{path}: {problem}")]
-    Rig { path: PathBuf, problem: String },
+    Rig {
+        /// The input recording.
+        path: PathBuf,
+        /// What is wrong with the rig.
+        problem: String,
+    },
     /// The recording says nowhere where its IMUs are.
     #[error("{path}: no rig.json attachment saying where the IMUs are")]
-    NoRig { path: PathBuf },
+    NoRig {
+        /// The input recording.
+        path: PathBuf,
+    },
     /// A failure of a recording with damaged chunks, which may be why.
     #[error("{source} (the input is damaged: {damage})")]
     Damaged {
+        /// The failure.
         source: Box<FuseFileError>,
+        /// The damaged chunks, as the recording describes them.
         damage: String,
     },
 }
@@ -66,8 +85,11 @@ impl FuseFileError {
 /// What fusing one file did.
 #[derive(Debug, Clone)]
 pub struct FuseSummary {
+    /// The file written.
     pub output: PathBuf,
+    /// Fused samples written to `/co/acceleration`.
     pub samples: usize,
+    /// What fusion did, as attached to the output as `fusion.json`.
     pub report: FuseReport,
 }
 
@@ -185,11 +207,15 @@ pub fn read_pose(rec: &Recording) -> Result<Option<PoseTrack>, FuseFileError> {
 /// Options of [`fuse_file`].
 #[derive(Debug, Clone, Default)]
 pub struct FuseFileOptions {
+    /// Fusion settings, with `g` taken from the recording's `vessel.json` when it gives one;
+    /// default [`FuseConfig::default`].
     pub config: FuseConfig,
     /// Streaming (causal) fusion instead of zero phase.
     pub causal: bool,
     /// Overrides the recording's rig.
     pub rig: Option<Rig>,
+    /// How the output is written; default [`WriterOptions::default`] (the command sets the
+    /// stage `fuse` and `force` from `--force`).
     pub writer: WriterOptions,
 }
 
@@ -199,61 +225,86 @@ pub fn fuse_file(input: &Path, output: &Path, opts: &FuseFileOptions) -> Result<
     fuse_recording(&rec, input, output, opts).map_err(|e| e.with_damage(&rec))
 }
 
+/// A recording's IMUs fused offline, in memory, with the rig they were fused with.
+#[derive(Debug, Clone)]
+pub struct FusedRecording {
+    /// The acceleration of CO and each IMU's residual, at the output rate.
+    pub series: FusedSeries,
+    /// The rig the IMUs were placed with (the recording's, or the override).
+    pub rig: Rig,
+}
+
+/// Fuses the IMUs of `rec` offline (zero phase) in memory, as [`fuse_file`] does without
+/// `causal`: the rig of `opts` or the recording's, gravity from its `vessel.json`.
+pub fn fuse_in_memory(rec: &Recording, opts: &FuseFileOptions) -> Result<FusedRecording, FuseFileError> {
+    let rig = recording_rig(rec, opts.rig.as_ref())?;
+    let cfg = recording_config(rec, &opts.config)?;
+    let mounting: Vec<Mounting> = rig.imus.iter().map(Mounting::from).collect();
+    let series = read_imu_series(rec, &rig)?;
+    let pose = read_pose(rec)?;
+    let fused =
+        fuse_offline(&series, &mounting, pose.as_ref(), &cfg).map_err(|source| FuseFileError::Fuse {
+            path: rec.path().to_path_buf(),
+            source,
+        })?;
+    Ok(FusedRecording { series: fused, rig })
+}
+
+/// `config` with the recording's local gravity when its `vessel.json` gives one.
+fn recording_config(rec: &Recording, config: &FuseConfig) -> Result<FuseConfig, FuseFileError> {
+    let mut cfg = config.clone();
+    if let Some(g) = recording_gravity(rec)? {
+        cfg.g = g;
+    }
+    Ok(cfg)
+}
+
 fn fuse_recording(
     rec: &Recording,
     input: &Path,
     output: &Path,
     opts: &FuseFileOptions,
 ) -> Result<FuseSummary, FuseFileError> {
-    let rig = recording_rig(rec, opts.rig.as_ref())?;
-    let mut cfg = opts.config.clone();
-    if let Some(g) = recording_gravity(rec)? {
-        cfg.g = g;
-    }
-    let mounting: Vec<Mounting> = rig.imus.iter().map(Mounting::from).collect();
-    let fail = |source| FuseFileError::Fuse {
-        path: input.to_path_buf(),
-        source,
-    };
     if opts.causal {
+        let rig = recording_rig(rec, opts.rig.as_ref())?;
+        let cfg = recording_config(rec, &opts.config)?;
+        let mounting: Vec<Mounting> = rig.imus.iter().map(Mounting::from).collect();
         return fuse_file_causal(rec, &rig, &mounting, &cfg, output, &opts.writer).map_err(|e| match e {
             Either::File(e) => e,
-            Either::Fuse(e) => fail(e),
+            Either::Fuse(source) => FuseFileError::Fuse {
+                path: input.to_path_buf(),
+                source,
+            },
         });
     }
-    let series = read_imu_series(rec, &rig)?;
-    let pose = read_pose(rec)?;
-    let mut fused = fuse_offline(&series, &mounting, pose.as_ref(), &cfg).map_err(fail)?;
-    fused.report.warnings.extend(rec.recovery_note());
-    drop(series);
+    let mut fused = fuse_in_memory(rec, opts)?;
+    fused.series.report.warnings.extend(rec.recovery_note());
     let mut w = RecordingWriter::create(output, &opts.writer)?;
-    let ch = OutputChannels::declare(&mut w)?;
-    w.attach_json("fusion.json", 0, &fused.report)?;
+    let ch = FusedChannels::declare(&mut w)?;
+    w.attach_json("fusion.json", 0, &fused.series.report)?;
     let mut next = 0usize;
-    let method = fused.report.method;
     copy_recording_with(rec, &mut w, &[CO_ACCELERATION, CO_FUSION], |w, m| {
         let until = m.map_or(i64::MAX, |m| m.log_time as i64);
-        while next < fused.t_ns.len() && fused.t_ns[next] <= until {
-            ch.write_offline(w, &fused, next, &rig, method)?;
-            next += 1;
-        }
+        next = ch.write_until(w, &fused, next, until)?;
         Ok(())
     })?;
     let path = w.finish()?;
     Ok(FuseSummary {
         output: path,
-        samples: fused.t_ns.len(),
-        report: fused.report,
+        samples: fused.series.t_ns.len(),
+        report: fused.series.report,
     })
 }
 
-struct OutputChannels {
+/// The channels fusion writes: `/co/acceleration` and `/co/fusion`.
+pub struct FusedChannels {
     acc: ChannelHandle,
     diag: ChannelHandle,
 }
 
-impl OutputChannels {
-    fn declare(w: &mut RecordingWriter) -> Result<Self, RecordingError> {
+impl FusedChannels {
+    /// Declares both channels on `w`.
+    pub fn declare(w: &mut RecordingWriter) -> Result<Self, RecordingError> {
         Ok(Self {
             acc: w.channel::<BodyAcceleration>(CO_ACCELERATION)?,
             diag: w.channel::<FusionDiagnostics>(CO_FUSION)?,
@@ -308,25 +359,31 @@ impl OutputChannels {
         )
     }
 
-    fn write_offline(
+    /// Writes the samples of `fused` from `next` on whose time is at most `until` [ns], and
+    /// returns the next sample to write: how a copy interleaves them with the input's messages.
+    pub fn write_until(
         &self,
         w: &mut RecordingWriter,
-        f: &FusedSeries,
-        k: usize,
-        rig: &Rig,
-        method: &str,
-    ) -> Result<(), RecordingError> {
-        self.write_sample(
-            w,
-            f.t_ns[k],
-            &f.a[k],
-            &f.alpha[k],
-            &f.omega[k],
-            &f.residual[k],
-            f.filled[k],
-            rig,
-            method,
-        )
+        fused: &FusedRecording,
+        mut next: usize,
+        until: i64,
+    ) -> Result<usize, RecordingError> {
+        let f = &fused.series;
+        while next < f.t_ns.len() && f.t_ns[next] <= until {
+            self.write_sample(
+                w,
+                f.t_ns[next],
+                &f.a[next],
+                &f.alpha[next],
+                &f.omega[next],
+                &f.residual[next],
+                f.filled[next],
+                &fused.rig,
+                f.report.method,
+            )?;
+            next += 1;
+        }
+        Ok(next)
     }
 }
 
@@ -383,7 +440,7 @@ fn fuse_file_causal(
         rec.expect_schema::<Imu>(t)?;
     }
     let mut w = RecordingWriter::create(output, writer)?;
-    let ch = OutputChannels::declare(&mut w)?;
+    let ch = FusedChannels::declare(&mut w)?;
     let mut st = Stream::new(rig.imus.len());
     let mut samples = 0usize;
     let mut counts = vec![0u64; rig.imus.len()];

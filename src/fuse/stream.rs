@@ -14,6 +14,7 @@ type Held = (i64, Vector3<f64>, Vector3<f64>);
 /// What one clock instant is fused from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Instant {
+    /// The clock instant, a sample time of the first IMU \[ns\].
     pub t_ns: i64,
     /// Angular velocity of every IMU, in rig order [rad/s].
     pub gyro: Vec<Vector3<f64>>,

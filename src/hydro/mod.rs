@@ -41,12 +41,21 @@ pub const DOF: [&str; 6] = ["surge", "sway", "heave", "roll", "pitch", "yaw"];
 pub enum HydroError {
     /// A file could not be read at all.
     #[error("{file}: {problem}")]
-    Read { file: String, problem: String },
+    Read {
+        /// The file's path.
+        file: String,
+        /// Why it could not be read.
+        problem: String,
+    },
     /// A field of a file is missing or holds values that cannot be used.
     #[error("{file}: {field}: {problem}")]
     Field {
+        /// The file's path.
         file: String,
+        /// Where in it, such as a NetCDF variable or dimension, a line or block of a WAMIT file
+        /// or a key of the particulars.
         field: String,
+        /// What is wrong with it.
         problem: String,
     },
 }

@@ -10,10 +10,15 @@ use super::writer::RecordingWriter;
 /// What a pass-through copied.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct CopyReport {
+    /// Schema records copied: all of the input's, also those no channel uses.
     pub schemas: usize,
+    /// Channels declared in the output (those of skipped topics are not).
     pub channels: usize,
+    /// Messages copied (those of skipped topics are not).
     pub messages: u64,
+    /// Attachments copied.
     pub attachments: usize,
+    /// Metadata records copied (the writer adds its own when it finishes).
     pub metadata: usize,
 }
 

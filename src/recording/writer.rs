@@ -55,12 +55,14 @@ impl Default for WriterOptions {
 }
 
 impl WriterOptions {
+    /// The default options, for the stage named `stage` (`simulate`, `fuse`, ...).
     pub fn stage(stage: &str) -> Self {
         Self {
             stage: stage.to_string(),
             ..Self::default()
         }
     }
+    /// These options, replacing an existing file at the target when `force` is true.
     pub fn force(mut self, force: bool) -> Self {
         self.force = force;
         self
@@ -294,6 +296,14 @@ impl RecordingWriter {
             data: Cow::Borrowed(data),
         };
         self.mcap().attach(&att).map_err(|e| self.mcap_err(e))
+    }
+
+    /// Writes the tool's record for another stage that ran within this command (fusion
+    /// inside `annotate --fuse`), as that stage's own output would have carried it.
+    pub fn record_stage(&mut self, stage: &str) -> Result<()> {
+        let mut meta = self.tool_metadata.clone();
+        meta.insert("stage".to_string(), stage.to_string());
+        self.write_metadata(TOOL_METADATA_NAME, &meta)
     }
 
     /// Adds a metadata record.

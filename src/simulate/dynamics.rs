@@ -17,7 +17,9 @@ use super::memory::FluidMemory;
 
 /// Position of η, ν and the memory states in the state vector.
 pub const ETA: usize = 0;
+/// Index of ν (body-fixed velocities, 6 entries) in the state vector.
 pub const NU: usize = 6;
+/// Index of the first fluid-memory state x in the state vector (they fill the rest of it).
 pub const MEMORY: usize = 12;
 
 /// The hull's linear and nonlinear terms, ready to integrate.
@@ -31,6 +33,7 @@ pub struct Hull {
     /// Restoring, acting on heave, roll and pitch only (surge, sway and yaw columns zero:
     /// buoyancy does not depend on where the vessel is or where it heads).
     pub c: Matrix6<f64>,
+    /// Fluid memory μ = Σⱼ K_ij ∗ νⱼ (radiation forces beyond A∞), as state-space models.
     pub memory: FluidMemory,
     /// Quadratic roll damping B₂: roll moment −B₂|p|p (see `Vessel::calibrate_roll_damping`).
     pub roll_quadratic: f64,
@@ -43,13 +46,22 @@ pub struct Hull {
 /// Why a hull model or step size cannot be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum HullError {
+    /// The mass matrix MRB + A∞ has no inverse.
     #[error("the mass matrix MRB + A∞ is not invertible")]
     SingularMass,
     #[error(
         "time step {dt} s is too long for the 4th-order Runge–Kutta method on this vessel: its fastest mode \
          ({fastest:.1} rad/s) needs dt < {limit:.4} s"
     )]
-    Unstable { dt: f64, fastest: f64, limit: f64 },
+    /// The step is too long for RK4: |λ|·dt ≥ 2.5 for the hull's fastest linear mode λ.
+    Unstable {
+        /// The step asked for [s].
+        dt: f64,
+        /// |λ| of the fastest linear mode [rad/s].
+        fastest: f64,
+        /// The longest step allowed, 2.5/|λ| [s].
+        limit: f64,
+    },
 }
 
 /// |λ·h| below which RK4 is stable for every eigenvalue direction the hull has (the region
@@ -57,6 +69,9 @@ pub enum HullError {
 const RK4_LIMIT: f64 = 2.5;
 
 impl Hull {
+    /// A hull of mass M = MRB + A∞ `m`, linear damping `d`, restoring `c` (its surge, sway
+    /// and yaw columns are set to zero), fluid memory and quadratic roll damping B₂
+    /// [N·m·s²/rad²]; fails when M has no inverse.
     pub fn new(
         m: Matrix6<f64>,
         d: Matrix6<f64>,
@@ -81,6 +96,7 @@ impl Hull {
         })
     }
 
+    /// Length of the state vector: η, ν and the memory states.
     pub fn n_states(&self) -> usize {
         MEMORY + self.memory.n_states()
     }
@@ -197,6 +213,7 @@ pub struct Rk4 {
 }
 
 impl Rk4 {
+    /// Scratch space for a state vector of `n` entries.
     pub fn new(n: usize) -> Self {
         Self {
             k: std::array::from_fn(|_| vec![0.0; n]),

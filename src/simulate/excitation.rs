@@ -199,6 +199,7 @@ impl Component {
 pub struct Coverage {
     /// Components whose frequency lies outside the vessel data's range.
     pub outside: usize,
+    /// Components in the sea.
     pub total: usize,
     /// Their share of the sea's m0.
     pub energy_share: f64,

@@ -44,6 +44,7 @@ impl ImuNoise {
         }
     }
 
+    /// True when the IMU has neither noise nor bias (the default).
     pub fn is_silent(&self) -> bool {
         *self == Self::default()
     }
@@ -52,6 +53,7 @@ impl ImuNoise {
 /// One IMU of a rig.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ImuSpec {
+    /// Name of the IMU, unique in the rig (letters, digits, '-' or '_'); its channel is `/imu/<id>`.
     pub id: String,
     /// Lever arm l from CO to the sensor in {b} [m].
     pub position_m: [f64; 3],
@@ -59,6 +61,7 @@ pub struct ImuSpec {
     pub orientation_deg: [f64; 3],
     /// Sample rate [Hz]; the case's IMU rate when absent.
     pub rate_hz: Option<f64>,
+    /// Noise and bias of the sensor (none in the rig file's default).
     pub noise: ImuNoise,
     /// How the mounted sensor differs from this nominal description (simulation only: the
     /// recording's rig.json gives the nominal rig, as a lab's rig file would).
@@ -96,6 +99,7 @@ pub struct SensorErrors {
 }
 
 impl SensorErrors {
+    /// True when the sensor sits, scales and samples exactly as described (every error zero).
     pub fn is_zero(&self) -> bool {
         *self == Self::default()
     }
@@ -163,6 +167,7 @@ impl ImuSpec {
         rotation(a, b, c)
     }
 
+    /// The nominal lever arm l from CO to the sensor in {b} [m].
     pub fn lever(&self) -> Vector3<f64> {
         Vector3::from(self.position_m)
     }
@@ -177,6 +182,7 @@ impl ImuSpec {
     into = "crate::convert::rig::RigFile"
 )]
 pub struct Rig {
+    /// The IMUs, in the rig file's order.
     pub imus: Vec<ImuSpec>,
 }
 
@@ -299,8 +305,11 @@ pub fn specific_force_body(
 /// The motion of one instant with the attitude terms every IMU shares, computed once.
 #[derive(Debug, Clone, Copy)]
 pub struct StepMotion {
+    /// η: position in {n} [m] and zyx Euler angles φ, θ, ψ [rad] of CO.
     pub eta: [f64; 6],
+    /// ν: linear [m/s] and angular [rad/s] velocity of CO in {b}.
     pub nu: [f64; 6],
+    /// ν̇: time derivative of ν [m/s², rad/s²].
     pub nu_dot: [f64; 6],
     /// R_n^b: rotation from NED to {b} (the transpose of eq. 4's R(Θ)).
     pub r_nb: Matrix3<f64>,
@@ -309,6 +318,7 @@ pub struct StepMotion {
 }
 
 impl StepMotion {
+    /// The motion (η, ν, ν̇) under gravity g [m/s²], with R_n^b and gravity in {b} computed.
     pub fn new(eta: &[f64; 6], nu: &[f64; 6], nu_dot: &[f64; 6], g: f64) -> Self {
         let r_nb = rotation(eta[3], eta[4], eta[5]).transpose();
         Self {
@@ -342,13 +352,16 @@ pub fn co_acceleration(nu: &[f64; 6], nu_dot: &[f64; 6]) -> Vector3<f64> {
 /// A sample as the IMU reports it in {s}: angular velocity [rad/s], specific force [m/s²].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ImuSample {
+    /// Angular velocity in {s} [rad/s].
     pub angular_velocity: Vector3<f64>,
+    /// Specific force in {s} [m/s²] (a sensor aligned with {b}, at rest, reads (0, 0, −g)).
     pub specific_force: Vector3<f64>,
 }
 
 /// One IMU with its bias state, sampling the vessel's motion.
 #[derive(Debug, Clone)]
 pub struct ImuModel {
+    /// The IMU as described, with its noise and mounting errors.
     pub spec: ImuSpec,
     /// R_b^s of the sensor as mounted (the nominal orientation turned by any misalignment).
     body_to_sensor: Matrix3<f64>,
@@ -361,6 +374,8 @@ pub struct ImuModel {
 }
 
 impl ImuModel {
+    /// The IMU as mounted (orientation, lever arm and sensitivity with its errors), its bias
+    /// starting at the constant bias of its noise.
     pub fn new(spec: ImuSpec) -> Self {
         let (mut body_to_sensor, mut lever) = (spec.sensor_to_body().transpose(), spec.lever());
         let mut sensitivity = None;

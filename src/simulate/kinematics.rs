@@ -52,14 +52,13 @@ pub fn eta_dot(eta: &[f64; 6], nu: &[f64; 6]) -> [f64; 6] {
     ]
 }
 
-/// Wraps an angle into (−π, π].
-pub fn wrap_pi(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI {
-        w + std::f64::consts::TAU
-    } else {
-        w
-    }
+/// Wraps an angle \[rad\] into [−π, π): π itself becomes −π. The one wrap of the crate: the DP
+/// (thesis section 5) wraps its heading errors and headings with it, and the recorded η_d and
+/// η̂ headings (`/dp/guidance`, `/dp/observer`) carry its −π. In floating point an angle a
+/// rounding error below an odd multiple of −π can come out as π itself.
+pub fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    (a + PI).rem_euclid(TAU) - PI
 }
 
 #[cfg(test)]
@@ -105,8 +104,16 @@ mod tests {
 
     #[test]
     fn wrap_keeps_angles_in_the_half_open_interval() {
-        assert!((wrap_pi(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
-        assert!((wrap_pi(-0.1) + 0.1).abs() < 1e-15);
-        assert!((wrap_pi(7.0) - (7.0 - std::f64::consts::TAU)).abs() < 1e-12);
+        use std::f64::consts::{PI, TAU};
+        assert_eq!(wrap_angle(PI), -PI);
+        assert_eq!(wrap_angle(-PI), -PI);
+        assert!((wrap_angle(3.0 * PI).abs() - PI).abs() < 1e-12);
+        assert!((wrap_angle(-0.1) + 0.1).abs() < 1e-15);
+        assert!((wrap_angle(7.0) - (7.0 - TAU)).abs() < 1e-12);
+        assert!((wrap_angle(-7.0) - (TAU - 7.0)).abs() < 1e-12);
+        for k in -1000..1000 {
+            let w = wrap_angle(0.01 * k as f64);
+            assert!((-PI..=PI).contains(&w), "{k}: {w}");
+        }
     }
 }

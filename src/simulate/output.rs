@@ -12,8 +12,10 @@ use crate::recording::{ChannelHandle, RecordingError, RecordingWriter, WriterOpt
 /// A case that failed: in its set-up or physics, or in writing the file.
 #[derive(Debug, thiserror::Error)]
 pub enum SimulateError {
+    /// The case cannot be set up or its simulation fails.
     #[error(transparent)]
     Case(#[from] CaseError),
+    /// The recording cannot be written.
     #[error(transparent)]
     Recording(#[from] RecordingError),
 }

@@ -17,6 +17,7 @@ use super::waves::{Realisation, Spectrum};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WaveSystem {
+    /// The system's spectrum (ITTC or JONSWAP, in Hs [m] and Tp [s]).
     pub spectrum: Spectrum,
     /// Relative direction [deg], waves going to, as `SeaConfig`'s.
     pub direction_deg: f64,

@@ -29,10 +29,12 @@ pub enum RaoInterpolation {
 }
 
 impl RaoInterpolation {
+    /// True for [`RaoInterpolation::ComplexLinear`], the default.
     pub fn is_default(&self) -> bool {
         *self == Self::ComplexLinear
     }
 
+    /// The scheme's name in case files and manifests (`complex-linear`, `amplitude-phase`).
     pub fn name(&self) -> &'static str {
         match self {
             Self::ComplexLinear => "complex-linear",
@@ -168,12 +170,21 @@ pub struct DpGains {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum Spread {
+    /// Uniform on [−h, h]; 0 draws nothing.
     HalfWidth(f64),
+    /// Uniform on [lo, hi].
     Range([f64; 2]),
-    Beyond { beyond: f64, to: f64 },
+    /// |δ| uniform on [beyond, to], the sign + or − with equal odds.
+    Beyond {
+        /// Smallest |δ| drawn (≥ 0).
+        beyond: f64,
+        /// Largest |δ| drawn (≥ 0).
+        to: f64,
+    },
 }
 
 impl Spread {
+    /// No change (half-width 0): every spread's default.
     pub const NONE: Self = Self::HalfWidth(0.0);
 
     /// One draw. A zero half-width draws nothing, so that a spread left at zero never moves
@@ -238,16 +249,31 @@ fn spread(h: f64) -> Spread {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VesselSpread {
+    /// Relative change of the excitation amplitude |F|, each DOF drawn apart; default none,
+    /// `robust` ±0.10.
     pub excitation_amplitude: Spread,
+    /// Phase added to the excitation [deg], each DOF drawn apart; default none, `robust` ±10°.
     pub excitation_phase_deg: Spread,
+    /// Relative change of A∞, each DOF drawn apart; default none, `robust` ±0.10.
     pub added_mass: Spread,
+    /// Relative change of the fluid-memory kernel K (B(ω) and A(ω) − A∞), each DOF drawn
+    /// apart; default none, `robust` ±0.20.
     pub potential_damping: Spread,
+    /// Relative change of the viscous damping Bv, each DOF drawn apart; default none, `robust` ±0.50.
     pub viscous_damping: Spread,
+    /// Relative change of the total added roll damping; default none, `robust` ±0.30.
     pub roll_damping: Spread,
+    /// The quadratic part of the roll damping (−1 purely linear, 0 the calibration, see
+    /// [`VesselPerturbation::roll_quadratic`]); default none, `robust` [−1, 0.5].
     pub roll_quadratic: Spread,
+    /// Relative change of GM_T (C44); default none, `robust` ±0.10.
     pub gm_transverse: Spread,
+    /// Relative change of GM_L (C55); default none, `robust` ±0.05.
     pub gm_longitudinal: Spread,
+    /// Relative change of the rigid-body mass; default none, `robust` ±0.02.
     pub mass: Spread,
+    /// Relative change of the moments of inertia about x, y, z, each drawn apart; default none,
+    /// `robust` ±0.10.
     pub inertia: Spread,
     /// The interpolation schemes drawn from, equally likely.
     pub interpolation: Vec<RaoInterpolation>,
@@ -375,6 +401,7 @@ pub struct SensorSpread {
     pub dropout: [f64; 2],
     /// Short gaps per minute (uniform in the range) and their longest length [s].
     pub gaps_per_minute: [f64; 2],
+    /// Longest gap [s] of every IMU (not drawn); default 0, `robust` 0.08.
     pub max_gap_s: f64,
 }
 
@@ -525,7 +552,9 @@ impl Default for SensorSpread {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct UncertaintySpec {
+    /// The vessel's deviations; default none (the data as it is, complex-linear RAOs).
     pub vessel: VesselSpread,
+    /// The rig's and sensors' deviations; default none (the case's own sensors and rate).
     pub sensors: SensorSpread,
     /// Multipliers of the controller and observer gains, uniform in the range; none = as tuned.
     pub dp_gains: Option<[f64; 2]>,

@@ -16,10 +16,17 @@ pub const CSAD_JSON: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/v
 /// A vessel file that cannot be used, with the field that is wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum VesselError {
+    /// The text is not JSON, or not in the vessel file's layout (serde's message).
     #[error("vessel file is not valid JSON for the vessel layout: {0}")]
     Parse(String),
+    /// A field has the wrong shape or a value out of its range.
     #[error("vessel field {field}: {problem}")]
-    Field { field: String, problem: String },
+    Field {
+        /// The field's key path, e.g. `added_mass[3]` or `drift.surge`.
+        field: String,
+        /// What is wrong with it.
+        problem: String,
+    },
 }
 
 fn field(field: impl Into<String>, problem: impl Into<String>) -> VesselError {
@@ -298,6 +305,8 @@ pub struct DriftTable {
 }
 
 impl DriftTable {
+    /// Drift coefficient `component` (0 surge, 1 sway, 2 yaw) at a frequency and heading point,
+    /// bilinear in both [N/m², N·m/m²].
     pub fn interpolate(&self, component: usize, omega: GridPoint, heading: GridPoint) -> f64 {
         let v = |f: usize, h: usize| self.values[(component * self.n_freq + f) * self.n_head + h];
         let f1 = (omega.i + 1).min(self.n_freq - 1);
@@ -311,16 +320,25 @@ impl DriftTable {
 /// The hydrodynamic model of one vessel at zero speed.
 #[derive(Debug, Clone)]
 pub struct Vessel {
+    /// The vessel's name in its file (`CSAD`).
     pub name: String,
     /// SHA-256 (hex) of the vessel file's text: the vessel's identity in recordings and models.
     pub sha256: String,
+    /// Model scale as the N of 1:N (90 for CSAD), when the file gives it.
     pub scale: Option<f64>,
+    /// Water density ρ [kg/m³].
     pub rho: f64,
+    /// Acceleration of gravity g [m/s²].
     pub g: f64,
+    /// Length between perpendiculars Lpp [m].
     pub lpp: f64,
+    /// Breadth [m].
     pub breadth: f64,
+    /// Draught [m].
     pub draught: f64,
+    /// Mass m [kg], as the main particulars give it.
     pub mass: f64,
+    /// Rigid-body mass matrix MRB about CO [kg, kg·m, kg·m²].
     pub mrb: Matrix6<f64>,
     /// Restoring matrix C (thesis' G).
     pub c: Matrix6<f64>,
@@ -330,11 +348,17 @@ pub struct Vessel {
     pub omega: Vec<f64>,
     /// Heading grid [rad], ascending over [0, 2π), equally spaced.
     pub headings: Vec<f64>,
+    /// Added mass A(ω), one matrix per frequency of `omega` [kg, kg·m, kg·m²].
     pub added_mass: Vec<Matrix6<f64>>,
+    /// Potential damping B(ω), one matrix per frequency of `omega` [kg/s … kg·m²/s].
     pub damping: Vec<Matrix6<f64>>,
+    /// First-order wave excitation force RAOs per metre of wave amplitude [N/m, N·m/m].
     pub force_rao: Rao,
+    /// Motion RAOs per metre of wave amplitude [m/m, rad/m].
     pub motion_rao: Rao,
+    /// Mean wave-drift coefficients, when the file has them.
     pub drift: Option<DriftTable>,
+    /// Thruster layout and limits.
     pub thrusters: ThrusterData,
 }
 

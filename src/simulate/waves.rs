@@ -26,32 +26,62 @@ pub enum Spectrum {
     /// ITTC two-parameter spectrum, the modified Pierson–Moskowitz spectrum in Hs and Tp
     /// (Fossen 2011 eq. 8.12; DNV-RP-C205 eq. 3.5.5.1):
     /// S(ω) = 5/16 Hs² ωp⁴ ω⁻⁵ exp(−5/4 (ωp/ω)⁴), whose zeroth moment is exactly Hs²/16.
-    Ittc { hs: f64, tp: f64 },
+    Ittc {
+        /// Significant wave height Hs [m].
+        hs: f64,
+        /// Peak period Tp [s].
+        tp: f64,
+    },
     /// JONSWAP: the ITTC shape times the peak enhancement γ^r, r = exp(−(ω−ωp)²/(2σ²ωp²)),
     /// σ = 0.07 below the peak and 0.09 above (DNV-RP-C205 eq. 3.5.5.3). Scaled so that m0 is
     /// exactly Hs²/16 (computed, rather than DNV's approximation 1 − 0.287 ln γ).
-    Jonswap { hs: f64, tp: f64, gamma: f64 },
+    Jonswap {
+        /// Significant wave height Hs [m].
+        hs: f64,
+        /// Peak period Tp [s].
+        tp: f64,
+        /// Peak enhancement factor γ [-], in [1, 10] (1 is the ITTC spectrum).
+        gamma: f64,
+    },
 }
 
 /// Why a spectrum or sea cannot be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum WaveError {
+    /// A height, period, Hs, Tp or cut-off is zero, negative or not finite (also a binned
+    /// realisation's `lower` outside [0, cutoff)).
     #[error("{field} must be a finite positive number, got {value}")]
-    NotPositive { field: &'static str, value: f64 },
+    NotPositive {
+        /// The parameter's name.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A JONSWAP γ outside [1, 10].
     #[error("gamma must be in [1, 10] for JONSWAP, got {0}")]
     Gamma(f64),
+    /// A cos-2s spreading exponent s below 1 or not finite.
     #[error("spreading exponent s must be a finite number of at least 1, got {0}")]
     Spreading(f64),
+    /// A realisation asks for more frequencies or components than [`MAX_GRID`].
     #[error("{field} must be at most {max}, got {value}")]
     TooMany {
+        /// The parameter's name.
         field: &'static str,
+        /// The largest allowed.
         max: usize,
+        /// The value given.
         value: usize,
     },
+    /// A realisation has too few frequencies (grid < 2) or components (< 1, or more kept than
+    /// the thesis grid has).
     #[error("{field} must be at least {min}, got {value}")]
     TooFew {
+        /// The parameter's name.
         field: &'static str,
+        /// The smallest allowed.
         min: usize,
+        /// The value given.
         value: usize,
     },
 }
@@ -112,12 +142,14 @@ impl Spectrum {
         Ok(())
     }
 
+    /// Significant wave height Hs [m].
     pub fn hs(&self) -> f64 {
         match *self {
             Self::Ittc { hs, .. } | Self::Jonswap { hs, .. } => hs,
         }
     }
 
+    /// Peak period Tp [s].
     pub fn tp(&self) -> f64 {
         match *self {
             Self::Ittc { tp, .. } | Self::Jonswap { tp, .. } => tp,
@@ -137,6 +169,7 @@ impl Spectrum {
         }
     }
 
+    /// JONSWAP's peak enhancement factor γ [-]; `None` for ITTC.
     pub fn gamma(&self) -> Option<f64> {
         match *self {
             Self::Jonswap { gamma, .. } => Some(gamma),
@@ -202,15 +235,21 @@ pub enum Realisation {
     /// random phases and amplitudes scaled so that the sea keeps the spectrum's m0 = Hs²/16.
     /// Our reading of the MSS wave block's parameters (40 frequencies, 5 waves, cut-off 3).
     Thesis {
+        /// Number of grid frequencies (at least 2).
         grid: usize,
+        /// Number of the strongest grid cells kept (1 to `grid`).
         components: usize,
+        /// Upper end of the grid as a multiple of ωp [-].
         cutoff: f64,
     },
     /// `components` equal bins over [lower·ωp, cutoff·ωp], one frequency drawn uniformly inside
     /// each bin (so the record never repeats) with amplitude √(2 S(ω) Δω) and a random phase.
     Binned {
+        /// Number of bins, one component each.
         components: usize,
+        /// Lower end of the band as a multiple of ωp [-], in [0, cutoff).
         lower: f64,
+        /// Upper end of the band as a multiple of ωp [-].
         cutoff: f64,
     },
 }
@@ -230,6 +269,7 @@ impl Realisation {
         cutoff: 4.0,
     };
 
+    /// A one-line description of the realisation, as written in labels.
     pub fn label(&self) -> String {
         match *self {
             Self::Thesis {
@@ -249,6 +289,7 @@ impl Realisation {
         }
     }
 
+    /// Number of wave components the realisation produces.
     pub fn component_count(&self) -> usize {
         match *self {
             Self::Thesis { components, .. } | Self::Binned { components, .. } => components,
@@ -260,7 +301,9 @@ impl Realisation {
 /// or each towards its own direction where it has one (`WaveComponent::direction`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Sea {
+    /// Mean direction χ [rad] in {n} the sea travels to.
     pub direction: f64,
+    /// The harmonic components.
     pub components: Vec<WaveComponent>,
 }
 
@@ -500,7 +543,9 @@ pub fn cos2s_r2(s: f64) -> f64 {
 /// A sea state of the reference thesis' Table 3 (model scale).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SeaStateRange {
+    /// Sea state code of Table 3 (1 to 4).
     pub code: u8,
+    /// Its name in Table 3 ("moderate", "rough", "very rough", "high").
     pub name: &'static str,
     /// Hs range [m].
     pub hs: (f64, f64),

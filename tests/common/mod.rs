@@ -459,3 +459,36 @@ pub fn training_python(repo: &std::path::Path) -> std::path::PathBuf {
         .unwrap_or_else(|| repo.join("target/training-venv"))
         .join("bin/python")
 }
+
+/// Feeds `h` every message a case emits (log time, IMU index and the message's JSON, which
+/// writes each f64 by its shortest round-trip form, so equal digests mean equal bits) and
+/// returns the case's summary: the golden digests of the simulator's output.
+pub fn hash_case(
+    h: &mut sha2::Sha256,
+    model: &seastate::simulate::case::VesselModel,
+    c: &seastate::simulate::case::CaseConfig,
+) -> seastate::simulate::case::CaseSummary {
+    use seastate::simulate::case::{run_case, Emitted};
+    use sha2::Digest;
+    run_case(model, c, |t, m| {
+        h.update(t.to_le_bytes());
+        let json = match m {
+            Emitted::Label(x) => serde_json::to_vec(&x),
+            Emitted::Imu(i, x) => {
+                h.update((i as u64).to_le_bytes());
+                serde_json::to_vec(&x)
+            }
+            Emitted::Pose(x) | Emitted::Measurement(x) => serde_json::to_vec(&x),
+            Emitted::Motion(x) => serde_json::to_vec(&x),
+            Emitted::CoAcceleration(x) => serde_json::to_vec(&x),
+            Emitted::WaveElevation(x) => serde_json::to_vec(&x),
+            Emitted::Guidance(x) => serde_json::to_vec(&x),
+            Emitted::Observer(x) => serde_json::to_vec(&x),
+            Emitted::Thrust(x) => serde_json::to_vec(&x),
+        };
+        h.update(json.unwrap());
+        Ok::<_, ()>(())
+    })
+    .unwrap()
+    .unwrap()
+}

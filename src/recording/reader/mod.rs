@@ -20,48 +20,71 @@ const RECORD_LIMIT: u64 = 1 << 32;
 /// A schema as the file stores it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SchemaInfo {
+    /// The schema's id in the file, by which channels refer to it.
     pub id: u16,
+    /// The schema's name (`seastate.Imu`, `foxglove.Log`, ...).
     pub name: String,
+    /// The encoding of `data` (`jsonschema` for the project's schemas).
     pub encoding: String,
+    /// The schema's bytes as stored.
     pub data: Vec<u8>,
 }
 
 /// A channel as the file stores it, with its schema (None for schema id 0).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ChannelInfo {
+    /// The channel's id in the file.
     pub id: u16,
+    /// The topic the channel carries (`/imu/1`, ...).
     pub topic: String,
+    /// The encoding of its messages (`json` for the project's channels).
     pub message_encoding: String,
+    /// The channel's key-value metadata.
     pub metadata: BTreeMap<String, String>,
+    /// The schema of its messages; None when the channel has none (schema id 0).
     pub schema: Option<Arc<SchemaInfo>>,
 }
 
 /// One message, bytes and times exactly as stored.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RawMessage {
+    /// The channel the message was written on.
     pub channel: Arc<ChannelInfo>,
+    /// The sequence number its writer gave it (the project's writer counts per channel from 0).
     pub sequence: u32,
+    /// When the message was logged [ns].
     pub log_time: u64,
+    /// When the message was published [ns].
     pub publish_time: u64,
+    /// The message's bytes, in the channel's message encoding.
     pub data: Vec<u8>,
 }
 
 /// A decoded message with its log time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Stamped<T> {
+    /// When the message was logged [ns].
     pub log_time: u64,
+    /// The decoded message.
     pub message: T,
 }
 
 /// Where an attachment record lies and what it says about itself.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct AttachmentInfo {
+    /// Where the attachment record starts [bytes from the start of the file].
     pub offset: u64,
+    /// Length of the whole record, opcode and length prefix included [bytes].
     pub length: u64,
+    /// The attachment's name (`rig.json`, ...).
     pub name: String,
+    /// The attachment's media type (`application/json`, ...).
     pub media_type: String,
+    /// The attachment's log time [ns].
     pub log_time: u64,
+    /// When the attachment was created, as its writer says [ns].
     pub create_time: u64,
+    /// Size of the attachment's data [bytes].
     pub data_size: u64,
 }
 
@@ -73,9 +96,13 @@ pub enum ReadMode {
     /// Front to back, because the file has no usable index. `stopped_at` is the byte where the
     /// scan ended, `truncated` whether that was short of a complete file.
     Sequential {
+        /// Why the index was not used, for a person (`it has no summary: ...`).
         reason: String,
+        /// Messages the scan at open found: those of the complete, undamaged chunks, and any outside them.
         messages: u64,
+        /// Where the scan ended [bytes from the start of the file].
         stopped_at: u64,
+        /// Whether the file ends short of a complete recording (a cut file).
         truncated: bool,
     },
 }
@@ -85,38 +112,50 @@ pub enum ReadMode {
 /// is the error it gave (`chunk at byte N: CRC mismatch ...`), without the file name.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct DamagedChunk {
+    /// Where the chunk starts [bytes from the start of the file].
     pub offset: u64,
+    /// What is wrong with it, for a person.
     pub problem: String,
 }
 
 /// The chunks of an indexed file, from its chunk indexes.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
 pub struct ChunkFigures {
+    /// Number of chunks.
     pub count: usize,
     /// The compressions used, each once ("" is none).
     pub compression: Vec<String>,
+    /// Stored size of all chunks' data together [bytes].
     pub compressed_bytes: u64,
+    /// Size of all chunks' data together once decompressed [bytes].
     pub uncompressed_bytes: u64,
 }
 
 /// Which messages to read: topics (all when empty) and log times in `[start, end)`.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Selection {
+    /// The topics to read; every topic when empty.
     pub topics: Vec<String>,
+    /// The earliest log time read, included; None from the first message [ns].
     pub start: Option<u64>,
+    /// The log time reading stops at, excluded; None to the last message [ns].
     pub end: Option<u64>,
 }
 
 impl Selection {
+    /// Every message of the file.
     pub fn all() -> Self {
         Self::default()
     }
+    /// Every message of `topics`.
     pub fn topics<S: Into<String>>(topics: impl IntoIterator<Item = S>) -> Self {
         Self {
             topics: topics.into_iter().map(Into::into).collect(),
             ..Self::default()
         }
     }
+    /// This selection with its log times in `[start, end)` [ns], replacing any earlier range;
+    /// None leaves that side open.
     pub fn between(mut self, start: Option<u64>, end: Option<u64>) -> Self {
         self.start = start;
         self.end = end;
@@ -228,6 +267,7 @@ impl Recording {
         }
     }
 
+    /// The file's path, as given to [`open`](Self::open).
     pub fn path(&self) -> &Path {
         &self.path
     }
@@ -242,6 +282,7 @@ impl Recording {
         self.catalogue.message_count == 0
     }
 
+    /// How the messages are reached: through the index, or by scanning front to back.
     pub fn read_mode(&self) -> &ReadMode {
         &self.mode
     }
@@ -366,10 +407,12 @@ impl Recording {
             .map(|(p, l)| (p.as_str(), l.as_str()))
     }
 
+    /// The schemas the file defines, in id order.
     pub fn schemas(&self) -> impl Iterator<Item = &Arc<SchemaInfo>> {
         self.catalogue.schemas.values()
     }
 
+    /// The channels the file declares, in id order.
     pub fn channels(&self) -> impl Iterator<Item = &Arc<ChannelInfo>> {
         self.catalogue.channels.values()
     }
@@ -380,6 +423,7 @@ impl Recording {
         set.into_iter().collect()
     }
 
+    /// Whether a channel of the file carries `topic`.
     pub fn has_topic(&self, topic: &str) -> bool {
         self.channels().any(|c| c.topic == topic)
     }
@@ -393,6 +437,7 @@ impl Recording {
             .unwrap_or(0)
     }
 
+    /// Number of messages in the file, from the statistics or the scan.
     pub fn message_count(&self) -> u64 {
         self.catalogue.message_count
     }
@@ -402,6 +447,7 @@ impl Recording {
         self.catalogue.time_span
     }
 
+    /// The attachments, as the summary indexes them or in file order.
     pub fn attachment_infos(&self) -> &[AttachmentInfo] {
         &self.catalogue.attachments
     }

@@ -9,66 +9,73 @@ use std::f64::consts::TAU;
 
 use super::{all_positive, finite, mat, positive, rows, wrap_angle, DpError, ThrusterLayout};
 
-/// Guidance parameters (eq. 56–62).
+/// Guidance parameters (eq. 56–62). Defaults: those of [`DpConfig::csad`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GuidanceConfig {
-    /// Path speed u_d along a straight line [m/s].
+    /// Path speed u_d along a straight line [m/s]; default 0.05.
     pub path_speed: f64,
-    /// Acceleration with which the path speed ramps up and down [m/s²].
+    /// Acceleration with which the path speed ramps up and down [m/s²]; default 0.005.
     pub path_accel: f64,
-    /// Heading rate r_d while turning [rad/s].
+    /// Heading rate r_d while turning [rad/s]; default 2°/s.
     pub heading_rate: f64,
-    /// Angular acceleration with which the heading rate ramps up and down [rad/s²].
+    /// Angular acceleration with which the heading rate ramps up and down [rad/s²]; default
+    /// 0.5°/s².
     pub heading_accel: f64,
-    /// λ of eq. 57–58 (0 < λ ≪ 1); the path variables run over [0, 1 + λ].
+    /// λ of eq. 57–58 (0 < λ ≪ 1); the path variables run over [0, 1 + λ]; default 0.01.
     pub lambda: f64,
-    /// ε of eq. 61–62, keeps ṡ finite for a zero-length leg.
+    /// ε of eq. 61–62, keeps ṡ finite for a zero-length leg; default 1e-9.
     pub epsilon: f64,
 }
 
-/// Gains of the LgV backstepping controller (eq. 69, 72, 88), diagonal matrices.
+/// Gains of the LgV backstepping controller (eq. 69, 72, 88), diagonal matrices. Defaults:
+/// those of [`DpConfig::csad`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerGains {
-    /// diag(K₁) [1/s].
+    /// diag(K₁) [1/s]; default 0.5 each (K̃₁ = K₁ + κ₁ = 0.6).
     pub k1: [f64; 3],
-    /// diag(K₂) [kg/s, kg/s, kg·m²/s].
+    /// diag(K₂) [kg/s, kg/s, kg·m²/s]; default ω₂ M_ii − D_ii with ω₂ = 1 rad/s, at least
+    /// 1/(2κ₁) (eq. 89).
     pub k2: [f64; 3],
-    /// κ₁ [1/s] (Young's inequality term, eq. 71–72).
+    /// κ₁ [1/s] (Young's inequality term, eq. 71–72); default 0.1.
     pub kappa1: f64,
 }
 
-/// Tuning of the passive observer (eq. 94–99, Fossen 2011 eq. 11.134 ff.), per DOF.
+/// Tuning of the passive observer (eq. 94–99, Fossen 2011 eq. 11.134 ff.), per DOF. Defaults:
+/// those of [`DpConfig::csad`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObserverTuning {
-    /// ω₀, dominating wave frequency of the wave filter [rad/s] (eq. 16–17).
+    /// ω₀, dominating wave frequency of the wave filter [rad/s] (eq. 16–17); default 4.5
+    /// (a simulated case retunes it to its sea, 2π/T_p, [`ObserverTuning::with_peak_period`]).
     pub omega0: [f64; 3],
-    /// λ, relative damping of the wave filter (eq. 16–17).
+    /// λ, relative damping of the wave filter (eq. 16–17); default 0.1.
     pub lambda: [f64; 3],
-    /// ζ_n, notch damping (ζ_n > λ).
+    /// ζ_n, notch damping (ζ_n > λ); default 2.0.
     pub zeta: [f64; 3],
-    /// ω_c, filter cut-off frequency [rad/s], ω_c > ω₀.
+    /// ω_c, filter cut-off frequency [rad/s], ω_c > ω₀; default 1.1 ω₀.
     pub omega_c: [f64; 3],
-    /// T_b, bias time constants \[s\] (eq. 15).
+    /// T_b, bias time constants \[s\] (eq. 15); default 1000.
     pub t_b: [f64; 3],
-    /// diag(K₃) [N/m, N/m, N·m/rad per s] (eq. 97), with 1/T_b ≪ K₃/K₄ ≪ ω₀.
+    /// diag(K₃) [N/m, N/m, N·m/rad per s] (eq. 97), with 1/T_b ≪ K₃/K₄ ≪ ω₀; default
+    /// ω_b (ω_c D_ii + K₄) with ω_b = 0.1 rad/s.
     pub k3: [f64; 3],
-    /// diag(K₄) [N/m, N/m, N·m/rad] (eq. 98).
+    /// diag(K₄) [N/m, N/m, N·m/rad] (eq. 98); default ω_v ω_c M_ii with ω_v = 1 rad/s.
     pub k4: [f64; 3],
 }
 
 /// Observer gains of eq. 95–98 (diagonal blocks).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ObserverGains {
-    /// [k₁, …, k₆] of K₁ = [diag(k₁, k₂, k₃); diag(k₄, k₅, k₆)] (eq. 95).
+    /// [k₁, …, k₆] of K₁ = [diag(k₁, k₂, k₃); diag(k₄, k₅, k₆)] (eq. 95): k₁…₃
+    /// dimensionless, k₄…₆ [rad/s].
     pub k1: [f64; 6],
-    /// diag(K₂) [1/s] (eq. 96).
+    /// diag(K₂) [1/s] (eq. 96), = ω_c.
     pub k2: [f64; 3],
-    /// diag(K₃) (eq. 97).
+    /// diag(K₃) [N/m, N/m, N·m/rad per s] (eq. 97), as tuned.
     pub k3: [f64; 3],
-    /// diag(K₄) (eq. 98).
+    /// diag(K₄) [N/m, N/m, N·m/rad] (eq. 98), as tuned.
     pub k4: [f64; 3],
 }
 
@@ -122,13 +129,14 @@ impl ObserverTuning {
     }
 }
 
-/// Saturation and rate limit of the commanded generalised force (eq. 102).
+/// Saturation and rate limit of the commanded generalised force (eq. 102). Defaults: those
+/// of [`DpConfig::csad`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ForceLimits {
-    /// |τ_i| ≤ tau_max_i [N, N, N·m].
+    /// |τ_i| ≤ tau_max_i [N, N, N·m]; default (3, 3, 3).
     pub tau_max: [f64; 3],
-    /// |τ̇_i| ≤ tau_dot_max_i [N/s, N/s, N·m/s].
+    /// |τ̇_i| ≤ tau_dot_max_i [N/s, N/s, N·m/s]; default (2.88, 1.60, 1.36).
     pub tau_dot_max: [f64; 3],
 }
 
@@ -143,25 +151,37 @@ pub enum ObserverThrust {
     Produced,
 }
 
-/// Position reference (Qualisys-like motion capture): rate and white noise.
+/// Sample rate of the Qualisys-like position reference \[Hz\].
+pub const QUALISYS_RATE_HZ: f64 = 50.0;
+/// Standard deviation of its north and east noise \[m\].
+pub const QUALISYS_SIGMA_POSITION_M: f64 = 1e-3;
+/// Standard deviation of its heading noise \[deg\] (as case files give it; the sensor
+/// holds it in \[rad\]).
+pub const QUALISYS_SIGMA_HEADING_DEG: f64 = 0.1;
+
+/// Position reference (Qualisys-like motion capture): rate and white noise, in the DP's units
+/// (SI, angles in \[rad\]). A simulated case measures at `rate_hz` with these σ, its own
+/// `dp.measurement_noise` [m, deg] converted ([`crate::simulate::case::DpCase::position_sensor`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PositionSensor {
-    /// Sample rate \[Hz\].
+    /// Sample rate \[Hz\]; default [`QUALISYS_RATE_HZ`], 50.
     pub rate_hz: f64,
-    /// Standard deviation of the north and east noise \[m\].
+    /// Standard deviation of the north and east noise \[m\]; default
+    /// [`QUALISYS_SIGMA_POSITION_M`], 1 mm.
     pub sigma_position: f64,
-    /// Standard deviation of the heading noise \[rad\].
+    /// Standard deviation of the heading noise \[rad\]; default
+    /// [`QUALISYS_SIGMA_HEADING_DEG`], 0.1°, in radians.
     pub sigma_heading: f64,
 }
 
 impl PositionSensor {
-    /// 50 Hz, σ = 1 mm in position and 0.1° in heading.
+    /// 50 Hz, σ = 1 mm in position and 0.1° in heading (the `QUALISYS_*` constants).
     pub fn qualisys() -> Self {
         PositionSensor {
-            rate_hz: 50.0,
-            sigma_position: 1e-3,
-            sigma_heading: 0.1_f64.to_radians(),
+            rate_hz: QUALISYS_RATE_HZ,
+            sigma_position: QUALISYS_SIGMA_POSITION_M,
+            sigma_heading: QUALISYS_SIGMA_HEADING_DEG.to_radians(),
         }
     }
 
@@ -176,13 +196,15 @@ impl PositionSensor {
     }
 }
 
-/// Everything a [`DpSystem`] needs.
+/// Everything a [`DpSystem`](super::DpSystem) needs. Defaults: [`DpConfig::csad`], the tuning the module
+/// documentation tabulates.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DpConfig {
-    /// M of the control design model (eq. 14), surge/sway/yaw, rows.
+    /// M of the control design model (eq. 14), surge/sway/yaw, rows [kg, kg, kg·m²]; no
+    /// default (the caller's model).
     pub mass: [[f64; 3]; 3],
-    /// D of the control design model (eq. 14), rows.
+    /// D of the control design model (eq. 14), rows [kg/s, kg/s, kg·m²/s]; no default.
     pub damping: [[f64; 3]; 3],
     /// Thruster layout for the allocation.
     pub thrusters: ThrusterLayout,
@@ -194,13 +216,16 @@ pub struct DpConfig {
     pub observer: ObserverTuning,
     /// Saturation and rate limit of τ (eq. 102).
     pub limits: ForceLimits,
-    /// Time constant T of the first-order thruster dynamics ḟ = (f_cmd − f)/T \[s\].
+    /// Time constant T of the first-order thruster dynamics ḟ = (f_cmd − f)/T \[s\]; default
+    /// 0.2.
     pub thruster_time_constant: f64,
-    /// The τ that feeds the observer.
+    /// The τ that feeds the observer; default [`ObserverThrust::Commanded`].
     pub observer_thrust: ObserverThrust,
-    /// Largest integration step of the observer and guidance \[s\]; a longer `dt` is split.
+    /// Largest integration step of the observer and guidance \[s\]; a longer `dt` is split;
+    /// default 0.01.
     pub observer_max_step: f64,
-    /// The position reference the observer expects (rate and noise); the DP system itself
+    /// The position reference the observer expects (rate and noise); default
+    /// [`PositionSensor::qualisys`]. The simulator measures at its rate; the DP system itself
     /// accepts measurements whenever they come.
     pub sensor: PositionSensor,
 }

@@ -9,12 +9,23 @@ use super::{wrap_angle, GuidanceConfig};
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum Target {
     /// Hold the pose η_d = `eta` at once (a set-point jump).
-    Hold { eta: [f64; 3] },
+    Hold {
+        /// The pose [N, E, ψ] [m, m, rad].
+        eta: [f64; 3],
+    },
     /// Straight line from (p₀, ψ₀) = `from` to (p_t, ψ_t) = `to` (eq. 57–58); η_d jumps to
     /// `from` first. The heading turns the short way.
-    Line { from: [f64; 3], to: [f64; 3] },
+    Line {
+        /// The start [N, E, ψ] [m, m, rad].
+        from: [f64; 3],
+        /// The end [N, E, ψ] [m, m, rad].
+        to: [f64; 3],
+    },
     /// Straight line from the present desired pose to `to`; η_d stays continuous.
-    MoveTo { to: [f64; 3] },
+    MoveTo {
+        /// The end [N, E, ψ] [m, m, rad].
+        to: [f64; 3],
+    },
 }
 
 /// One leg of a straight-line path with its own path variable s ∈ [0, 1 + λ]: the position

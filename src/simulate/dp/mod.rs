@@ -71,12 +71,9 @@
 
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
-use std::f64::consts::{PI, TAU};
 
-/// Wraps an angle into [−π, π).
-pub fn wrap_angle(a: f64) -> f64 {
-    (a + PI).rem_euclid(TAU) - PI
-}
+// Headings and heading errors wrapped into [−π, π) (the recorded η_d and η̂ carry −π, not π).
+use super::kinematics::wrap_angle;
 
 /// R(ψ), the rotation from {b} to {n} in the horizontal plane (eq. 13).
 fn rot(psi: f64) -> Matrix3<f64> {
@@ -108,12 +105,26 @@ fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
 /// Why a DP configuration cannot be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DpError {
+    /// A field that must be finite and positive is not.
     #[error("{field} must be a finite positive number, got {value}")]
-    NotPositive { field: &'static str, value: f64 },
+    NotPositive {
+        /// The field, in the configuration's words (`observer k3`).
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A field that must be finite is not.
     #[error("{field} must be finite, got {value}")]
-    NotFinite { field: &'static str, value: f64 },
+    NotFinite {
+        /// The field, in the configuration's words.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// The thruster layout is inconsistent (lengths, too few thrusters).
     #[error("thruster layout: {0}")]
     Thrusters(String),
+    /// A matrix that must be inverted is singular: the mass, or T(α)T(α)ᵀ.
     #[error("{0} is singular")]
     Singular(&'static str),
 }
@@ -147,7 +158,7 @@ mod tests;
 pub use allocation::{ThrustAllocation, ThrusterLayout};
 pub use config::{
     ControllerGains, DpConfig, ForceLimits, GuidanceConfig, ObserverGains, ObserverThrust, ObserverTuning,
-    PositionSensor,
+    PositionSensor, QUALISYS_RATE_HZ, QUALISYS_SIGMA_HEADING_DEG, QUALISYS_SIGMA_POSITION_M,
 };
 use guidance::Guidance;
 pub use guidance::Target;
@@ -173,19 +184,19 @@ pub struct DpOutput {
     pub thrust_commanded: Vec<f64>,
     /// Thrust each thruster produces over the step (mean, see `tau`) \[N\].
     pub thrust_actual: Vec<f64>,
-    /// η_d (heading wrapped).
+    /// η_d [m, m, rad] (heading wrapped into [−π, π)).
     pub eta_d: [f64; 3],
-    /// η̇_d = η_d^s ṡ.
+    /// η̇_d = η_d^s ṡ [m/s, m/s, rad/s].
     pub eta_d_dot: [f64; 3],
-    /// η̈_d.
+    /// η̈_d [m/s², m/s², rad/s²].
     pub eta_d_ddot: [f64; 3],
-    /// η̂ (heading wrapped).
+    /// η̂ [m, m, rad] (heading wrapped into [−π, π)).
     pub eta_hat: [f64; 3],
-    /// ν̂.
+    /// ν̂ [m/s, m/s, rad/s].
     pub nu_hat: [f64; 3],
-    /// b̂ in {n}.
+    /// b̂ in {n} [N, N, N·m].
     pub bias_hat: [f64; 3],
-    /// Estimated wave-frequency motion C_w x̂_w (eq. 94e).
+    /// Estimated wave-frequency motion C_w x̂_w (eq. 94e) [m, m, rad].
     pub wave_motion_hat: [f64; 3],
 }
 
@@ -205,7 +216,7 @@ pub struct DpSystem {
     y: Vector3<f64>,
     /// Last τ_sat, for the rate limit.
     tau_sat: Vector3<f64>,
-    /// Thrust of each thruster now [N].
+    /// Thrust of each thruster now \[N\].
     thrust: Vec<f64>,
 }
 

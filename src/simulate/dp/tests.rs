@@ -4,6 +4,7 @@ use super::config::OMEGA_B;
 use super::*;
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::f64::consts::{PI, TAU};
 
 const DOF: [usize; 3] = [0, 1, 5];
 /// Plant and DP step [s].

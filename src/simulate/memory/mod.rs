@@ -51,10 +51,15 @@ use nalgebra::{Complex, DMatrix, DVector, Matrix6, RowDVector};
 /// velocity in DOF `col`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Retardation {
+    /// DOF i of the force μᵢ, 0–5 (surge, sway, heave, roll, pitch, yaw).
     pub row: usize,
+    /// DOF j of the velocity νⱼ that drives it, 0–5.
     pub col: usize,
+    /// A_r, n × n [rad/s]: the state matrix, whose eigenvalues are the poles of K_ij(s).
     pub a: DMatrix<f64>,
+    /// B_r, n entries: how νⱼ drives the states.
     pub b: DVector<f64>,
+    /// C_r, n entries: how the states make μᵢ; c (sI − a)⁻¹ b has the units of B_ij(ω).
     pub c: RowDVector<f64>,
 }
 
@@ -102,8 +107,11 @@ impl Retardation {
 /// Quality of one fitted pair.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FitReport {
+    /// DOF i of the force, 0–5.
     pub row: usize,
+    /// DOF j of the velocity, 0–5.
     pub col: usize,
+    /// Number of states n of the model chosen.
     pub order: usize,
     /// Estimated infinite-frequency added mass A∞_ij.
     pub a_inf: f64,
@@ -150,30 +158,60 @@ impl RadiationFit {
 /// Why a fit cannot be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FitError {
+    /// The grid has fewer frequencies than `max_order + 1`.
     #[error("frequency grid has {len} points, at least {min} are needed")]
-    GridTooShort { len: usize, min: usize },
+    GridTooShort {
+        /// Frequencies in the grid.
+        len: usize,
+        /// Frequencies needed.
+        min: usize,
+    },
+    /// The added mass or damping does not have one matrix per frequency.
     #[error("{what} has {len} entries, the frequency grid has {expected}")]
     LengthMismatch {
+        /// `added_mass` or `damping`.
         what: &'static str,
+        /// Matrices given.
         len: usize,
+        /// Frequencies in the grid.
         expected: usize,
     },
+    /// A frequency is not finite, not positive or not above the one before it.
     #[error("frequencies must be finite, positive and strictly increasing (index {index}: {value})")]
-    BadFrequency { index: usize, value: f64 },
+    BadFrequency {
+        /// Its index in the grid.
+        index: usize,
+        /// The frequency [rad/s].
+        value: f64,
+    },
+    /// An entry of A(ω) or B(ω) is NaN or infinite.
     #[error("non-finite {what} at frequency index {index}, entry ({row}, {col})")]
     NonFinite {
+        /// `added_mass` or `damping`.
         what: &'static str,
+        /// Index of the frequency in the grid.
         index: usize,
+        /// Row of the entry, 0–5.
         row: usize,
+        /// Column of the entry, 0–5.
         col: usize,
     },
+    /// A [`FitOptions`] value is out of its range.
     #[error("invalid option {field}: {reason}")]
     InvalidOptions {
+        /// The option (or options) at fault.
         field: &'static str,
+        /// The range they must meet.
         reason: &'static str,
     },
+    /// No order in `min_order..=max_order` gave a fit with a finite error for the pair.
     #[error("least squares singular for pair ({row}, {col}) at every order")]
-    SingularLeastSquares { row: usize, col: usize },
+    SingularLeastSquares {
+        /// DOF i of the force, 0–5.
+        row: usize,
+        /// DOF j of the velocity, 0–5.
+        col: usize,
+    },
 }
 
 /// Settings of [`fit_radiation`].

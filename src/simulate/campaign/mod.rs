@@ -1,6 +1,8 @@
 //! Campaigns: many cases from a preset or a file, deterministic from one seed, split into
 //! shards that hold the same cases whatever the shard count (case i belongs to shard i mod N).
 
+mod run;
+
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -10,6 +12,7 @@ use super::seas::field_sea;
 use super::uncertainty::UncertaintySpec;
 use super::waves::{Realisation, Spectrum, THESIS_SEA_STATES};
 use crate::text::one_line;
+pub use run::{manifest_path, run_campaign, CampaignRun, CampaignRunError, RunOptions};
 
 /// The campaigns the project knows by name.
 pub const PRESETS: [&str; 7] = [
@@ -33,6 +36,8 @@ const UNCERTAIN_PRESETS: [&str; 3] = ["robust", "field", "basin-regular"];
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CampaignSpec {
+    /// Name of the preset whose cases come first (one of [`PRESETS`]); absent (the default):
+    /// only the explicit `cases`.
     #[serde(default)]
     pub preset: Option<String>,
     /// Number of cases of a preset (its own default when absent).
@@ -41,6 +46,8 @@ pub struct CampaignSpec {
     /// Seed of every random choice of the campaign.
     #[serde(default)]
     pub seed: u64,
+    /// Duration [s] that replaces every case's own, explicit cases included; absent (the
+    /// default): each case's (40 s for the thesis presets, 120 s for the others).
     #[serde(default)]
     pub duration_s: Option<f64>,
     /// The distributions the preset cases' vessel, rig, sensors and DP tuning are drawn from;
@@ -67,10 +74,14 @@ pub struct CampaignSpec {
 /// Why a campaign cannot be expanded.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CampaignError {
+    /// The preset named is not one of [`PRESETS`].
     #[error("unknown preset {0:?}; the presets are {list}", list = PRESETS.join(", "))]
     UnknownPreset(String),
+    /// A shard argument is not `K/N` with whole numbers 1 ≤ K ≤ N.
     #[error("shard {0}: must be K/N with 1 ≤ K ≤ N")]
     Shard(String),
+    /// The campaign fails [`CampaignSpec::validate`]: a bad uncertainty, `sea_states` or
+    /// `sea_scale`, a bad or repeated case id, no cases, or more than [`MAX_CASES`].
     #[error("campaign: {0}")]
     Invalid(String),
 }
@@ -80,12 +91,15 @@ pub enum CampaignError {
 pub struct Shard {
     /// 1-based.
     pub k: usize,
+    /// Number of shards the batch is split into.
     pub n: usize,
 }
 
 impl Shard {
+    /// The whole batch as one shard (1/1), the default when no shard is given.
     pub const ALL: Self = Self { k: 1, n: 1 };
 
+    /// Reads `K/N` (spaces around either number allowed).
     pub fn parse(s: &str) -> Result<Self, CampaignError> {
         let (k, n) = s.split_once('/').ok_or_else(|| CampaignError::Shard(s.into()))?;
         let (k, n): (usize, usize) = (
@@ -98,6 +112,7 @@ impl Shard {
         Ok(Self { k, n })
     }
 
+    /// True when item `index` (0-based) belongs to this shard: index mod n = k − 1.
     pub fn holds(&self, index: usize) -> bool {
         index % self.n == self.k - 1
     }
@@ -306,6 +321,7 @@ impl CampaignSpec {
         serde_json::from_str(text).map_err(|e| one_line(&e.to_string()))
     }
 
+    /// Preset `name` with seed `seed`, at its own count, duration, uncertainty and scale.
     pub fn preset(name: &str, seed: u64) -> Self {
         Self {
             preset: Some(name.into()),
@@ -328,6 +344,7 @@ impl CampaignSpec {
             .saturating_add(self.cases.len())
     }
 
+    /// True when the campaign holds no case.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -381,6 +398,20 @@ impl CampaignSpec {
             c.duration_s = d;
         }
         Ok(c)
+    }
+
+    /// Froude-scales a preset's seas and rig to a vessel of length `lpp` \[m\] when no scale
+    /// is set: λ = Lpp / Lpp(CSAD), since the presets are CSAD's basin seas. Returns the λ
+    /// applied, or `None` when the campaign is not a preset, has a scale, or λ is 1.
+    pub fn scale_to_vessel(&mut self, lpp: f64) -> Option<f64> {
+        if self.sea_scale.is_some() || self.preset.is_none() {
+            return None;
+        }
+        let l = super::waves::froude_scale(lpp);
+        (l != 1.0).then(|| {
+            self.sea_scale = Some(l);
+            l
+        })
     }
 
     /// Checks the preset name and that explicit case ids are unique file names.
@@ -452,28 +483,44 @@ impl CampaignSpec {
 /// One manifest row.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ManifestRow {
+    /// Index of the case in the campaign (0-based).
     pub index: usize,
+    /// File the case was written to (empty when the case could not be built).
     pub file: String,
+    /// The case's id.
     pub case_id: String,
+    /// The case's own seed (0 when the case could not be built).
     pub seed: u64,
+    /// `ok` or `failed`.
     pub status: String,
+    /// `regular` or `irregular` (empty for a failed case).
     pub kind: String,
+    /// `ittc`, `jonswap`, `two-peaked`, `regular` or `calm` (empty for a failed case).
     pub spectrum: String,
+    /// The label's Hs [m] (a regular wave's height).
     pub hs: Option<f64>,
+    /// The label's Tp [s] (a regular wave's period).
     pub tp: Option<f64>,
+    /// The label's relative wave direction β [deg], in [0, 360).
     pub direction_deg: Option<f64>,
+    /// The label's direction sector, 1 to 12.
     pub sector: Option<u8>,
+    /// Why the case failed (empty when it did not).
     pub error: String,
     /// The interpolation scheme and natural periods (heave, roll, pitch) of a perturbed vessel.
     pub interpolation: String,
+    /// Uncoupled natural periods of heave, roll and pitch [s] of a perturbed vessel.
     pub natural_periods_s: Option<[f64; 3]>,
+    /// IMU samples lost to dropouts and gaps, when any sensor had timing errors.
     pub samples_lost: Option<u64>,
 }
 
 impl ManifestRow {
+    /// The CSV header line of `manifest.csv`, in the column order of [`ManifestRow::to_csv`].
     pub const HEADER: &'static str = "index,file,case_id,seed,status,kind,spectrum,hs_m,tp_s,direction_deg,sector,error,\
                                       interpolation,heave_period_s,roll_period_s,pitch_period_s,imu_samples_lost";
 
+    /// The row of a case that ran, from its configuration and summary.
     pub fn ok(index: usize, file: &str, case: &CaseConfig, s: &CaseSummary) -> Self {
         let spectrum = match &case.sea {
             SeaConfig::Irregular { spectrum, .. } | SeaConfig::ShortCrested { spectrum, .. } => {
@@ -502,6 +549,7 @@ impl ManifestRow {
         }
     }
 
+    /// The row of a case that failed with `error`.
     pub fn failed(index: usize, file: &str, case_id: &str, seed: u64, error: &str) -> Self {
         Self {
             index,
