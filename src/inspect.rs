@@ -79,9 +79,9 @@ pub struct FieldSummary {
 pub struct TopicStats {
     /// Number of messages counted.
     pub count: u64,
-    /// Earliest log time counted [ns].
+    /// Earliest log time counted \[ns\].
     pub first: Option<u64>,
-    /// Latest log time counted [ns].
+    /// Latest log time counted \[ns\].
     pub last: Option<u64>,
     numbers: BTreeMap<String, Moments>,
     strings: BTreeMap<String, BTreeSet<String>>,
@@ -301,11 +301,11 @@ pub struct TopicReport {
     pub message_encoding: String,
     /// Number of messages read.
     pub count: u64,
-    /// Messages per second over the topic's span [Hz]; None with fewer than two distinct log times.
+    /// Messages per second over the topic's span \[Hz\]; None with fewer than two distinct log times.
     pub rate_hz: Option<f64>,
-    /// Log time of the first message [s].
+    /// Log time of the first message \[s\].
     pub start_s: Option<f64>,
-    /// Log time of the last message [s].
+    /// Log time of the last message \[s\].
     pub end_s: Option<f64>,
     /// One line a person reads ([`TopicStats::summary_line`]); for messages not in JSON, their
     /// count and encoding.
@@ -323,9 +323,9 @@ pub struct AttachmentReport {
     pub name: String,
     /// The attachment's media type.
     pub media_type: String,
-    /// Size of its data [bytes].
+    /// Size of its data \[bytes\].
     pub bytes: u64,
-    /// Its log time [s].
+    /// Its log time \[s\].
     pub log_time_s: f64,
 }
 
@@ -343,7 +343,7 @@ pub struct MetadataReport {
 pub struct FileReport {
     /// The file's path, as given.
     pub file: String,
-    /// Size of the file [bytes].
+    /// Size of the file \[bytes\].
     pub bytes: u64,
     /// Whether the file was read through its index (else front to back).
     pub indexed: bool,
@@ -351,9 +351,9 @@ pub struct FileReport {
     pub library: Option<String>,
     /// Number of messages read, all topics together.
     pub messages: u64,
-    /// Earliest log time of any message [s].
+    /// Earliest log time of any message \[s\].
     pub start_s: Option<f64>,
-    /// Latest log time of any message [s].
+    /// Latest log time of any message \[s\].
     pub end_s: Option<f64>,
     /// The same in RFC 3339 (UTC), for scripts.
     pub start_time: Option<String>,

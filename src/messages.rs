@@ -11,7 +11,7 @@ pub trait MessageType: Serialize + serde::de::DeserializeOwned {
     const SCHEMA: &'static str;
 
     /// Appends the message's JSON text to `out`: exactly what `serde_json::to_vec` gives. The
-    /// types written at every sample encode themselves directly (see [`json`]); the rest go
+    /// types written at every sample encode themselves directly (see the `json` module); the rest go
     /// through serde_json.
     fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
         serde_json::to_writer(out, self)
@@ -107,9 +107,9 @@ mod json {
 /// Time as Foxglove writes it: seconds and nanoseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize)]
 pub struct Time {
-    /// Whole seconds [s].
+    /// Whole seconds \[s\].
     pub sec: u32,
-    /// Nanoseconds past `sec`, 0 to 999 999 999 [ns].
+    /// Nanoseconds past `sec`, 0 to 999 999 999 \[ns\].
     pub nsec: u32,
 }
 
@@ -210,7 +210,7 @@ impl Quaternion {
 /// Position and orientation of a frame or a primitive in its parent frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Pose {
-    /// Position of the origin in the parent frame [m].
+    /// Position of the origin in the parent frame \[m\].
     pub position: Vector3,
     /// Orientation relative to the parent frame's axes.
     pub orientation: Quaternion,
@@ -293,7 +293,7 @@ pub struct FrameTransform {
     pub parent_frame_id: String,
     /// The child frame: `body`, or the IMU's id.
     pub child_frame_id: String,
-    /// Position of the child frame's origin in the parent frame [m] (an IMU's: its lever arm l).
+    /// Position of the child frame's origin in the parent frame \[m\] (an IMU's: its lever arm l).
     pub translation: Vector3,
     /// Orientation of the child frame in the parent frame.
     pub rotation: Quaternion,
@@ -398,7 +398,7 @@ pub struct Color {
 pub struct CubePrimitive {
     /// Centre and orientation of the box in the entity's frame.
     pub pose: Pose,
-    /// Edge lengths along the box's x, y and z axes [m].
+    /// Edge lengths along the box's x, y and z axes \[m\].
     pub size: Vector3,
     /// Colour of the box.
     pub color: Color,
@@ -409,13 +409,13 @@ pub struct CubePrimitive {
 pub struct ArrowPrimitive {
     /// Position of the tail and orientation in the entity's frame; the identity points along +x.
     pub pose: Pose,
-    /// Length of the shaft [m].
+    /// Length of the shaft \[m\].
     pub shaft_length: f64,
-    /// Diameter of the shaft [m].
+    /// Diameter of the shaft \[m\].
     pub shaft_diameter: f64,
-    /// Length of the head [m].
+    /// Length of the head \[m\].
     pub head_length: f64,
-    /// Diameter of the head at its base [m].
+    /// Diameter of the head at its base \[m\].
     pub head_diameter: f64,
     /// Colour of the arrow.
     pub color: Color,
@@ -428,7 +428,7 @@ pub struct TextPrimitive {
     pub pose: Pose,
     /// Whether the text always faces the camera (true) or keeps `pose.orientation` (false).
     pub billboard: bool,
-    /// Height of one line of text: screen pixels when `scale_invariant`, else [m].
+    /// Height of one line of text: screen pixels when `scale_invariant`, else \[m\].
     pub font_size: f64,
     /// Whether `font_size` is in screen pixels (true) or in the frame's units (false).
     pub scale_invariant: bool,
@@ -549,7 +549,7 @@ pub struct PoseInFrame {
     pub timestamp: Time,
     /// Frame of the pose: `ned` (simulation) or `basin` (lab).
     pub frame_id: String,
-    /// Position of CO [m] and orientation of {b} in that frame.
+    /// Position of CO \[m\] and orientation of {b} in that frame.
     pub pose: Pose,
 }
 impl MessageType for PoseInFrame {
@@ -651,7 +651,7 @@ impl MessageType for BodyAcceleration {
 pub struct VesselMotion {
     /// Sample time.
     pub timestamp: Time,
-    /// η: position north, east, down in {n} [m] and zyx Euler angles roll, pitch, yaw [rad].
+    /// η: position north, east, down in {n} \[m\] and zyx Euler angles roll, pitch, yaw \[rad\].
     pub eta: [f64; 6],
     /// ν: body velocities u, v, w [m/s] and p, q, r [rad/s] in {b}.
     pub nu: [f64; 6],
@@ -679,13 +679,13 @@ impl MessageType for VesselMotion {
 pub struct WaveElevation {
     /// Sample time.
     pub timestamp: Time,
-    /// [m], stored at single precision.
+    /// \[m\], stored at single precision.
     #[serde(with = "single::scalar")]
     pub elevation: f64,
-    /// North position in {n} where the elevation was taken [m], when given.
+    /// North position in {n} where the elevation was taken \[m\], when given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub north: Option<f64>,
-    /// East position in {n} where the elevation was taken [m], when given.
+    /// East position in {n} where the elevation was taken \[m\], when given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub east: Option<f64>,
 }
@@ -759,11 +759,11 @@ pub struct SpectrumLabel {
 pub struct WaveSystemLabel {
     /// "wind-sea" or "swell".
     pub role: String,
-    /// Significant wave height of the system alone, 4√m0 [m].
+    /// Significant wave height of the system alone, 4√m0 \[m\].
     pub hs: f64,
-    /// Peak period [s].
+    /// Peak period \[s\].
     pub tp: f64,
-    /// Relative direction [deg], waves going to, as the label's.
+    /// Relative direction \[deg\], waves going to, as the label's.
     pub direction_deg: f64,
     /// The system's spectrum ('ittc' or 'jonswap').
     pub name: String,
@@ -784,11 +784,11 @@ pub struct WaveSystemLabel {
 pub struct SeaState {
     /// Time the label was issued; each repetition of a label has its own.
     pub timestamp: Time,
-    /// Significant wave height Hs [m]; for a regular wave the wave height H.
+    /// Significant wave height Hs \[m\]; for a regular wave the wave height H.
     pub hs: f64,
-    /// Peak period Tp [s]; for a regular wave the wave period.
+    /// Peak period Tp \[s\]; for a regular wave the wave period.
     pub tp: f64,
-    /// Relative wave direction β [deg] in [0, 360), waves going to: 0 following sea,
+    /// Relative wave direction β \[deg\] in [0, 360), waves going to: 0 following sea,
     /// 90 beam sea towards starboard, 180 head sea.
     pub direction_deg: f64,
     /// Direction sector 1 to 12 of `direction_deg` (see [`sector_of`]).
@@ -832,30 +832,30 @@ pub struct SeaStateEstimate {
     pub window_start: Time,
     /// Last sample of the window.
     pub window_end: Time,
-    /// Estimated significant wave height Hs [m].
+    /// Estimated significant wave height Hs \[m\].
     pub hs: f64,
-    /// Estimated peak period Tp [s].
+    /// Estimated peak period Tp \[s\].
     pub tp: f64,
     /// Most probable direction sector, 1 to 12.
     pub sector: u8,
     /// Probability of each sector 1 to 12, in order.
     pub sector_probabilities: [f64; 12],
-    /// Continuous relative wave direction estimate β [deg], when the model has one.
+    /// Continuous relative wave direction estimate β \[deg\], when the model has one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub direction_deg: Option<f64>,
-    /// Averaging horizon of a smoothed estimate [s]; absent for a single window.
+    /// Averaging horizon of a smoothed estimate \[s\]; absent for a single window.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub horizon_s: Option<f64>,
     /// Standard deviation of ln Hs (≈ relative standard deviation of Hs), when the model gives one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hs_log_std: Option<f64>,
-    /// Central 90 % interval of Hs [m]: hs · exp(±1.645 hs_log_std).
+    /// Central 90 % interval of Hs \[m\]: hs · exp(±1.645 hs_log_std).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hs_interval_90: Option<[f64; 2]>,
     /// Standard deviation of ln Tp, when the model gives one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tp_log_std: Option<f64>,
-    /// Central 90 % interval of Tp [s].
+    /// Central 90 % interval of Tp \[s\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tp_interval_90: Option<[f64; 2]>,
     /// Whether the window lies in the model's domain; absent when the model has none.
@@ -910,11 +910,11 @@ pub struct QualisysBody {
     pub frame: u64,
     /// False when QTM lost the body in this frame.
     pub tracked: bool,
-    /// X, Y, Z in the basin frame, as exported [mm].
+    /// X, Y, Z in the basin frame, as exported \[mm\].
     pub position_mm: [Option<f64>; 3],
-    /// Roll, pitch, yaw as exported [deg].
+    /// Roll, pitch, yaw as exported \[deg\].
     pub euler_deg: [Option<f64>; 3],
-    /// QTM residual [mm].
+    /// QTM residual \[mm\].
     pub residual: Option<f64>,
     /// Rotation matrix as exported, `Rot[0]` to `Rot[8]`.
     pub rotation: [Option<f64>; 9],
@@ -928,7 +928,7 @@ impl MessageType for QualisysBody {
 pub struct DpGuidance {
     /// Sample time.
     pub timestamp: Time,
-    /// η_d: desired position north, east [m] and heading [rad] in {n}.
+    /// η_d: desired position north, east \[m\] and heading \[rad\] in {n}.
     pub eta_d: [f64; 3],
     /// η̇_d: first time derivative of `eta_d` [m/s, m/s, rad/s].
     pub eta_d_dot: [f64; 3],
@@ -944,7 +944,7 @@ impl MessageType for DpGuidance {
 pub struct DpObserver {
     /// Sample time.
     pub timestamp: Time,
-    /// η̂: estimated position north, east [m] and heading [rad] in {n}.
+    /// η̂: estimated position north, east \[m\] and heading \[rad\] in {n}.
     pub eta_hat: [f64; 3],
     /// ν̂: estimated body velocities u, v [m/s] and r [rad/s] in {b}.
     pub nu_hat: [f64; 3],
@@ -960,21 +960,21 @@ impl MessageType for DpObserver {
 pub struct DpThrust {
     /// Sample time.
     pub timestamp: Time,
-    /// Commanded generalised force in {b}, after saturation and rate limit: surge, sway [N]
+    /// Commanded generalised force in {b}, after saturation and rate limit: surge, sway \[N\]
     /// and yaw [N·m].
     pub tau_commanded: [f64; 3],
     /// Generalised force the thrusters produce in {b} [N, N, N·m].
     pub tau_actual: [f64; 3],
-    /// Commanded thrust per thruster [N].
+    /// Commanded thrust per thruster \[N\].
     pub thrust_commanded: Vec<f64>,
-    /// Thrust per thruster after saturation, rate limit and thruster dynamics [N].
+    /// Thrust per thruster after saturation, rate limit and thruster dynamics \[N\].
     pub thrust_actual: Vec<f64>,
 }
 impl MessageType for DpThrust {
     const SCHEMA: &'static str = "seastate.DpThrust";
 }
 
-/// Direction sector k ∈ 1..=12 of a relative wave direction β [deg]: sector k covers
+/// Direction sector k ∈ 1..=12 of a relative wave direction β \[deg\]: sector k covers
 /// [(k−1)·30 − 15, (k−1)·30 + 15), so sector 1 is centred on following sea (design notes).
 pub fn sector_of(direction_deg: f64) -> u8 {
     let beta = (direction_deg + 15.0).rem_euclid(360.0);

@@ -5,7 +5,7 @@
 //! stores their ranges, mean and inverse covariance in the model's `seastate.domain` metadata:
 //!
 //! - `energy_c`: ln of the RMS of channel c (mean removed);
-//! - `centroid_c`: ln of the spectral centroid [Hz] of channel c in the domain's band;
+//! - `centroid_c`: ln of the spectral centroid \[Hz\] of channel c in the domain's band;
 //! - `regularity`: over the channels, the least share of the band's power within ±2 bins of
 //!   the channel's own periodogram peak (Hann window): near 1 for a regular wave, to which
 //!   every channel responds at the one frequency.
@@ -185,7 +185,7 @@ impl Domain {
     }
 }
 
-/// The 2C + 1 domain features of one window, `x` [channel][sample] at `rate_hz`.
+/// The 2C + 1 domain features of one window, `x` \[channel\]\[sample\] at `rate_hz`.
 pub fn features(x: &[&[f64]], rate_hz: f64, band_hz: [f64; 2]) -> Vec<f64> {
     let n = x.first().map_or(0, |c| c.len());
     let df = rate_hz / n as f64;

@@ -217,7 +217,7 @@ pub struct Segment {
     pub t0_ns: i64,
     /// Sample interval \[ns\]: 10⁹ over the model's rate.
     pub dt_ns: f64,
-    /// [channel][sample]
+    /// \[channel\]\[sample\]
     pub x: Vec<Vec<f64>>,
 }
 
@@ -241,7 +241,7 @@ impl Segment {
 /// Splits samples at gaps (more than 1.5 median intervals) and resamples each stretch to `rate`:
 /// a zero-phase Butterworth anti-alias low-pass at 0.4 × `rate` when the source is faster (order
 /// 6: −34 dB at the new Nyquist frequency one pass, twice that zero phase), then linear
-/// interpolation onto the new clock. `x` is [channel][sample]. The whole record in memory, as
+/// interpolation onto the new clock. `x` is \[channel\]\[sample\]. The whole record in memory, as
 /// [`stream::WindowStream`] gives it in windows.
 pub fn resample(t_ns: &[i64], x: &[Vec<f64>], rate: f64) -> Result<Vec<Segment>, AnnotateError> {
     let mut clock = stream::SampleClock::default();

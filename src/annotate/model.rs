@@ -101,7 +101,7 @@ pub struct ParityFeatures {
     pub band_hz: [f64; 2],
     /// Sample rate \[Hz\] of the windows.
     pub sample_rate_hz: f64,
-    /// [window][feature]
+    /// \[window\]\[feature\]
     pub values: Vec<Vec<f64>>,
 }
 

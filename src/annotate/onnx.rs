@@ -268,7 +268,7 @@ impl OnnxModel {
         })
     }
 
-    /// Runs `batch` windows laid out [window][channel][sample] in `x`.
+    /// Runs `batch` windows laid out \[window\]\[channel\]\[sample\] in `x`.
     pub fn infer(&mut self, x: Vec<f32>, batch: usize) -> Result<Vec<RawOutput>, AnnotateError> {
         let (c, n) = (self.card.channels.len(), self.card.window_samples);
         assert_eq!(x.len(), batch * c * n, "input laid out [batch, C, N]");

@@ -26,7 +26,7 @@ pub struct SampleClock {
 }
 
 impl SampleClock {
-    /// Takes the next sample time [ns]; times must increase strictly.
+    /// Takes the next sample time \[ns\]; times must increase strictly.
     pub fn push(&mut self, t_ns: i64) -> Result<(), AnnotateError> {
         if let Some(last) = self.last {
             if t_ns <= last {
@@ -41,7 +41,7 @@ impl SampleClock {
         Ok(())
     }
 
-    /// The median interval [ns] (the upper one of an even count), or `None` below two samples.
+    /// The median interval \[ns\] (the upper one of an even count), or `None` below two samples.
     pub fn median_ns(&self) -> Option<i64> {
         let mid = self.count / 2;
         let mut seen = 0;
@@ -60,11 +60,11 @@ impl SampleClock {
 pub struct Window<'a> {
     /// Which stretch without a gap it lies in, counted from 0.
     pub stretch: usize,
-    /// Time of the window's first sample [ns].
+    /// Time of the window's first sample \[ns\].
     pub start_ns: i64,
-    /// Time of its last sample [ns].
+    /// Time of its last sample \[ns\].
     pub end_ns: i64,
-    /// [channel][sample], `n` samples each.
+    /// \[channel\]\[sample\], `n` samples each.
     pub x: Vec<&'a [f64]>,
 }
 
@@ -115,7 +115,7 @@ struct Stretch {
 
 impl WindowStream {
     /// A stream for a channel of `channels` components whose median interval is
-    /// `source_dt_ns` [ns], resampled to `rate` [Hz] and cut into windows of `n` samples every
+    /// `source_dt_ns` \[ns\], resampled to `rate` \[Hz\] and cut into windows of `n` samples every
     /// `stride`.
     pub fn new(
         channels: usize,
@@ -157,7 +157,7 @@ impl WindowStream {
         })
     }
 
-    /// Takes the next sample (time [ns], one value per channel), calling `window` for each
+    /// Takes the next sample (time \[ns\], one value per channel), calling `window` for each
     /// window it completes.
     pub fn push(&mut self, t_ns: i64, x: &[f64], window: &mut impl FnMut(Window<'_>)) {
         let s = &mut self.stretch;

@@ -218,7 +218,7 @@ fn options(c: &Common, keep_unlabelled: bool, balance_sectors: bool) -> anyhow::
         filters,
         dedup: !c.keep_duplicates,
         balance_sectors,
-        split: SplitFractions::parse(&c.split)?,
+        split: SplitFractions::parse(&c.split).context("--split")?,
         seed: c.seed,
         jobs: c
             .jobs

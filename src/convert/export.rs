@@ -176,7 +176,7 @@ pub fn tdms_bytes(group: &str, raw: &RawColumns) -> Vec<u8> {
 pub struct BasinPose {
     /// Time [ns since the Unix epoch].
     pub t_ns: i64,
-    /// Position of CO in the basin frame [m].
+    /// Position of CO in the basin frame \[m\].
     pub position_m: Vector3<f64>,
     /// Rotation from {b} to the basin frame (R_b^f).
     pub r: Matrix3<f64>,

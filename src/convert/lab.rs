@@ -114,7 +114,7 @@ pub fn imu_streams(table: &Table, rig: &RigFile, path: &Path) -> Result<(Vec<Imu
     Ok((out, warnings))
 }
 
-/// Median sample rate of increasing times [Hz].
+/// Median sample rate of increasing times \[Hz\].
 pub fn median_rate(t_ns: &[i64]) -> Option<f64> {
     let mut d: Vec<i64> = t_ns
         .windows(2)
@@ -301,21 +301,21 @@ pub enum WaveSettings {
     Calm,
     /// Regular waves (`waves=regular`, or `--height`).
     Regular {
-        /// Wave height H [m] (the label's `hs`, as the simulator's).
+        /// Wave height H \[m\] (the label's `hs`, as the simulator's).
         height_m: f64,
-        /// Wave period [s] (the label's `tp`).
+        /// Wave period \[s\] (the label's `tp`).
         period_s: f64,
-        /// Relative wave direction, waves going to [deg] (0 following, 90 towards starboard,
+        /// Relative wave direction, waves going to \[deg\] (0 following, 90 towards starboard,
         /// 180 head).
         direction_deg: f64,
     },
     /// Irregular waves (`waves=irregular`, or `--hs`).
     Irregular {
-        /// Significant wave height Hs [m].
+        /// Significant wave height Hs \[m\].
         hs_m: f64,
-        /// Peak period Tp [s].
+        /// Peak period Tp \[s\].
         tp_s: f64,
-        /// Relative wave direction, waves going to [deg] (0 following, 90 towards starboard,
+        /// Relative wave direction, waves going to \[deg\] (0 following, 90 towards starboard,
         /// 180 head).
         direction_deg: f64,
         /// Name of the wave maker's spectrum, as the run sheet writes it (default `jonswap`).
@@ -339,7 +339,7 @@ pub const MAX_RATE_RAD_S: f64 = 5.0;
 /// The largest wave height and the period range a model basin makes [m, s] (the deepest
 /// basins make about 0.5 m; a 1:90 model's seas are centimetres at periods of about 0.5–2.5 s).
 pub const MAX_BASIN_WAVE_M: f64 = 0.5;
-/// The wave periods a model basin makes, shortest and longest [s]: a period outside is warned
+/// The wave periods a model basin makes, shortest and longest \[s\]: a period outside is warned
 /// about (ms typed, or a full-scale period).
 pub const BASIN_PERIOD_S: [f64; 2] = [0.2, 10.0];
 

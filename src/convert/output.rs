@@ -118,13 +118,13 @@ pub fn read_log(path: &Path, rig: &RigFile) -> Result<(LogFormat, Table)> {
 pub struct ClockAlignment {
     /// How the capture was placed: QTM's `TIME_STAMP`, or the IMU log's start.
     pub method: QualisysClock,
-    /// The run's `clock_offset_s` added to the Qualisys times [s].
+    /// The run's `clock_offset_s` added to the Qualisys times \[s\].
     pub offset_s: f64,
     /// First Qualisys sample and first IMU sample [ns since the Unix epoch].
     pub qualisys_start_ns: i64,
     /// `None` when the run has no IMU samples.
     pub imu_start_ns: Option<i64>,
-    /// Time both cover [s] (0 when they do not overlap: a warning says so).
+    /// Time both cover \[s\] (0 when they do not overlap: a warning says so).
     pub overlap_s: f64,
 }
 
@@ -135,7 +135,7 @@ pub struct Source {
     pub file: String,
     /// What it was read as: `tdms`, `veristand`, `csv` or `qtm-6d-tsv`.
     pub format: String,
-    /// The file's size [bytes] (0 where it cannot be read).
+    /// The file's size \[bytes\] (0 where it cannot be read).
     pub bytes: u64,
     /// Data rows read (QTM: frames).
     pub rows: usize,
@@ -152,7 +152,7 @@ pub struct RunReport {
     pub fields: std::collections::BTreeMap<String, String>,
     /// The IMU log and the QTM export read, in that order.
     pub sources: Vec<Source>,
-    /// Per IMU: its id, the samples written and their median rate [Hz] (`None` under two distinct times).
+    /// Per IMU: its id, the samples written and their median rate \[Hz\] (`None` under two distinct times).
     pub imu_samples: Vec<(String, usize, Option<f64>)>,
     /// Frames of the QTM export (0 without one).
     pub qualisys_frames: usize,

@@ -111,7 +111,7 @@ pub struct LocalDateTime {
     pub minute: u8,
     /// Second, 0–59 (no leap second).
     pub second: u8,
-    /// Fraction of the second [ns], from up to nine decimals.
+    /// Fraction of the second \[ns\], from up to nine decimals.
     pub nanosecond: u32,
 }
 

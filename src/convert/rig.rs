@@ -156,9 +156,9 @@ pub struct TdmsLayout {
 pub struct RigImu {
     /// The IMU's name, unique in the rig: its channel is `/imu/<id>`.
     pub id: String,
-    /// Lever arm from CO in {b} [m].
+    /// Lever arm from CO in {b} \[m\].
     pub position_m: [f64; 3],
-    /// zyx Euler angles of {s} relative to {b} [deg] (Table 10).
+    /// zyx Euler angles of {s} relative to {b} \[deg\] (Table 10).
     pub orientation_deg: [f64; 3],
     /// Where a log holds the accelerometer's axes (`convert` and `export` need it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -166,7 +166,7 @@ pub struct RigImu {
     /// Where a log holds the gyro's axes (`convert` and `export` need it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gyro: Option<AxisColumns>,
-    /// Nominal sample rate [Hz]: a log at another rate gets a warning; the simulated sensor's
+    /// Nominal sample rate \[Hz\]: a log at another rate gets a warning; the simulated sensor's
     /// rate (the case's IMU rate when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rate_hz: Option<f64>,
@@ -244,18 +244,18 @@ fn unit_signs() -> [f64; 3] {
 pub struct QualisysSetup {
     /// The body's name in the QTM export.
     pub body: String,
-    /// zyx Euler angles [deg] of the rotation from QTM's global frame to the basin frame {f} with
+    /// zyx Euler angles \[deg\] of the rotation from QTM's global frame to the basin frame {f} with
     /// z down (NED-like): [180, 0, 0] for a z-up QTM frame with x along the basin.
     #[serde(default)]
     pub frame_to_ned_deg: [f64; 3],
-    /// Where CO is in the body's local frame [m], and how {b} is rotated from it (zyx, deg).
+    /// Where CO is in the body's local frame \[m\], and how {b} is rotated from it (zyx, deg).
     #[serde(default)]
     pub co_in_body_m: [f64; 3],
-    /// zyx Euler angles [deg] of {b} relative to the body's local frame (default [0, 0, 0];
+    /// zyx Euler angles \[deg\] of {b} relative to the body's local frame (default [0, 0, 0];
     /// [180, 0, 0] when the body was defined z up).
     #[serde(default)]
     pub body_to_b_deg: [f64; 3],
-    /// UTC offset of the QTM PC's clock [h] (1 for CET), for its `TIME_STAMP`.
+    /// UTC offset of the QTM PC's clock \[h\] (1 for CET), for its `TIME_STAMP`.
     #[serde(default)]
     pub utc_offset_h: f64,
 }
@@ -287,7 +287,7 @@ pub struct PoseColumns {
 pub struct ScaledColumn {
     /// The column's name in the log.
     pub column: String,
-    /// Unit of its values, read into [m] or [rad]: `m`, `mm` or `cm` for positions; `deg` or `rad`
+    /// Unit of its values, read into \[m\] or \[rad\]: `m`, `mm` or `cm` for positions; `deg` or `rad`
     /// for angles.
     pub unit: String,
 }
@@ -343,7 +343,7 @@ impl QualisysSetup {
         rotation(a, b, c)
     }
 
-    /// CO in the body's local frame [m].
+    /// CO in the body's local frame \[m\].
     pub fn co_in_body(&self) -> Vector3<f64> {
         Vector3::from(self.co_in_body_m)
     }

@@ -53,7 +53,7 @@ pub struct Run {
     /// How the Qualisys capture is placed on the IMU log's clock (`qualisys_clock`; default
     /// [`QualisysClock::TimeStamp`]).
     pub qualisys_clock: QualisysClock,
-    /// Seconds added to the Qualisys times [s] (`clock_offset_s`; default 0).
+    /// Seconds added to the Qualisys times \[s\] (`clock_offset_s`; default 0).
     pub clock_offset_s: f64,
     /// Every field of the row as written, by column name.
     pub fields: BTreeMap<String, String>,

@@ -139,13 +139,13 @@ impl DecimalSeparator {
 /// Unit of a time column.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TimeUnit {
-    /// Seconds [s] (`s`).
+    /// Seconds \[s\] (`s`).
     Seconds,
-    /// Milliseconds [ms] (`ms`).
+    /// Milliseconds \[ms\] (`ms`).
     Milliseconds,
-    /// Microseconds [µs] (`us`).
+    /// Microseconds \[µs\] (`us`).
     Microseconds,
-    /// Nanoseconds [ns] (`ns`).
+    /// Nanoseconds \[ns\] (`ns`).
     Nanoseconds,
 }
 

@@ -49,7 +49,7 @@ const DAQMX_DIGITAL_LINE_SCALER: u32 = 0x6913_0000;
 /// A TDMS timestamp: `seconds` since 1904-01-01 00:00:00 UTC plus `fractions` of 2⁻⁶⁴ s.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct Timestamp {
-    /// Whole seconds since 1904-01-01 00:00:00 UTC [s] (negative before it).
+    /// Whole seconds since 1904-01-01 00:00:00 UTC \[s\] (negative before it).
     pub seconds: i64,
     /// Fraction of the second after `seconds` [2⁻⁶⁴ s].
     pub fractions: u64,

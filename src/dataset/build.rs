@@ -207,11 +207,11 @@ pub struct Metadata {
     pub channels: Vec<String>,
     /// Unit of each numeric column by name (`m/s^2`, `rad/s^2`, `rad/s`, `m`, `s`, `deg`, `ns`, `Hz`).
     pub units: BTreeMap<String, String>,
-    /// Window length [s].
+    /// Window length \[s\].
     pub window_s: f64,
-    /// Step from one window's start to the next [s].
+    /// Step from one window's start to the next \[s\].
     pub stride_s: f64,
-    /// The table's sample rate [Hz].
+    /// The table's sample rate \[Hz\].
     pub sample_rate_hz: f64,
     /// N: samples per window and channel (window length × rate).
     pub window_samples: usize,
@@ -281,7 +281,7 @@ pub struct CurationInfo {
 pub struct BuildSummary {
     /// The table written.
     pub output: PathBuf,
-    /// Size of the table [bytes].
+    /// Size of the table \[bytes\].
     pub bytes: u64,
     /// The metadata the table holds.
     pub metadata: Metadata,

@@ -183,14 +183,14 @@ impl From<LabelSource> for Origin {
     }
 }
 
-/// A sea-state label as the table needs it, with its validity interval [ns].
+/// A sea-state label as the table needs it, with its validity interval \[ns\].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Label {
-    /// Significant wave height Hs [m]; the wave height H for a regular wave.
+    /// Significant wave height Hs \[m\]; the wave height H for a regular wave.
     pub hs_m: f64,
-    /// Peak period Tp [s]; the wave period for a regular wave.
+    /// Peak period Tp \[s\]; the wave period for a regular wave.
     pub tp_s: f64,
-    /// Relative direction the waves travel to [deg]: 0 following, 180 head sea (docs/channels.md).
+    /// Relative direction the waves travel to \[deg\]: 0 following, 180 head sea (docs/channels.md).
     pub direction_deg: f64,
     /// Direction sector, 1..12 (docs/channels.md).
     pub sector: u8,
@@ -204,9 +204,9 @@ pub struct Label {
     pub seed: Option<u64>,
     /// From the label's source: `simulation`, or the lab's `wave-maker`.
     pub origin: Origin,
-    /// Start of the validity interval, log time [ns].
+    /// Start of the validity interval, log time \[ns\].
     pub valid_from_ns: i64,
-    /// End of the validity interval, log time [ns]: a window ending by then is within it.
+    /// End of the validity interval, log time \[ns\]: a window ending by then is within it.
     pub valid_to_ns: i64,
 }
 
@@ -250,9 +250,9 @@ pub fn kind_name(k: SeaKind) -> &'static str {
 /// What a curated row adds: the model's estimate for the window and why it was picked.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EstimateTrace {
-    /// Estimated Hs [m].
+    /// Estimated Hs \[m\].
     pub hs_m: f64,
-    /// Estimated Tp [s].
+    /// Estimated Tp \[s\].
     pub tp_s: f64,
     /// Estimated sector, 1..12.
     pub sector: u8,
@@ -280,13 +280,13 @@ pub struct Window {
     pub case_id: String,
     /// Position among the case's windows in time order (the `#k` of the window id).
     pub k: usize,
-    /// Start from the recording's first acceleration sample [s].
+    /// Start from the recording's first acceleration sample \[s\].
     pub start_s: f64,
-    /// Start as absolute log time [ns].
+    /// Start as absolute log time \[ns\].
     pub start_ns: i64,
-    /// The table's rate [Hz].
+    /// The table's rate \[Hz\].
     pub sample_rate_hz: f64,
-    /// Rate of the acceleration channel before resampling [Hz].
+    /// Rate of the acceleration channel before resampling \[Hz\].
     pub source_rate_hz: f64,
     /// Simulation or lab: the label's source, else what the recording shows (docs/dataset.md).
     pub origin: Origin,
@@ -294,7 +294,7 @@ pub struct Window {
     pub seed: Option<u64>,
     /// The label whose validity holds the window; `None` for an unlabelled window.
     pub label: Option<Label>,
-    /// [channel][sample], N = window length × rate samples each.
+    /// \[channel\]\[sample\], N = window length × rate samples each.
     pub signals: Vec<Vec<f32>>,
     /// The side of the split; `None` for an unlabelled window, before the split and in a shard's
     /// table.
@@ -367,15 +367,15 @@ pub enum Skip {
         samples: usize,
         /// Samples a window needs, N (2 when there is no rate to take).
         needed: usize,
-        /// The dataset rate [Hz].
+        /// The dataset rate \[Hz\].
         rate_hz: f64,
     },
     /// The source is slower than the dataset rate: nothing above its Nyquist frequency can be
     /// recovered.
     RateTooLow {
-        /// The source's rate, from the median step between timestamps [Hz].
+        /// The source's rate, from the median step between timestamps \[Hz\].
         source_hz: f64,
-        /// The dataset rate [Hz].
+        /// The dataset rate \[Hz\].
         target_hz: f64,
     },
     /// No `/sea_state/estimate` to curate: the recording is not annotated.

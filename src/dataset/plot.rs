@@ -23,9 +23,9 @@ pub const PALETTE: [Rgb; 5] = [
 /// An RGB image, row-major, 3 bytes a pixel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Canvas {
-    /// Width [px].
+    /// Width \[px\].
     pub width: usize,
-    /// Height [px].
+    /// Height \[px\].
     pub height: usize,
     /// The pixels, row by row from the top, 3 bytes (R, G, B) each.
     pub rgb: Vec<u8>,
@@ -160,7 +160,7 @@ impl Canvas {
         }
     }
 
-    /// The colour at (x, y) [px], x from the left, y from the top.
+    /// The colour at (x, y) \[px\], x from the left, y from the top.
     pub fn pixel(&self, x: usize, y: usize) -> Rgb {
         let i = 3 * (y * self.width + x);
         [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
@@ -182,12 +182,12 @@ impl Canvas {
         }
     }
 
-    /// A horizontal line from x0 to x1 inclusive at y [px], clipped to the canvas.
+    /// A horizontal line from x0 to x1 inclusive at y \[px\], clipped to the canvas.
     pub fn hline(&mut self, x0: i64, x1: i64, y: i64, c: Rgb) {
         self.fill(x0, y, x1 + 1, y + 1, c);
     }
 
-    /// A vertical line from y0 to y1 inclusive at x [px], clipped to the canvas.
+    /// A vertical line from y0 to y1 inclusive at x \[px\], clipped to the canvas.
     pub fn vline(&mut self, x: i64, y0: i64, y1: i64, c: Rgb) {
         self.fill(x, y0, x + 1, y1 + 1, c);
     }
@@ -245,7 +245,7 @@ impl Canvas {
     }
 }
 
-/// Width of `s` in the chart's font [px].
+/// Width of `s` in the chart's font \[px\].
 pub fn text_width(s: &str) -> usize {
     s.chars().count() * CHAR_W
 }

@@ -23,10 +23,10 @@ pub struct Filters {
     /// Table 3 sea states to keep; a label without one (a regular wave) is left out.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sea_states: Option<BTreeSet<u8>>,
-    /// Inclusive [min, max] of Hs [m].
+    /// Inclusive [min, max] of Hs \[m\].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hs_m: Option<(f64, f64)>,
-    /// Inclusive [min, max] of Tp [s].
+    /// Inclusive [min, max] of Tp \[s\].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tp_s: Option<(f64, f64)>,
     /// Direction sectors (1..12) to keep.

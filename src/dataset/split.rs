@@ -75,7 +75,7 @@ impl SplitFractions {
     pub fn parse(s: &str) -> Result<Self, DatasetError> {
         let bad = || {
             DatasetError::Options(format!(
-                "--split {s:?}: give train,validation,test fractions adding up to 1, e.g. 0.7,0.2,0.1"
+                "split fractions {s:?}: give train,validation,test fractions adding up to 1, e.g. 0.7,0.2,0.1"
             ))
         };
         let v: Vec<f64> = s

@@ -60,11 +60,11 @@ pub struct StatRow {
     pub sector: Option<u8>,
     /// Table 3 sea state; `None` unlabelled or without one (a regular wave).
     pub sea_state: Option<u8>,
-    /// Hs [m]; `None` unlabelled.
+    /// Hs \[m\]; `None` unlabelled.
     pub hs_m: Option<f64>,
-    /// Tp [s]; `None` unlabelled.
+    /// Tp \[s\]; `None` unlabelled.
     pub tp_s: Option<f64>,
-    /// Relative wave direction [deg]; `None` unlabelled.
+    /// Relative wave direction \[deg\]; `None` unlabelled.
     pub direction_deg: Option<f64>,
     /// The one-hot vector agrees with the sector (1 at sector − 1, 0 elsewhere, length 12).
     pub onehot_ok: bool,
@@ -177,11 +177,11 @@ pub struct Report {
     pub by_sea_state: BTreeMap<Option<u8>, [usize; 4]>,
     /// Rows by `origin` (`null` for a null value).
     pub by_origin: BTreeMap<String, usize>,
-    /// Hs [m] over the labelled rows.
+    /// Hs \[m\] over the labelled rows.
     pub hs_m: Range,
-    /// Tp [s] over the labelled rows.
+    /// Tp \[s\] over the labelled rows.
     pub tp_s: Range,
-    /// Relative wave direction [deg] over the labelled rows.
+    /// Relative wave direction \[deg\] over the labelled rows.
     pub direction_deg: Range,
     /// Rows whose one-hot vector disagrees with the sector.
     pub onehot_mismatch: usize,

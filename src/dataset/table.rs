@@ -659,11 +659,11 @@ pub fn table_stats(path: &Path) -> Result<TableStats, DatasetError> {
 /// The label columns of one row.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RowLabel {
-    /// Hs [m] (the wave height H for a regular wave).
+    /// Hs \[m\] (the wave height H for a regular wave).
     pub hs_m: f64,
-    /// Tp [s] (the period for a regular wave).
+    /// Tp \[s\] (the period for a regular wave).
     pub tp_s: f64,
-    /// Relative direction the waves travel to [deg]; NaN when null.
+    /// Relative direction the waves travel to \[deg\]; NaN when null.
     pub direction_deg: f64,
     /// Direction sector, 1..12.
     pub sector: u8,
@@ -682,7 +682,7 @@ pub struct SplitWindows {
     pub channels: Vec<String>,
     /// N: samples per window and channel.
     pub window_samples: usize,
-    /// Laid out [window][channel][sample].
+    /// Laid out \[window\]\[channel\]\[sample\].
     pub signals: Vec<f32>,
     /// The table's `seastate.dataset` metadata.
     pub metadata: Option<serde_json::Value>,

@@ -18,11 +18,11 @@ pub const GAP_FACTOR: f64 = 1.5;
 /// Window length, stride and rate of a dataset.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WindowSpec {
-    /// Window length [s] (default: 40, the thesis' case length).
+    /// Window length \[s\] (default: 40, the thesis' case length).
     pub window_s: f64,
-    /// Step from one window's start to the next [s] (default: 40, the window length: no overlap).
+    /// Step from one window's start to the next \[s\] (default: 40, the window length: no overlap).
     pub stride_s: f64,
-    /// Sample rate of the windows [Hz] (default: 20).
+    /// Sample rate of the windows \[Hz\] (default: 20).
     pub rate_hz: f64,
 }
 
@@ -80,7 +80,7 @@ impl WindowSpec {
         whole(self.stride_s * self.rate_hz).unwrap_or(1)
     }
 
-    /// The time a window covers, N sample intervals [ns].
+    /// The time a window covers, N sample intervals \[ns\].
     pub fn duration_ns(&self) -> i64 {
         (self.samples() as f64 * 1e9 / self.rate_hz).round() as i64
     }
@@ -112,9 +112,9 @@ impl WindowSpec {
 /// Samples of several channels on one clock.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Series {
-    /// Sample times, log time [ns].
+    /// Sample times, log time \[ns\].
     pub t_ns: Vec<i64>,
-    /// [channel][sample]
+    /// \[channel\]\[sample\]
     pub values: Vec<Vec<f64>>,
 }
 
@@ -164,7 +164,7 @@ impl Series {
     }
 }
 
-/// The nominal sample interval: the median step between timestamps [ns].
+/// The nominal sample interval: the median step between timestamps \[ns\].
 pub fn nominal_interval_ns(t: &[i64]) -> Option<i64> {
     let mut d: Vec<i64> = t.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0).collect();
     if d.is_empty() {
@@ -287,7 +287,7 @@ pub enum LabelMatch<'a> {
     Outside,
 }
 
-/// The label a window [start_ns, end_ns) of log time [ns] takes: the first whose validity
+/// The label a window [start_ns, end_ns) of log time \[ns\] takes: the first whose validity
 /// holds it whole; else whether it overlaps one.
 pub fn match_label(labels: &[Label], start_ns: i64, end_ns: i64) -> LabelMatch<'_> {
     if let Some(l) = labels
@@ -347,7 +347,7 @@ pub struct Windowed {
     pub windows: Vec<Window>,
     /// Windows cut but not kept, by reason.
     pub dropped: Counts,
-    /// The source's rate, from the median step between timestamps [Hz].
+    /// The source's rate, from the median step between timestamps \[Hz\].
     pub source_rate_hz: f64,
     /// How the source was brought to the dataset rate.
     pub resampling: Option<Resampling>,

@@ -9,8 +9,8 @@
 
 use crate::fuse::filter::{hann, power_spectrum};
 
-/// (Hs [m], Tp [s]) of an elevation record sampled at `rate_hz`, looking for the peak between
-/// `f_lo` and `f_hi` [Hz]. `None` for a record too short or flat.
+/// (Hs \[m\], Tp \[s\]) of an elevation record sampled at `rate_hz`, looking for the peak between
+/// `f_lo` and `f_hi` \[Hz\]. `None` for a record too short or flat.
 pub fn hs_tp_from_elevation(zeta: &[f64], rate_hz: f64, f_lo: f64, f_hi: f64) -> Option<(f64, f64)> {
     let n = zeta.len();
     if n < 16 {

@@ -16,19 +16,19 @@ use serde::Serialize;
 /// One estimate with the label it should match.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pair {
-    /// The label's significant wave height Hs [m].
+    /// The label's significant wave height Hs \[m\].
     pub hs_true: f64,
-    /// The label's peak period Tp [s].
+    /// The label's peak period Tp \[s\].
     pub tp_true: f64,
     /// The label's direction sector, 1 to 12.
     pub sector_true: u8,
-    /// The label's relative wave direction β [deg].
+    /// The label's relative wave direction β \[deg\].
     pub direction_true: f64,
     /// The label's sea state code (Table 3 of the reference thesis), when it has one.
     pub sea_state: Option<u8>,
-    /// Estimated Hs [m].
+    /// Estimated Hs \[m\].
     pub hs: f64,
-    /// Estimated Tp [s].
+    /// Estimated Tp \[s\].
     pub tp: f64,
     /// Estimated direction sector, 1 to 12.
     pub sector: u8,

@@ -19,7 +19,7 @@ use std::ops::Range;
 use nalgebra::Vector3;
 use serde::Serialize;
 
-/// The samples of one IMU as read: time [ns], angular velocity [rad/s] and specific force
+/// The samples of one IMU as read: time \[ns\], angular velocity [rad/s] and specific force
 /// [m/s²] in its sensor frame.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ImuSeries {
@@ -65,11 +65,11 @@ pub struct AlignReport {
     pub matched: bool,
     /// Rate of the common clock, the fastest IMU's nominal rate \[Hz\].
     pub rate_hz: f64,
-    /// Largest distance from a clock instant to the nearest real sample of any IMU [s].
+    /// Largest distance from a clock instant to the nearest real sample of any IMU \[s\].
     pub max_skew_s: f64,
     /// What cleaning and aligning did to each IMU, in rig order.
     pub imus: Vec<ImuTiming>,
-    /// Contiguous stretches of the clock, as (start, end) times [s] from the first sample.
+    /// Contiguous stretches of the clock, as (start, end) times \[s\] from the first sample.
     pub segments: Vec<(f64, f64)>,
 }
 
@@ -114,7 +114,7 @@ impl AlignReport {
     }
 }
 
-/// All IMUs on one clock. Vectors are indexed [imu][sample].
+/// All IMUs on one clock. Vectors are indexed \[imu\]\[sample\].
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Aligned {
     /// The common clock \[ns\].

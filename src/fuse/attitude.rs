@@ -21,7 +21,7 @@ use nalgebra::Vector3;
 
 use super::filter::detrend;
 
-/// Width [s] of the moving mean taken out of the gyro-integrated attitude: 60 s is 40 to 70
+/// Width \[s\] of the moving mean taken out of the gyro-integrated attitude: 60 s is 40 to 70
 /// periods of model-scale waves (0.84–1.44 s); at full scale (periods × √90) it would take 10
 /// minutes.
 pub const DRIFT_WINDOW_S: f64 = 60.0;
@@ -68,7 +68,7 @@ fn local_line(x: &[f64], half: usize) -> Vec<f64> {
 }
 use crate::simulate::kinematics::euler_rate_matrix;
 
-/// Roll and pitch [rad] at the instants `clock` from poses at `t_ns` with zyx angles
+/// Roll and pitch \[rad\] at the instants `clock` from poses at `t_ns` with zyx angles
 /// `(phi, theta)`, by cubic Hermite interpolation; held at the first and last pose outside.
 pub fn from_pose(t_ns: &[i64], angles: &[(f64, f64)], clock: &[i64]) -> Vec<(f64, f64)> {
     let n = t_ns.len();

@@ -132,7 +132,7 @@ impl Butterworth {
         g
     }
 
-    /// Group delay of one causal pass at low frequency [s]: τ₀ = Σ_k sin((2k − 1)π / 2N) / ωc
+    /// Group delay of one causal pass at low frequency \[s\]: τ₀ = Σ_k sin((2k − 1)π / 2N) / ωc
     /// for the analog prototype (the poles' real parts over |p|²), which the bilinear map keeps
     /// to first order for fc ≪ fs. The lag of the causal path, for signals well below cut-off.
     pub fn group_delay_s(&self) -> f64 {

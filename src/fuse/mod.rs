@@ -36,7 +36,7 @@ use fusion::{gravity_body, FusionError, GyroAided, Method, RowNoise, ThesisFusio
 pub struct FuseConfig {
     /// Fusion method; default [`Method::GyroAided`] (the [`Default`] impl; `--method` repeats it).
     pub method: Method,
-    /// Low-pass cut-off [Hz] (default: [`DEFAULT_CUTOFF_HZ`], or 0.4 of the output rate when
+    /// Low-pass cut-off \[Hz\] (default: [`DEFAULT_CUTOFF_HZ`], or 0.4 of the output rate when
     /// that is lower) and Butterworth order.
     pub cutoff_hz: Option<f64>,
     /// Order of the Butterworth low-pass, 1 to 12 (per pass; offline it runs twice, zero phase);
@@ -45,16 +45,16 @@ pub struct FuseConfig {
     /// How the gyro and accelerometer biases are estimated and removed; default
     /// [`BiasRemoval::Mean`], the mean over the record (the [`Default`] impl; `--bias` repeats it).
     pub bias: BiasRemoval,
-    /// Longest gap bridged by interpolation [s].
+    /// Longest gap bridged by interpolation \[s\].
     pub max_gap_s: f64,
-    /// Output rate [Hz]; the IMU rate when absent.
+    /// Output rate \[Hz\]; the IMU rate when absent.
     pub output_rate_hz: Option<f64>,
     /// Local gravity [m/s²].
     pub g: f64,
     /// Where roll and pitch for gravity come from; default [`AttitudeSource::Auto`] (the
     /// [`Default`] impl; `--attitude` repeats it).
     pub attitude: AttitudeSource,
-    /// Time constant of the causal path's complementary attitude filter [s].
+    /// Time constant of the causal path's complementary attitude filter \[s\].
     pub complementary_tau_s: f64,
 }
 
@@ -79,13 +79,13 @@ pub const DEFAULT_ORDER: usize = 4;
 /// Default longest gap in an IMU's samples bridged by interpolation \[s\]: ten samples at 100 Hz.
 pub const DEFAULT_MAX_GAP_S: f64 = 0.1;
 
-/// Default low-pass cut-off [Hz]. Waves at model scale (1:90) lie below about 3 Hz; the
+/// Default low-pass cut-off \[Hz\]. Waves at model scale (1:90) lie below about 3 Hz; the
 /// simulated roll acceleration still has 2 % of its RMS between 5 and 10 Hz in beam seas
 /// (harmonics of the quadratic roll damping), which a 5 Hz cut-off would take away.
 pub const DEFAULT_CUTOFF_HZ: f64 = 10.0;
 
 impl FuseConfig {
-    /// The cut-off in force [Hz].
+    /// The cut-off in force \[Hz\].
     pub fn cutoff(&self) -> f64 {
         self.cutoff_hz.unwrap_or(DEFAULT_CUTOFF_HZ)
     }
@@ -218,7 +218,7 @@ pub struct FuseReport {
     pub cutoff_hz: f64,
     /// Butterworth order used.
     pub order: usize,
-    /// Lag of the causal path's filter for signals well below the cut-off [s] (0 offline).
+    /// Lag of the causal path's filter for signals well below the cut-off \[s\] (0 offline).
     pub filter_lag_s: f64,
     /// Bias removal used: `mean`, `none` or `window S s`.
     pub bias: String,
@@ -248,7 +248,7 @@ pub struct FusedSeries {
     pub alpha: Vec<Vector3<f64>>,
     /// Body rate ω in {b}: the bias-removed gyros' noise-weighted mean \[rad/s\].
     pub omega: Vec<Vector3<f64>>,
-    /// [sample][imu]
+    /// \[sample\]\[imu\]
     pub residual: Vec<Vec<Vector3<f64>>>,
     /// The sample leans on values interpolated across a gap.
     pub filled: Vec<bool>,

@@ -359,7 +359,7 @@ impl FusedChannels {
         )
     }
 
-    /// Writes the samples of `fused` from `next` on whose time is at most `until` [ns], and
+    /// Writes the samples of `fused` from `next` on whose time is at most `until` \[ns\], and
     /// returns the next sample to write: how a copy interleaves them with the input's messages.
     pub fn write_until(
         &self,

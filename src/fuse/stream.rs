@@ -20,7 +20,7 @@ pub struct Instant {
     pub gyro: Vec<Vector3<f64>>,
     /// Specific force of every IMU, in rig order [m/s²].
     pub accel: Vec<Vector3<f64>>,
-    /// Roll and pitch at `t_ns` from the pose [rad], when poses were taken.
+    /// Roll and pitch at `t_ns` from the pose \[rad\], when poses were taken.
     pub roll_pitch: Option<(f64, f64)>,
 }
 
@@ -33,7 +33,7 @@ pub struct Stream {
     last_clock: Option<i64>,
     /// The latest pose first: (time [ns], (roll, pitch) [rad]).
     pose: [Option<(i64, (f64, f64))>; 2],
-    /// The largest hold of a sample fused at a later clock instant [ns].
+    /// The largest hold of a sample fused at a later clock instant \[ns\].
     pub max_skew_ns: i64,
     /// IMU samples older than the clock (or than their IMU's latest), left out.
     pub dropped_out_of_order: usize,
@@ -76,7 +76,7 @@ impl Stream {
         }
     }
 
-    /// Takes a pose's roll and pitch [rad] at `t_ns`.
+    /// Takes a pose's roll and pitch \[rad\] at `t_ns`.
     pub fn take_pose(&mut self, t_ns: i64, roll_pitch: (f64, f64)) {
         self.pose = [Some((t_ns, roll_pitch)), self.pose[0]];
     }

@@ -1,7 +1,7 @@
 //! Capytaine's dataset as `capytaine.io.xarray` writes it to NetCDF (`to_netcdf` after
 //! `separate_complex_values`): NetCDF-3 (scipy's engine) or NetCDF-4 (netCDF4 or h5netcdf).
 //!
-//! Read: `omega` (or `freq` [Hz], `period` [s]), `wave_direction` [rad], `added_mass` and
+//! Read: `omega` (or `freq` \[Hz\], `period` \[s\]), `wave_direction` \[rad\], `added_mass` and
 //! `radiation_damping` (omega, radiating_dof, influenced_dof), `excitation_force` or
 //! `Froude_Krylov_force` + `diffraction_force` (complex, omega, wave_direction,
 //! influenced_dof), and where present `inertia_matrix`, `hydrostatic_stiffness`, `rho`, `g`,

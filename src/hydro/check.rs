@@ -42,16 +42,16 @@ pub struct RaoAgreement {
     pub dof: &'static str,
     /// max |X_eom − H_file| / max_β |H_file| at the same frequency, over the grid.
     pub max_error: f64,
-    /// Where the largest error is: frequency [rad/s] and heading [deg].
+    /// Where the largest error is: frequency [rad/s] and heading \[deg\].
     pub at_rad_s: f64,
-    /// Heading of the largest error [deg].
+    /// Heading of the largest error \[deg\].
     pub at_deg: f64,
 }
 
 /// The wave band of the sea states and the grid's points in it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Coverage {
-    /// The peak periods asked for [s].
+    /// The peak periods asked for \[s\].
     pub tp_s: (f64, f64),
     /// The band [rad/s]: 0.7 of the lowest peak frequency to 2 of the highest, where an ITTC or
     /// JONSWAP spectrum of those peaks holds nearly all its energy.
@@ -104,7 +104,7 @@ pub struct VesselCheck {
     pub vessel: String,
     /// Per DOF, the equation of motion against the file's motion RAOs.
     pub raos: Vec<RaoAgreement>,
-    /// Uncoupled natural periods of heave, roll and pitch [s].
+    /// Uncoupled natural periods of heave, roll and pitch \[s\].
     pub natural_periods_s: Vec<(&'static str, f64)>,
     /// The roll damping the simulator adds, calibrated against the roll RAO: b_lin
     /// [N·m·s/rad] and b_q [N·m·s²/rad²] of b_lin + b_q·ω|H44|.
@@ -158,7 +158,7 @@ pub fn table_3_periods_for(lpp: f64) -> (f64, f64) {
     (lo * s, hi * s)
 }
 
-/// The grid's coverage of the wave band of peak periods `tp` [s].
+/// The grid's coverage of the wave band of peak periods `tp` \[s\].
 pub fn coverage(omega: &[f64], tp: (f64, f64)) -> Coverage {
     let band = (0.7 * TAU / tp.1, 2.0 * TAU / tp.0);
     let points = omega.iter().filter(|&&w| w >= band.0 && w <= band.1).count();

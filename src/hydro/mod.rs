@@ -82,7 +82,7 @@ impl HydroError {
 }
 
 /// A complex quantity per DOF, frequency and heading (a force RAO per metre of wave amplitude,
-/// or a motion RAO), stored [dof][freq][heading].
+/// or a motion RAO), stored \[dof\]\[freq\]\[heading\].
 #[derive(Debug, Clone, PartialEq)]
 pub struct DofTable {
     /// Number of frequencies.
@@ -133,11 +133,11 @@ pub struct Hydrodynamics {
     pub rho: f64,
     /// Acceleration of gravity [m/s²].
     pub g: f64,
-    /// Water depth [m]; None for infinite depth.
+    /// Water depth \[m\]; None for infinite depth.
     pub water_depth: Option<f64>,
     /// Wave frequencies [rad/s], positive, finite and strictly ascending.
     pub omega: Vec<f64>,
-    /// Wave headings [rad] in [0, 2π), strictly ascending (the data's own headings, turned
+    /// Wave headings \[rad\] in [0, 2π), strictly ascending (the data's own headings, turned
     /// into this project's convention).
     pub headings: Vec<f64>,
     /// Added mass A(ω) per frequency [kg, kg·m, kg·m²].
@@ -177,7 +177,7 @@ pub fn reflected(beta: f64) -> f64 {
     }
 }
 
-/// A solver's wave heading [rad] (travel direction from +x towards port) as this project's
+/// A solver's wave heading \[rad\] (travel direction from +x towards port) as this project's
 /// heading (from the bow towards starboard) in [0, 2π).
 pub fn heading_from_solver(beta: f64) -> f64 {
     reflected(beta)

@@ -20,7 +20,7 @@ use serde::Deserialize;
 use super::HydroError;
 use crate::simulate::vessel::ThrusterData;
 
-/// Linear viscous damping: six diagonal terms or a full 6×6 matrix [SI].
+/// Linear viscous damping: six diagonal terms or a full 6×6 matrix \[SI\].
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(untagged)]
 pub enum ViscousDamping {
@@ -42,11 +42,11 @@ pub struct Particulars {
     /// Model scale 1:scale, where the data is of a model.
     #[serde(default)]
     pub scale: Option<f64>,
-    /// Length between perpendiculars [m].
+    /// Length between perpendiculars \[m\].
     pub lpp_m: f64,
-    /// Breadth [m].
+    /// Breadth \[m\].
     pub breadth_m: f64,
-    /// Draught [m].
+    /// Draught \[m\].
     pub draught_m: f64,
     /// Water density [kg/m³]: required for WAMIT (its outputs are per unit density); for
     /// Capytaine it must match the dataset's, when given.
@@ -55,24 +55,24 @@ pub struct Particulars {
     /// Acceleration of gravity [m/s²] of a WAMIT run without its `.out` report.
     #[serde(default)]
     pub g: Option<f64>,
-    /// WAMIT's length scale ULEN [m] of a run without its `.out` report.
+    /// WAMIT's length scale ULEN \[m\] of a run without its `.out` report.
     #[serde(default)]
     pub ulen_m: Option<f64>,
-    /// Mass [kg]; with it, the rigid-body mass matrix is built from `cg_m` and
+    /// Mass \[kg\]; with it, the rigid-body mass matrix is built from `cg_m` and
     /// `radii_of_gyration_m` instead of taken from the solver.
     #[serde(default)]
     pub mass_kg: Option<f64>,
     /// Centre of gravity in the body frame (x forward, y starboard, z down) about the data's
-    /// origin [m]; default the origin.
+    /// origin \[m\]; default the origin.
     #[serde(default)]
     pub cg_m: Option<[f64; 3]>,
-    /// Radii of gyration about the centre of gravity, roll, pitch, yaw [m].
+    /// Radii of gyration about the centre of gravity, roll, pitch, yaw \[m\].
     #[serde(default)]
     pub radii_of_gyration_m: Option<[f64; 3]>,
-    /// Linear viscous damping added to the potential damping [SI]; default none.
+    /// Linear viscous damping added to the potential damping \[SI\]; default none.
     #[serde(default)]
     pub viscous_damping: Option<ViscousDamping>,
-    /// The restoring matrix, when the solver's is missing or to replace it [SI].
+    /// The restoring matrix, when the solver's is missing or to replace it \[SI\].
     #[serde(default)]
     pub restoring: Option<[[f64; 6]; 6]>,
     /// Whether the hull is symmetric port–starboard, so that headings over 0–180° give the
@@ -140,7 +140,7 @@ impl Particulars {
         Ok(p)
     }
 
-    /// Bv [SI].
+    /// Bv \[SI\].
     pub fn viscous_damping(&self) -> Matrix6<f64> {
         match &self.viscous_damping {
             None => Matrix6::zeros(),

@@ -28,7 +28,7 @@ fn conventions() -> Value {
 /// it is that heading's mirror image.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeadingPlan {
-    /// The full circle [rad]: 0, 2π/n, …
+    /// The full circle \[rad\]: 0, 2π/n, …
     pub headings: Vec<f64>,
     /// Per heading of the circle: (index in the data's headings, mirrored).
     pub source: Vec<(usize, bool)>,

@@ -11,7 +11,7 @@
 //!
 //! with k = 3, 4, 5 and m = 2, 3 by the number of rotational indices (translation–translation,
 //! translation–rotation, rotation–rotation), n = 0 for translations and 1 for rotations.
-//! PER is the period [s] (IPEROUT = 1, the default); PER = −1 is zero frequency and PER = 0
+//! PER is the period \[s\] (IPEROUT = 1, the default); PER = −1 is zero frequency and PER = 0
 //! infinite frequency. WAMIT's outputs are per unit density, so ρ comes from the user.
 //! WAMIT's time dependence is e^{iωt}, as ours; its axes are z up, y port (module [`super`]).
 
@@ -122,9 +122,9 @@ fn key(per: f64) -> u64 {
 pub struct RunReport {
     /// g [m/s²].
     pub gravity: f64,
-    /// ULEN, the length that makes the outputs non-dimensional [m].
+    /// ULEN, the length that makes the outputs non-dimensional \[m\].
     pub length_scale: f64,
-    /// Water depth [m]; None for infinite.
+    /// Water depth \[m\]; None for infinite.
     pub water_depth: Option<f64>,
 }
 

@@ -112,7 +112,7 @@ pub enum RecordingError {
         topic: String,
         /// Number of the message among those of its topic that were read, from 0.
         index: u64,
-        /// The message's log time [ns].
+        /// The message's log time \[ns\].
         log_time: u64,
         /// The decoding error, naming the schema and the field.
         detail: String,

@@ -55,11 +55,11 @@ pub enum HullError {
     )]
     /// The step is too long for RK4: |λ|·dt ≥ 2.5 for the hull's fastest linear mode λ.
     Unstable {
-        /// The step asked for [s].
+        /// The step asked for \[s\].
         dt: f64,
         /// |λ| of the fastest linear mode [rad/s].
         fastest: f64,
-        /// The longest step allowed, 2.5/|λ| [s].
+        /// The longest step allowed, 2.5/|λ| \[s\].
         limit: f64,
     },
 }

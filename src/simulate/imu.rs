@@ -55,11 +55,11 @@ impl ImuNoise {
 pub struct ImuSpec {
     /// Name of the IMU, unique in the rig (letters, digits, '-' or '_'); its channel is `/imu/<id>`.
     pub id: String,
-    /// Lever arm l from CO to the sensor in {b} [m].
+    /// Lever arm l from CO to the sensor in {b} \[m\].
     pub position_m: [f64; 3],
-    /// Orientation of {s} relative to {b}: zyx Euler angles φ, θ, ψ [deg] (as Table 10).
+    /// Orientation of {s} relative to {b}: zyx Euler angles φ, θ, ψ \[deg\] (as Table 10).
     pub orientation_deg: [f64; 3],
-    /// Sample rate [Hz]; the case's IMU rate when absent.
+    /// Sample rate \[Hz\]; the case's IMU rate when absent.
     pub rate_hz: Option<f64>,
     /// Noise and bias of the sensor (none in the rig file's default).
     pub noise: ImuNoise,
@@ -73,9 +73,9 @@ pub struct ImuSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorErrors {
-    /// True position − nominal position, in {b} [m].
+    /// True position − nominal position, in {b} \[m\].
     pub lever_m: [f64; 3],
-    /// Rotation of the true sensor frame from the nominal one, zyx Euler angles [deg].
+    /// Rotation of the true sensor frame from the nominal one, zyx Euler angles \[deg\].
     pub misalignment_deg: [f64; 3],
     /// Scale-factor error per accelerometer axis (0.01 reads 1 % high).
     pub accel_scale: [f64; 3],
@@ -86,14 +86,14 @@ pub struct SensorErrors {
     pub accel_cross_axis: [f64; 6],
     /// Cross-axis sensitivity of the gyro, the same layout.
     pub gyro_cross_axis: [f64; 6],
-    /// Standard deviation of the error of each sample's timestamp [s] (clipped to ±0.4 of the
+    /// Standard deviation of the error of each sample's timestamp \[s\] (clipped to ±0.4 of the
     /// sample period, so that timestamps stay in order).
     pub timestamp_jitter_s: f64,
     /// Probability that a sample is lost.
     pub dropout: f64,
     /// Mean number of short gaps per minute (a Poisson process).
     pub gaps_per_minute: f64,
-    /// Longest gap [s]: the time between the samples either side of it, uniform between two
+    /// Longest gap \[s\]: the time between the samples either side of it, uniform between two
     /// sample periods (one sample lost) and this.
     pub max_gap_s: f64,
 }
@@ -167,7 +167,7 @@ impl ImuSpec {
         rotation(a, b, c)
     }
 
-    /// The nominal lever arm l from CO to the sensor in {b} [m].
+    /// The nominal lever arm l from CO to the sensor in {b} \[m\].
     pub fn lever(&self) -> Vector3<f64> {
         Vector3::from(self.position_m)
     }
@@ -305,7 +305,7 @@ pub fn specific_force_body(
 /// The motion of one instant with the attitude terms every IMU shares, computed once.
 #[derive(Debug, Clone, Copy)]
 pub struct StepMotion {
-    /// η: position in {n} [m] and zyx Euler angles φ, θ, ψ [rad] of CO.
+    /// η: position in {n} \[m\] and zyx Euler angles φ, θ, ψ \[rad\] of CO.
     pub eta: [f64; 6],
     /// ν: linear [m/s] and angular [rad/s] velocity of CO in {b}.
     pub nu: [f64; 6],
@@ -438,7 +438,7 @@ impl ImuModel {
         }
     }
 
-    /// A reading with bias and white noise; advances the bias random walk by `dt` [s] after.
+    /// A reading with bias and white noise; advances the bias random walk by `dt` \[s\] after.
     #[allow(clippy::too_many_arguments)]
     pub fn sample<R: Rng>(
         &mut self,

@@ -12,7 +12,7 @@ const ROLL_ITERATIONS: usize = 30;
 
 impl VesselModel {
     /// Response per unit wave amplitude X/ζₐ to a regular wave of frequency ω [rad/s], relative
-    /// heading β [rad] and amplitude ζₐ [m]: X = [−ω²(MRB + A(ω)) + iω(B(ω) + D_eq) + C]⁻¹ F, where
+    /// heading β \[rad\] and amplitude ζₐ \[m\]: X = [−ω²(MRB + A(ω)) + iω(B(ω) + D_eq) + C]⁻¹ F, where
     /// D_eq is the hull's linear damping plus the equivalent linear quadratic roll damping
     /// 8/(3π)·B₂·ωφₐ at the roll amplitude φₐ = ζₐ|X₄| (solved by fixed-point iteration). None
     /// outside the data's frequencies.

@@ -17,9 +17,9 @@ use super::waves::{Realisation, Spectrum};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WaveSystem {
-    /// The system's spectrum (ITTC or JONSWAP, in Hs [m] and Tp [s]).
+    /// The system's spectrum (ITTC or JONSWAP, in Hs \[m\] and Tp \[s\]).
     pub spectrum: Spectrum,
-    /// Relative direction [deg], waves going to, as `SeaConfig`'s.
+    /// Relative direction \[deg\], waves going to, as `SeaConfig`'s.
     pub direction_deg: f64,
     /// cos-2s spreading exponent s ≥ 1; absent: long-crested.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -75,7 +75,7 @@ pub const FIELD_SWELL_PERIOD_RATIO: (f64, f64) = (1.4, 2.2);
 pub const FIELD_SWELL_GAMMA: (f64, f64) = (3.0, 7.0);
 /// Swell share of the total m0, drawn uniformly (then capped, see `field_sea`).
 pub const FIELD_SWELL_SHARE: (f64, f64) = (0.1, 0.4);
-/// Largest swell direction relative to the wind sea's [deg], drawn uniformly in ±this.
+/// Largest swell direction relative to the wind sea's \[deg\], drawn uniformly in ±this.
 pub const FIELD_SWELL_OFFSET_DEG: f64 = 90.0;
 /// The swell's peak density stays at most this fraction of the wind sea's.
 pub const FIELD_SWELL_PEAK_RATIO: f64 = 0.8;

@@ -49,7 +49,7 @@ impl RaoInterpolation {
 pub struct VesselPerturbation {
     /// First-order excitation amplitude per DOF: |F| → (1 + δ)|F|.
     pub excitation_amplitude: [f64; 6],
-    /// Phase added to the first-order excitation per DOF [deg].
+    /// Phase added to the first-order excitation per DOF \[deg\].
     pub excitation_phase_deg: [f64; 6],
     /// Infinite-frequency added mass A∞ per DOF (congruence).
     pub added_mass: [f64; 6],
@@ -252,7 +252,7 @@ pub struct VesselSpread {
     /// Relative change of the excitation amplitude |F|, each DOF drawn apart; default none,
     /// `robust` ±0.10.
     pub excitation_amplitude: Spread,
-    /// Phase added to the excitation [deg], each DOF drawn apart; default none, `robust` ±10°.
+    /// Phase added to the excitation \[deg\], each DOF drawn apart; default none, `robust` ±10°.
     pub excitation_phase_deg: Spread,
     /// Relative change of A∞, each DOF drawn apart; default none, `robust` ±0.10.
     pub added_mass: Spread,
@@ -377,9 +377,9 @@ impl Default for VesselSpread {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorSpread {
-    /// Error of each lever-arm component [m].
+    /// Error of each lever-arm component \[m\].
     pub lever_arm_m: Spread,
-    /// Mounting misalignment about each axis [deg].
+    /// Mounting misalignment about each axis \[deg\].
     pub misalignment_deg: Spread,
     /// Scale-factor error of each accelerometer and gyro axis.
     pub scale_factor: Spread,
@@ -393,15 +393,15 @@ pub struct SensorSpread {
     pub gyro_bias_std_deg_s: f64,
     /// Bias random walk of accelerometer [m/s² per √s] and gyro [rad/s per √s], uniform in [0, this].
     pub bias_walk: f64,
-    /// IMU sample rates drawn from, equally likely [Hz] (one per case, every IMU alike).
+    /// IMU sample rates drawn from, equally likely \[Hz\] (one per case, every IMU alike).
     pub rates_hz: Vec<f64>,
-    /// Timestamp jitter std [s], uniform in the range.
+    /// Timestamp jitter std \[s\], uniform in the range.
     pub timestamp_jitter_s: [f64; 2],
     /// Probability that one sample is dropped, uniform in the range.
     pub dropout: [f64; 2],
-    /// Short gaps per minute (uniform in the range) and their longest length [s].
+    /// Short gaps per minute (uniform in the range) and their longest length \[s\].
     pub gaps_per_minute: [f64; 2],
-    /// Longest gap [s] of every IMU (not drawn); default 0, `robust` 0.08.
+    /// Longest gap \[s\] of every IMU (not drawn); default 0, `robust` 0.08.
     pub max_gap_s: f64,
 }
 

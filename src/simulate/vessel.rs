@@ -52,13 +52,13 @@ struct DriftFile {
 /// Thruster data as the vessel file gives it.
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 pub struct ThrusterData {
-    /// (x, y) of each thruster in {b} [m].
+    /// (x, y) of each thruster in {b} \[m\].
     pub positions_m: Vec<[f64; 2]>,
-    /// Fixed azimuth of each thruster [rad].
+    /// Fixed azimuth of each thruster \[rad\].
     pub azimuth_rad: Vec<f64>,
     /// Thrust coefficient of each thruster.
     pub k: Vec<f64>,
-    /// Largest thrust of one thruster [N].
+    /// Largest thrust of one thruster \[N\].
     pub thrust_max_n: f64,
     /// Saturation of the commanded generalised force (surge, sway, yaw), thesis eq. 102.
     pub tau_max: [f64; 3],
@@ -330,13 +330,13 @@ pub struct Vessel {
     pub rho: f64,
     /// Acceleration of gravity g [m/s²].
     pub g: f64,
-    /// Length between perpendiculars Lpp [m].
+    /// Length between perpendiculars Lpp \[m\].
     pub lpp: f64,
-    /// Breadth [m].
+    /// Breadth \[m\].
     pub breadth: f64,
-    /// Draught [m].
+    /// Draught \[m\].
     pub draught: f64,
-    /// Mass m [kg], as the main particulars give it.
+    /// Mass m \[kg\], as the main particulars give it.
     pub mass: f64,
     /// Rigid-body mass matrix MRB about CO [kg, kg·m, kg·m²].
     pub mrb: Matrix6<f64>,
@@ -346,7 +346,7 @@ pub struct Vessel {
     pub bv: Matrix6<f64>,
     /// Frequency grid [rad/s], ascending.
     pub omega: Vec<f64>,
-    /// Heading grid [rad], ascending over [0, 2π), equally spaced.
+    /// Heading grid \[rad\], ascending over [0, 2π), equally spaced.
     pub headings: Vec<f64>,
     /// Added mass A(ω), one matrix per frequency of `omega` [kg, kg·m, kg·m²].
     pub added_mass: Vec<Matrix6<f64>>,
@@ -566,7 +566,7 @@ impl Vessel {
         Some(GridPoint { i, w })
     }
 
-    /// Grid position of a relative heading β [rad] (any value; wrapped to [0, 2π)).
+    /// Grid position of a relative heading β \[rad\] (any value; wrapped to [0, 2π)).
     pub fn heading_point(&self, beta: f64) -> GridPoint {
         let step = std::f64::consts::TAU / self.headings.len() as f64;
         let x = beta.rem_euclid(std::f64::consts::TAU) / step;
@@ -704,7 +704,7 @@ impl Vessel {
         }
     }
 
-    /// Uncoupled natural period of DOF `dof` [s] and frequency [rad/s]:
+    /// Uncoupled natural period of DOF `dof` \[s\] and frequency [rad/s]:
     /// ωn = √(C_ii / (MRB_ii + A_ii(ωn))), solved by fixed-point iteration on ωn.
     pub fn natural_period(&self, dof: usize) -> (f64, f64) {
         let mut wn = 1.0;
@@ -734,7 +734,7 @@ pub struct RollCalibration {
     pub linear: f64,
     /// Quadratic roll damping B₂ [N·m·s²/rad²].
     pub quadratic: f64,
-    /// Wave amplitude at which the data's RAO is taken to be linearised [m].
+    /// Wave amplitude at which the data's RAO is taken to be linearised \[m\].
     pub reference_amplitude: f64,
     /// Roll natural frequency used to choose the band [rad/s].
     pub natural_frequency: f64,

@@ -27,18 +27,18 @@ pub enum Spectrum {
     /// (Fossen 2011 eq. 8.12; DNV-RP-C205 eq. 3.5.5.1):
     /// S(ω) = 5/16 Hs² ωp⁴ ω⁻⁵ exp(−5/4 (ωp/ω)⁴), whose zeroth moment is exactly Hs²/16.
     Ittc {
-        /// Significant wave height Hs [m].
+        /// Significant wave height Hs \[m\].
         hs: f64,
-        /// Peak period Tp [s].
+        /// Peak period Tp \[s\].
         tp: f64,
     },
     /// JONSWAP: the ITTC shape times the peak enhancement γ^r, r = exp(−(ω−ωp)²/(2σ²ωp²)),
     /// σ = 0.07 below the peak and 0.09 above (DNV-RP-C205 eq. 3.5.5.3). Scaled so that m0 is
     /// exactly Hs²/16 (computed, rather than DNV's approximation 1 − 0.287 ln γ).
     Jonswap {
-        /// Significant wave height Hs [m].
+        /// Significant wave height Hs \[m\].
         hs: f64,
-        /// Peak period Tp [s].
+        /// Peak period Tp \[s\].
         tp: f64,
         /// Peak enhancement factor γ [-], in [1, 10] (1 is the ITTC spectrum).
         gamma: f64,
@@ -142,14 +142,14 @@ impl Spectrum {
         Ok(())
     }
 
-    /// Significant wave height Hs [m].
+    /// Significant wave height Hs \[m\].
     pub fn hs(&self) -> f64 {
         match *self {
             Self::Ittc { hs, .. } | Self::Jonswap { hs, .. } => hs,
         }
     }
 
-    /// Peak period Tp [s].
+    /// Peak period Tp \[s\].
     pub fn tp(&self) -> f64 {
         match *self {
             Self::Ittc { tp, .. } | Self::Jonswap { tp, .. } => tp,
@@ -207,13 +207,13 @@ impl Spectrum {
 /// One harmonic component of the surface elevation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct WaveComponent {
-    /// Amplitude a [m].
+    /// Amplitude a \[m\].
     pub amplitude: f64,
     /// Frequency ω [rad/s].
     pub omega: f64,
-    /// Phase ε [rad] at t = 0 and the origin of {n}.
+    /// Phase ε \[rad\] at t = 0 and the origin of {n}.
     pub phase: f64,
-    /// Direction χ [rad] in {n} the component travels to, when it has its own (short-crested
+    /// Direction χ \[rad\] in {n} the component travels to, when it has its own (short-crested
     /// and multi-system seas); absent: the sea's direction.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub direction: Option<f64>,
@@ -297,11 +297,11 @@ impl Realisation {
     }
 }
 
-/// A sea: components travelling towards `direction` [rad] in {n} (from north towards east),
+/// A sea: components travelling towards `direction` \[rad\] in {n} (from north towards east),
 /// or each towards its own direction where it has one (`WaveComponent::direction`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Sea {
-    /// Mean direction χ [rad] in {n} the sea travels to.
+    /// Mean direction χ \[rad\] in {n} the sea travels to.
     pub direction: f64,
     /// The harmonic components.
     pub components: Vec<WaveComponent>,
@@ -429,7 +429,7 @@ impl Sea {
         })
     }
 
-    /// Zeroth spectral moment of the realisation, Σ aᵢ²/2 [m²].
+    /// Zeroth spectral moment of the realisation, Σ aᵢ²/2 \[m²\].
     pub fn m0(&self) -> f64 {
         self.components
             .iter()
@@ -437,7 +437,7 @@ impl Sea {
             .sum()
     }
 
-    /// Direction χ [rad] in {n} of component `c`: its own, or the sea's.
+    /// Direction χ \[rad\] in {n} of component `c`: its own, or the sea's.
     pub fn direction_of(&self, c: &WaveComponent) -> f64 {
         c.direction.unwrap_or(self.direction)
     }
@@ -454,7 +454,7 @@ impl Sea {
         c.omega * t - c.wave_number() * along + c.phase
     }
 
-    /// Surface elevation ζ [m], positive up, at time t and position (north, east).
+    /// Surface elevation ζ \[m\], positive up, at time t and position (north, east).
     pub fn elevation(&self, t: f64, north: f64, east: f64) -> f64 {
         self.components
             .iter()
@@ -516,7 +516,7 @@ pub fn validate_spreading(s: f64) -> Result<f64, WaveError> {
     }
 }
 
-/// A direction θ [rad] relative to the mean, drawn from the cos-2s spreading function
+/// A direction θ \[rad\] relative to the mean, drawn from the cos-2s spreading function
 /// D(θ) = Γ(s+1) / (2√π Γ(s+½)) cos^{2s}(θ/2), θ ∈ (−π, π] (Longuet-Higgins, Cartwright and
 /// Smith 1963; DNV-RP-C205 §3.5.8). Exactly, by a change of variables: with φ = θ/2 and
 /// y = sin φ, the density of y is ∝ cos^{2s}φ / cos φ = (1 − y²)^{s−½}, so (1 + y)/2 is
@@ -547,9 +547,9 @@ pub struct SeaStateRange {
     pub code: u8,
     /// Its name in Table 3 ("moderate", "rough", "very rough", "high").
     pub name: &'static str,
-    /// Hs range [m].
+    /// Hs range \[m\].
     pub hs: (f64, f64),
-    /// Tp range [s].
+    /// Tp range \[s\].
     pub tp: (f64, f64),
 }
 

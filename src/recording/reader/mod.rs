@@ -52,9 +52,9 @@ pub struct RawMessage {
     pub channel: Arc<ChannelInfo>,
     /// The sequence number its writer gave it (the project's writer counts per channel from 0).
     pub sequence: u32,
-    /// When the message was logged [ns].
+    /// When the message was logged \[ns\].
     pub log_time: u64,
-    /// When the message was published [ns].
+    /// When the message was published \[ns\].
     pub publish_time: u64,
     /// The message's bytes, in the channel's message encoding.
     pub data: Vec<u8>,
@@ -63,7 +63,7 @@ pub struct RawMessage {
 /// A decoded message with its log time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Stamped<T> {
-    /// When the message was logged [ns].
+    /// When the message was logged \[ns\].
     pub log_time: u64,
     /// The decoded message.
     pub message: T,
@@ -74,17 +74,17 @@ pub struct Stamped<T> {
 pub struct AttachmentInfo {
     /// Where the attachment record starts [bytes from the start of the file].
     pub offset: u64,
-    /// Length of the whole record, opcode and length prefix included [bytes].
+    /// Length of the whole record, opcode and length prefix included \[bytes\].
     pub length: u64,
     /// The attachment's name (`rig.json`, ...).
     pub name: String,
     /// The attachment's media type (`application/json`, ...).
     pub media_type: String,
-    /// The attachment's log time [ns].
+    /// The attachment's log time \[ns\].
     pub log_time: u64,
-    /// When the attachment was created, as its writer says [ns].
+    /// When the attachment was created, as its writer says \[ns\].
     pub create_time: u64,
-    /// Size of the attachment's data [bytes].
+    /// Size of the attachment's data \[bytes\].
     pub data_size: u64,
 }
 
@@ -125,9 +125,9 @@ pub struct ChunkFigures {
     pub count: usize,
     /// The compressions used, each once ("" is none).
     pub compression: Vec<String>,
-    /// Stored size of all chunks' data together [bytes].
+    /// Stored size of all chunks' data together \[bytes\].
     pub compressed_bytes: u64,
-    /// Size of all chunks' data together once decompressed [bytes].
+    /// Size of all chunks' data together once decompressed \[bytes\].
     pub uncompressed_bytes: u64,
 }
 
@@ -136,9 +136,9 @@ pub struct ChunkFigures {
 pub struct Selection {
     /// The topics to read; every topic when empty.
     pub topics: Vec<String>,
-    /// The earliest log time read, included; None from the first message [ns].
+    /// The earliest log time read, included; None from the first message \[ns\].
     pub start: Option<u64>,
-    /// The log time reading stops at, excluded; None to the last message [ns].
+    /// The log time reading stops at, excluded; None to the last message \[ns\].
     pub end: Option<u64>,
 }
 
@@ -154,7 +154,7 @@ impl Selection {
             ..Self::default()
         }
     }
-    /// This selection with its log times in `[start, end)` [ns], replacing any earlier range;
+    /// This selection with its log times in `[start, end)` \[ns\], replacing any earlier range;
     /// None leaves that side open.
     pub fn between(mut self, start: Option<u64>, end: Option<u64>) -> Self {
         self.start = start;

@@ -46,7 +46,7 @@ pub struct CampaignSpec {
     /// Seed of every random choice of the campaign.
     #[serde(default)]
     pub seed: u64,
-    /// Duration [s] that replaces every case's own, explicit cases included; absent (the
+    /// Duration \[s\] that replaces every case's own, explicit cases included; absent (the
     /// default): each case's (40 s for the thesis presets, 120 s for the others).
     #[serde(default)]
     pub duration_s: Option<f64>,
@@ -152,9 +152,9 @@ const SEA_RANGES_STREAM: u64 = 1 << 42;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SeaStateRanges {
-    /// Significant wave height (regular waves: height) range [m].
+    /// Significant wave height (regular waves: height) range \[m\].
     pub hs_m: (f64, f64),
-    /// Peak period (regular waves: period) range [s].
+    /// Peak period (regular waves: period) range \[s\].
     pub tp_s: (f64, f64),
 }
 
@@ -497,11 +497,11 @@ pub struct ManifestRow {
     pub kind: String,
     /// `ittc`, `jonswap`, `two-peaked`, `regular` or `calm` (empty for a failed case).
     pub spectrum: String,
-    /// The label's Hs [m] (a regular wave's height).
+    /// The label's Hs \[m\] (a regular wave's height).
     pub hs: Option<f64>,
-    /// The label's Tp [s] (a regular wave's period).
+    /// The label's Tp \[s\] (a regular wave's period).
     pub tp: Option<f64>,
-    /// The label's relative wave direction β [deg], in [0, 360).
+    /// The label's relative wave direction β \[deg\], in [0, 360).
     pub direction_deg: Option<f64>,
     /// The label's direction sector, 1 to 12.
     pub sector: Option<u8>,
@@ -509,7 +509,7 @@ pub struct ManifestRow {
     pub error: String,
     /// The interpolation scheme and natural periods (heave, roll, pitch) of a perturbed vessel.
     pub interpolation: String,
-    /// Uncoupled natural periods of heave, roll and pitch [s] of a perturbed vessel.
+    /// Uncoupled natural periods of heave, roll and pitch \[s\] of a perturbed vessel.
     pub natural_periods_s: Option<[f64; 3]>,
     /// IMU samples lost to dropouts and gaps, when any sensor had timing errors.
     pub samples_lost: Option<u64>,

@@ -6,8 +6,8 @@ use super::Retardation;
 /// `x[offsets[m]..offsets[m] + order]`. Internally all models form one block-diagonal system
 /// stored row by row with a fixed number of entries per row (ELLPACK: the widest row of
 /// non-zeros, padded with zeros) and global column indices, so `derivative` is one
-/// allocation-free loop over the states. The cascade realisation of [`fit_radiation`] has at
-/// most three non-zeros per row, which gets an unrolled path.
+/// allocation-free loop over the states. The cascade realisation of
+/// [`fit_radiation`](super::fit_radiation) has at most three non-zeros per row, which gets an unrolled path.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FluidMemory {
     models: Vec<Retardation>,
