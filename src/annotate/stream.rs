@@ -34,7 +34,8 @@ impl SampleClock {
                     "the samples are not in strictly increasing time order".into(),
                 ));
             }
-            *self.intervals.entry(t_ns - last).or_insert(0) += 1;
+            // Saturating: a damaged file may hold any 64-bit time.
+            *self.intervals.entry(t_ns.saturating_sub(last)).or_insert(0) += 1;
             self.count += 1;
         }
         self.last = Some(t_ns);
@@ -141,14 +142,16 @@ impl WindowStream {
             None
         };
         // settling_samples is 8 time constants of the slowest pole pair: five of it, 40.
-        let margin = filter.as_ref().map_or(2, |f| (5 * f.settling_samples()).max(2));
+        let margin = filter
+            .as_ref()
+            .map_or(2, |f| f.settling_samples().saturating_mul(5).max(2));
         Ok(Self {
             channels,
             source_dt_ns: source_dt_ns as f64,
             dt_ns: 1e9 / rate,
             filter,
             margin,
-            block: (4 * margin).max(4096),
+            block: margin.saturating_mul(4).max(4096),
             n,
             stride: stride.max(1),
             stretch: Stretch::default(),
@@ -162,7 +165,7 @@ impl WindowStream {
     pub fn push(&mut self, t_ns: i64, x: &[f64], window: &mut impl FnMut(Window<'_>)) {
         let s = &mut self.stretch;
         if let Some(&last) = s.t.last() {
-            if (t_ns - last) as f64 > GAP_INTERVALS * self.source_dt_ns {
+            if t_ns.saturating_sub(last) as f64 > GAP_INTERVALS * self.source_dt_ns {
                 self.finish_stretch(window);
             }
         }
@@ -179,7 +182,7 @@ impl WindowStream {
             c.push(*v);
         }
         s.len += 1;
-        if s.len >= s.next_core + self.block + self.margin {
+        if s.len >= s.next_core.saturating_add(self.block).saturating_add(self.margin) {
             self.run_block(false, window);
         }
     }
@@ -223,7 +226,7 @@ impl WindowStream {
         let t = |i: usize| s.t[i - s.offset];
         let t_first = s.t_first;
         let n_out = if last {
-            ((t(s.len - 1) - t_first) as f64 / self.dt_ns).floor() as usize + 1
+            (t(s.len - 1).saturating_sub(t_first) as f64 / self.dt_ns).floor() as usize + 1
         } else {
             usize::MAX
         };
@@ -236,7 +239,7 @@ impl WindowStream {
                 break; // its interval starts in the next block
             }
             let (j0, j1) = (s.j, s.j + 1);
-            let w = ((tk - t(j0) as f64) / (t(j1) - t(j0)) as f64).clamp(0.0, 1.0);
+            let w = ((tk - t(j0) as f64) / t(j1).saturating_sub(t(j0)) as f64).clamp(0.0, 1.0);
             for (o, fc) in s.out.iter_mut().zip(&f) {
                 o.push(fc[j0 - a] * (1.0 - w) + fc[j1 - a] * w);
             }
@@ -245,8 +248,9 @@ impl WindowStream {
                 let from = s.next_window - s.out_offset;
                 window(Window {
                     stretch: self.stretches,
-                    start_ns: t_first + (s.next_window as f64 * self.dt_ns).round() as i64,
-                    end_ns: t_first + ((s.next_window + self.n - 1) as f64 * self.dt_ns).round() as i64,
+                    start_ns: t_first.saturating_add((s.next_window as f64 * self.dt_ns).round() as i64),
+                    end_ns: t_first
+                        .saturating_add(((s.next_window + self.n - 1) as f64 * self.dt_ns).round() as i64),
                     x: s.out.iter().map(|o| &o[from..from + self.n]).collect(),
                 });
                 s.next_window += self.stride;
@@ -413,6 +417,23 @@ mod tests {
                 w.2 - w.1,
                 ((*k + n - 1) as f64 * dt).round() as i64 - (*k as f64 * dt).round() as i64
             );
+        }
+    }
+
+    #[test]
+    fn times_at_the_ends_of_the_range_do_not_overflow() {
+        // A damaged file's times: the stream must give what it can, not panic on an overflow.
+        let t = [i64::MIN, -1, 0, 1, i64::MAX - 1, i64::MAX];
+        let mut clock = SampleClock::default();
+        t.iter().for_each(|&t| clock.push(t).unwrap());
+        let dt = clock.median_ns().unwrap();
+        if let Ok(mut s) = WindowStream::new(1, dt.max(1), 1e-12, 2, 1) {
+            let mut n = 0;
+            for &t in &t {
+                s.push(t, &[1.0], &mut |_| n += 1);
+            }
+            s.finish(&mut |_| n += 1);
+            assert!(n < 10);
         }
     }
 

@@ -385,7 +385,9 @@ pub struct SensorSpread {
     pub scale_factor: Spread,
     /// Cross-axis sensitivity of each off-diagonal pair.
     pub cross_axis: Spread,
-    /// Multiplier of the thesis' noise levels (section 9.1.2), one per IMU; empty = no noise.
+    /// Range \[lo, hi\] of a multiplier of the thesis' noise levels (section 9.1.2), one draw per
+    /// IMU; absent: the drawn sensor has no white noise (the case's own noise stays when no bias
+    /// is drawn either).
     pub noise_scale: Option<[f64; 2]>,
     /// Standard deviation of the constant accelerometer bias [m/s²] (normal).
     pub accel_bias_std_m_s2: f64,

@@ -51,7 +51,7 @@ pub struct CampaignSpec {
     #[serde(default)]
     pub duration_s: Option<f64>,
     /// The distributions the preset cases' vessel, rig, sensors and DP tuning are drawn from;
-    /// the `robust` ones for `robust` and `basin-regular` when absent, none for the others.
+    /// the `robust` ones for `robust`, `field` and `basin-regular` when absent, none for the others.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub uncertainty: Option<UncertaintySpec>,
     /// Explicit cases (used as they are, after any preset cases).
@@ -159,7 +159,7 @@ pub struct SeaStateRanges {
 }
 
 /// Case `index` of a preset campaign with seed `seed`, with the preset's own uncertainty
-/// (the `robust` distributions for `robust` and `basin-regular`); depends on nothing else.
+/// (the `robust` distributions for `robust`, `field` and `basin-regular`); depends on nothing else.
 pub fn preset_case(preset: &str, seed: u64, index: usize) -> Result<CaseConfig, CampaignError> {
     let mut case = nominal_preset_case(preset, seed, index)?;
     if UNCERTAIN_PRESETS.contains(&preset) {
@@ -205,7 +205,7 @@ fn nominal_preset_case(preset: &str, seed: u64, index: usize) -> Result<CaseConf
         record: record_for_dataset(rate, elevation),
         id: id.clone(),
         duration_s: duration,
-        dt_s: 0.01,
+        dt_s: super::case::DEFAULT_DT_S,
         seed: case_seed,
         epoch_ns: 0,
         sea,
