@@ -200,7 +200,7 @@ impl Config {
 }
 
 /// Weight of each in-process reader in the inputs (the text and binary lab formats get more).
-const READERS: [(&str, usize); 12] = [
+const READERS: [(&str, usize); 13] = [
     ("qtm", 2),
     ("veristand", 2),
     ("csv", 2),
@@ -213,6 +213,7 @@ const READERS: [(&str, usize); 12] = [
     ("capytaine", 2),
     ("wamit", 1),
     ("particulars", 1),
+    ("windows", 1),
 ];
 
 fn share(reader: &str, inputs: usize) -> usize {
@@ -1417,6 +1418,75 @@ fn particulars_seeds() -> Vec<Seed> {
 // ---------------------------------------------------------------------------------------------
 // The readers
 
+// ---------------------------------------------------------------------------------------------
+// Annotate's clock and windows (what any /co/acceleration's times and values meet)
+
+/// Bytes as annotate's samples: records of a time \[ns\] (i64) and three values (f64), little
+/// endian; a cut record at the end is left out.
+fn samples_of(b: &[u8]) -> Vec<(i64, [f64; 3])> {
+    b.chunks_exact(32)
+        .map(|r| {
+            let f = |k: usize| f64::from_le_bytes(r[k..k + 8].try_into().unwrap());
+            (
+                i64::from_le_bytes(r[..8].try_into().unwrap()),
+                [f(8), f(16), f(24)],
+            )
+        })
+        .collect()
+}
+
+/// The built-in model's resampling and windows (20 Hz, 800 samples, every 200) over the samples.
+fn read_windows(b: &[u8]) -> Result<Parsed, String> {
+    use seastate::annotate::stream::{SampleClock, WindowStream};
+    let samples = samples_of(b);
+    let mut clock = SampleClock::default();
+    for (t, _) in &samples {
+        clock.push(*t).map_err(|e| e.to_string())?;
+    }
+    let dt = clock.median_ns().ok_or("fewer than two samples")?;
+    let mut stream = WindowStream::new(3, dt, 20.0, 800, 200).map_err(|e| e.to_string())?;
+    let mut windows = 0u64;
+    let mut take = |w: seastate::annotate::stream::Window<'_>| {
+        assert!(w.x.iter().all(|c| c.len() == 800), "a window of 800 samples");
+        windows += 1;
+    };
+    for (t, x) in &samples {
+        stream.push(*t, x, &mut take);
+    }
+    stream.finish(&mut take);
+    Ok(Parsed {
+        items: windows,
+        ..Parsed::default()
+    })
+}
+
+/// 90 s of a wave-band acceleration at 100 Hz, with a 2-s gap, as annotate reads it.
+fn window_seeds() -> Vec<Seed> {
+    let mut bytes = Vec::new();
+    for k in 0..9000i64 {
+        if (6000..6200).contains(&k) {
+            continue;
+        }
+        let t = 1_700_000_000_000_000_000 + k * 10_000_000;
+        let s = k as f64 * 0.01;
+        bytes.extend(t.to_le_bytes());
+        for x in [
+            0.3 * (5.7 * s).sin(),
+            0.02 * (6.1 * s).cos(),
+            0.05 * (4.9 * s).sin(),
+        ] {
+            bytes.extend(x.to_le_bytes());
+        }
+    }
+    vec![Seed {
+        name: "co-acceleration-100hz".into(),
+        bytes,
+        path: None,
+        read: Arc::new(read_windows),
+        mutate: mutate_binary,
+    }]
+}
+
 #[test]
 fn qtm_6d_tsv_exports() {
     fuzz("qtm", qtm_seeds());
@@ -1808,4 +1878,9 @@ fn a_header_of_many_columns_reads_in_linear_time() {
 #[test]
 fn the_median_rate_of_times_far_apart_does_not_overflow() {
     assert_eq!(median_rate(&[i64::MIN, i64::MAX]), Some(1e9 / i64::MAX as f64));
+}
+
+#[test]
+fn annotate_windows() {
+    fuzz("windows", window_seeds());
 }
