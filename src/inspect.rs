@@ -303,9 +303,9 @@ pub struct TopicReport {
     pub count: u64,
     /// Messages per second over the topic's span \[Hz\]; None with fewer than two distinct log times.
     pub rate_hz: Option<f64>,
-    /// Log time of the first message \[s\].
+    /// Earliest log time of its messages \[s\].
     pub start_s: Option<f64>,
-    /// Log time of the last message \[s\].
+    /// Latest log time of its messages \[s\].
     pub end_s: Option<f64>,
     /// One line a person reads ([`TopicStats::summary_line`]); for messages not in JSON, their
     /// count and encoding.

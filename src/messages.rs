@@ -817,7 +817,7 @@ impl MessageType for SeaState {
 /// Model identity in an estimate.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ModelId {
-    /// The model's name, from its model card.
+    /// The model's name as annotate reports it: its path, or a built-in model's display name.
     pub name: String,
     /// SHA-256 of the ONNX model's bytes, in hex.
     pub sha256: String,
@@ -828,7 +828,7 @@ pub struct ModelId {
 pub struct SeaStateEstimate {
     /// Time the estimate holds for: the end of the window.
     pub timestamp: Time,
-    /// First sample of the window.
+    /// First sample of the window (of a smoothed estimate: of the earliest window averaged).
     pub window_start: Time,
     /// Last sample of the window.
     pub window_end: Time,

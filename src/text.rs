@@ -14,6 +14,27 @@ pub fn one_line(text: &str) -> String {
     out
 }
 
+/// A value of a configuration or data file that cannot be used: the field, in the file's own
+/// notation (`rig.imus[0].rate_hz`), and what is wrong with it, in one line.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{field}: {problem}")]
+pub struct FieldError {
+    /// The field, as the file spells it.
+    pub field: String,
+    /// What is wrong with its value.
+    pub problem: String,
+}
+
+impl FieldError {
+    /// The problem `problem` of `field`.
+    pub fn new(field: impl Into<String>, problem: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            problem: problem.into(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -988,7 +988,7 @@ fn rig_inputs() -> RigInputs {
 fn read_rig(b: &[u8], inputs: &RigInputs) -> Result<Parsed, String> {
     let text = std::str::from_utf8(b).map_err(|e| format!("not UTF-8: {e}"))?;
     let rig = RigFile::from_json(text).map_err(|e| format!("not a rig file: {e}"))?;
-    rig.validate_for_logs()?;
+    rig.validate_for_logs().map_err(|e| e.to_string())?;
     let _ = serde_json::to_value(&rig).expect("a rig serialises");
     let _ = rig.imu_rig();
     let p = named("log.txt");
@@ -1015,7 +1015,7 @@ fn read_rig(b: &[u8], inputs: &RigInputs) -> Result<Parsed, String> {
         );
     }
     if let Some(c) = &rig.csv {
-        let options = c.options()?;
+        let options = c.options().map_err(|e| e.to_string())?;
         step(
             parse_table(&decode_text(&inputs.csv), &p, &options)
                 .map(|t| parsed.items += t.rows() as u64)

@@ -240,7 +240,7 @@ impl Segment {
 
 /// Splits samples at gaps (more than 1.5 median intervals) and resamples each stretch to `rate`:
 /// a zero-phase Butterworth anti-alias low-pass at 0.4 × `rate` when the source is faster (order
-/// 6: −34 dB at the new Nyquist frequency one pass, twice that zero phase), then linear
+/// 6: about −12 dB at the new Nyquist frequency one pass, twice that zero phase), then linear
 /// interpolation onto the new clock. `x` is \[channel\]\[sample\]. The whole record in memory, as
 /// [`stream::WindowStream`] gives it in windows.
 pub fn resample(t_ns: &[i64], x: &[Vec<f64>], rate: f64) -> Result<Vec<Segment>, AnnotateError> {

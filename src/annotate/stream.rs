@@ -131,8 +131,10 @@ impl WindowStream {
                 "the recording's rate {source_rate:.2} Hz is below the model's {rate} Hz: it cannot be upsampled honestly"
             )));
         }
-        // Order 6 at 0.4 × rate: −34 dB at the new Nyquist frequency one pass, twice that zero
-        // phase.
+        // Order 6 at 0.4 × rate: |H| = (1 + 1.25¹²)^(−1/2), about −12 dB at the new Nyquist
+        // frequency one pass, twice that zero phase. What is left there folds to just below
+        // Nyquist, far above the wave band (below 3 Hz at model scale); what would fold into the
+        // band (above 17 Hz at 20 Hz) is down by about 78 dB zero phase.
         let filter = if source_rate > rate * 1.001 {
             Some(
                 Butterworth::low_pass(6, 0.4 * rate, source_rate)

@@ -249,7 +249,7 @@ enum NoiseArg {
 
 /// Loads the vessel (embedded CSAD unless a file is given) and prepares its physics.
 pub fn load_vessel(path: Option<&PathBuf>) -> anyhow::Result<VesselModel> {
-    VesselModel::prepare(read_vessel(path.map(PathBuf::as_path))?).map_err(anyhow::Error::msg)
+    Ok(VesselModel::prepare(read_vessel(path.map(PathBuf::as_path))?)?)
 }
 
 /// The vessel file at `path` (named in its errors), or the embedded CSAD.

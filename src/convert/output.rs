@@ -120,9 +120,10 @@ pub struct ClockAlignment {
     pub method: QualisysClock,
     /// The run's `clock_offset_s` added to the Qualisys times \[s\].
     pub offset_s: f64,
-    /// First Qualisys sample and first IMU sample [ns since the Unix epoch].
+    /// Where the QTM `Time` column's zero lies on the run's clock (the first frame lies at this
+    /// plus its `Time`) [ns since the Unix epoch].
     pub qualisys_start_ns: i64,
-    /// `None` when the run has no IMU samples.
+    /// The first IMU sample [ns since the Unix epoch]; `None` when the run has no IMU samples.
     pub imu_start_ns: Option<i64>,
     /// Time both cover \[s\] (0 when they do not overlap: a warning says so).
     pub overlap_s: f64,

@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 use super::table::{DecimalSeparator, Delimiter, Epoch, TableOptions, TimeColumn, TimeUnit};
 use crate::simulate::imu::{ImuNoise, ImuSpec, Rig, SensorErrors};
 use crate::simulate::kinematics::rotation;
-use crate::text::one_line;
+use crate::text::{one_line, FieldError};
 
 /// Standard gravity, the g of accelerometer data sheets [m/s²] (CGPM 1901).
 pub const STANDARD_GRAVITY: f64 = 9.806_65;
@@ -99,30 +99,40 @@ fn unix() -> String {
 
 impl CsvLayout {
     /// The reader's options, or the field that is wrong.
-    pub fn options(&self) -> Result<TableOptions, String> {
+    pub fn options(&self) -> Result<TableOptions, FieldError> {
         let delimiter = match self.delimiter.as_str() {
             "auto" => Delimiter::Auto,
             "tab" => Delimiter::Tab,
             "comma" => Delimiter::Comma,
             "semicolon" => Delimiter::Semicolon,
-            d => return Err(format!("csv.delimiter: {d:?} (auto, tab, comma or semicolon)")),
+            d => {
+                return Err(FieldError::new(
+                    "csv.delimiter",
+                    format!("{d:?} (auto, tab, comma or semicolon)"),
+                ))
+            }
         };
         let decimal = match self.decimal.as_str() {
             "point" => DecimalSeparator::Point,
             "comma" => DecimalSeparator::Comma,
-            d => return Err(format!("csv.decimal: {d:?} (point or comma)")),
+            d => return Err(FieldError::new("csv.decimal", format!("{d:?} (point or comma)"))),
         };
         let unit = match self.time_unit.as_str() {
             "s" => TimeUnit::Seconds,
             "ms" => TimeUnit::Milliseconds,
             "us" => TimeUnit::Microseconds,
             "ns" => TimeUnit::Nanoseconds,
-            u => return Err(format!("csv.time_unit: {u:?} (s, ms, us or ns)")),
+            u => {
+                return Err(FieldError::new(
+                    "csv.time_unit",
+                    format!("{u:?} (s, ms, us or ns)"),
+                ))
+            }
         };
         let epoch = match self.epoch.as_str() {
             "unix" => Epoch::Unix,
             "labview" => Epoch::LabView1904,
-            e => return Err(format!("csv.epoch: {e:?} (unix or labview)")),
+            e => return Err(FieldError::new("csv.epoch", format!("{e:?} (unix or labview)"))),
         };
         Ok(TableOptions {
             delimiter,
@@ -201,11 +211,11 @@ impl RigImu {
     }
 
     /// The accelerometer's and the gyro's log columns, or the field that is missing.
-    pub fn log_columns(&self, k: usize) -> Result<(&AxisColumns, &AxisColumns), String> {
+    pub fn log_columns(&self, k: usize) -> Result<(&AxisColumns, &AxisColumns), FieldError> {
         let missing = |what: &str| {
-            format!(
-                "imus[{k}] ({}).{what}: not given; a log's IMU needs its columns and unit",
-                self.id
+            FieldError::new(
+                format!("imus[{k}] ({}).{what}", self.id),
+                "not given; a log's IMU needs its columns and unit",
             )
         };
         Ok((
@@ -360,7 +370,7 @@ impl RigFile {
     /// Checks what the rig gives (the IMUs' geometry, noise and errors, any units, signs,
     /// layouts and frames); a command that needs more checks that too. The message names the
     /// field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         if !self.imus.is_empty() {
             self.imu_rig()?.validate()?;
         }
@@ -371,17 +381,15 @@ impl RigFile {
                 .as_ref()
                 .filter(|a| accel_scale(&a.unit).is_none())
             {
-                return Err(format!(
-                    "{}: unknown unit {:?} (g, mg or m/s2)",
+                return Err(FieldError::new(
                     at("accelerometer.unit"),
-                    a.unit
+                    format!("unknown unit {:?} (g, mg or m/s2)", a.unit),
                 ));
             }
             if let Some(g) = imu.gyro.as_ref().filter(|g| gyro_scale(&g.unit).is_none()) {
-                return Err(format!(
-                    "{}: unknown unit {:?} (deg/s or rad/s)",
+                return Err(FieldError::new(
                     at("gyro.unit"),
-                    g.unit
+                    format!("unknown unit {:?} (deg/s or rad/s)", g.unit),
                 ));
             }
             for (name, axes) in [("accelerometer", &imu.accelerometer), ("gyro", &imu.gyro)] {
@@ -389,9 +397,9 @@ impl RigFile {
                     .as_ref()
                     .is_some_and(|a| a.signs.iter().any(|s| *s != 1.0 && *s != -1.0))
                 {
-                    return Err(format!(
-                        "{}: each sign must be 1 or -1",
-                        at(&format!("{name}.signs"))
+                    return Err(FieldError::new(
+                        at(&format!("{name}.signs")),
+                        "each sign must be 1 or -1",
                     ));
                 }
             }
@@ -407,9 +415,9 @@ impl RigFile {
             ];
             for (axis, c) in all {
                 if let Some(c) = c.filter(|c| pose_scale(&c.unit).is_none()) {
-                    return Err(format!(
-                        "pose_columns.{axis}.unit: unknown unit {:?} (m, mm, cm, deg or rad)",
-                        c.unit
+                    return Err(FieldError::new(
+                        format!("pose_columns.{axis}.unit"),
+                        format!("unknown unit {:?} (m, mm, cm, deg or rad)", c.unit),
                     ));
                 }
             }
@@ -424,7 +432,10 @@ impl RigFile {
                 .chain(&q.co_in_body_m)
                 .chain(&q.body_to_b_deg);
             if all.clone().any(|v| !v.is_finite()) || !q.utc_offset_h.is_finite() {
-                return Err("qualisys: angles, offsets and utc_offset_h must be finite".into());
+                return Err(FieldError::new(
+                    "qualisys",
+                    "angles, offsets and utc_offset_h must be finite",
+                ));
             }
         }
         Ok(())
@@ -432,11 +443,12 @@ impl RigFile {
 
     /// Checks the rig for reading lab logs (`convert`, `export`): [`RigFile::validate`], at
     /// least one thing to convert, and every IMU's log columns.
-    pub fn validate_for_logs(&self) -> Result<(), String> {
+    pub fn validate_for_logs(&self) -> Result<(), FieldError> {
         if self.imus.is_empty() && self.qualisys.is_none() && self.pose_columns.is_none() {
-            return Err(
-                "the rig names no IMUs, no qualisys body and no pose_columns: nothing to convert".into(),
-            );
+            return Err(FieldError::new(
+                "imus",
+                "none, and no qualisys body or pose_columns: nothing to convert",
+            ));
         }
         self.validate()?;
         for (k, imu) in self.imus.iter().enumerate() {
@@ -449,14 +461,14 @@ impl RigFile {
     /// simulated errors; `/imu` channels are SI and right-handed (the log columns' units,
     /// signs and handedness are what `convert` undoes). Refused: a file of an older version
     /// that marks its channels left-handed.
-    pub fn imu_rig(&self) -> Result<Rig, String> {
+    pub fn imu_rig(&self) -> Result<Rig, FieldError> {
         let mut imus = Vec::with_capacity(self.imus.len());
         for (k, i) in self.imus.iter().enumerate() {
             if i.left_handed_accelerometer == Some(true) {
-                return Err(format!(
-                    "imus[{k}] ({}).left_handed_accelerometer: /imu channels are right-handed; \
-                     a left-handed sensor is described by its log's accelerometer.left_handed",
-                    i.id
+                return Err(FieldError::new(
+                    format!("imus[{k}] ({}).left_handed_accelerometer", i.id),
+                    "/imu channels are right-handed; a left-handed sensor is described by its log's \
+                     accelerometer.left_handed",
                 ));
             }
             imus.push(ImuSpec {
@@ -492,9 +504,9 @@ impl From<Rig> for RigFile {
 }
 
 impl TryFrom<RigFile> for Rig {
-    type Error = String;
+    type Error = FieldError;
 
-    fn try_from(file: RigFile) -> Result<Self, String> {
+    fn try_from(file: RigFile) -> Result<Self, FieldError> {
         file.imu_rig()
     }
 }
@@ -569,16 +581,18 @@ mod tests {
         assert!(rig.validate().is_ok());
         rig.imus[1].accelerometer.as_mut().unwrap().unit = "furlong".into();
         let e = rig.validate().unwrap_err();
-        assert!(
-            e.contains("imus[1] (imu2).accelerometer.unit") && e.contains("furlong"),
-            "{e}"
-        );
+        assert_eq!(e.field, "imus[1] (imu2).accelerometer.unit");
+        assert!(e.problem.contains("furlong"), "{e}");
         let mut rig = csad_rig();
         rig.imus[0].gyro.as_mut().unwrap().signs = [1.0, 0.5, 1.0];
-        assert!(rig.validate().unwrap_err().contains("gyro.signs"));
+        assert_eq!(rig.validate().unwrap_err().field, "imus[0] (imu1).gyro.signs");
         let mut rig = csad_rig();
         rig.imus[2].id = "imu1".into();
-        assert!(rig.validate().unwrap_err().contains("used twice"));
+        let e = rig.validate().unwrap_err();
+        assert!(
+            e.field == "rig.imus[2].id" && e.problem.contains("used twice"),
+            "{e}"
+        );
         let text = r#"{"imus": [], "colour": "red"}"#;
         assert!(serde_json::from_str::<RigFile>(text)
             .unwrap_err()
@@ -598,7 +612,10 @@ mod tests {
         let rig = RigFile::from_json(text).unwrap();
         assert!(rig.validate().is_ok());
         let e = rig.validate_for_logs().unwrap_err();
-        assert!(e.contains("imus[0] (a).accelerometer: not given"), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "imus[0] (a).accelerometer: not given; a log's IMU needs its columns and unit"
+        );
     }
 
     #[test]

@@ -64,11 +64,11 @@ pub enum Channel {
     AngularY,
     /// Yaw acceleration, about z of {b} [rad/s²].
     AngularZ,
-    /// Roll rate, the fused gyros about x of {b} [rad/s].
+    /// Roll rate, angular velocity of {b} about x (fusion's or the truth's) \[rad/s\].
     AngularVelocityX,
-    /// Pitch rate, the fused gyros about y of {b} [rad/s].
+    /// Pitch rate, angular velocity of {b} about y (fusion's or the truth's) \[rad/s\].
     AngularVelocityY,
-    /// Yaw rate, the fused gyros about z of {b} [rad/s].
+    /// Yaw rate, angular velocity of {b} about z (fusion's or the truth's) \[rad/s\].
     AngularVelocityZ,
 }
 
@@ -200,7 +200,7 @@ pub struct Label {
     pub kind: SeaKind,
     /// The spectrum's name (`regular`, `ittc`, `pierson-moskowitz`, `jonswap`, ...).
     pub spectrum: String,
-    /// The label's seed; `None` when nothing was random (a regular wave).
+    /// The label's seed; `None` when nothing was random (a regular wave, a wave-maker label).
     pub seed: Option<u64>,
     /// From the label's source: `simulation`, or the lab's `wave-maker`.
     pub origin: Origin,
@@ -262,8 +262,9 @@ pub struct EstimateTrace {
     pub entropy: f64,
     /// Why it was picked: `hs`, `tp`, `sector`, `uncertain`, comma separated.
     pub reasons: String,
-    /// How badly: the largest relative error over its tolerance; for a wrong sector 1 + the
-    /// chosen sector's probability − the true one's; unlabelled, 1 − the largest probability.
+    /// How badly: the largest over the reasons of each relative error over its tolerance and,
+    /// for a wrong sector, 1 + the largest sector probability − the true sector's; unlabelled,
+    /// 1 − the largest probability.
     pub score: f64,
     /// Name of the model that made the estimate.
     pub model: String,

@@ -20,7 +20,8 @@ pub const DROP_BALANCE: &str = "left out to balance the sectors";
 /// Filters on the label and the source. A label filter leaves out unlabelled windows.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct Filters {
-    /// Table 3 sea states to keep; a label without one (a regular wave) is left out.
+    /// Table 3 sea states to keep; a label without one (a simulated regular wave, an Hs outside
+    /// Table 3) is left out.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sea_states: Option<BTreeSet<u8>>,
     /// Inclusive [min, max] of Hs \[m\].

@@ -110,7 +110,8 @@ impl SplitFractions {
 /// wave) takes the sea state whose Hs range holds its height, so it is stratified too.
 pub type Stratum = (u8, Option<u8>);
 
-/// The stratum of a case with this label: its sector and its sea state.
+/// The stratum of a case with this label: its sector and its sea state, or, without one, the
+/// sea state whose Hs range holds its `hs_m`.
 pub fn stratum_of(label: &Label) -> Stratum {
     (
         label.sector,

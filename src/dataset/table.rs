@@ -357,7 +357,7 @@ pub struct TableStats {
     pub report: super::stats::Report,
     /// The table's `seastate.dataset` metadata JSON; `None` when it has none.
     pub metadata: Option<serde_json::Value>,
-    /// The content hash recomputed from the table, and whether it equals the metadata's.
+    /// The content hash recomputed from the table ([`content_sha256`]).
     pub sha256: String,
     /// Whether `sha256` equals the metadata's `dataset_sha256`; `None` when it has none.
     pub sha256_matches: Option<bool>,

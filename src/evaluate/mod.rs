@@ -32,7 +32,7 @@ pub struct Pair {
     pub tp: f64,
     /// Estimated direction sector, 1 to 12.
     pub sector: u8,
-    /// The estimate's standard deviations of ln Hs and ln Tp, when it has them.
+    /// The estimate's standard deviation of ln Hs, when it has one.
     pub hs_log_std: Option<f64>,
     /// The estimate's standard deviation of ln Tp, when it has one.
     pub tp_log_std: Option<f64>,
@@ -56,8 +56,8 @@ impl Pair {
 }
 
 /// How honest the stated uncertainty is: the share of truths inside the central 50 % and 90 %
-/// intervals (a calibrated model covers 50 % and 90 %), and the sectors' expected calibration
-/// error with its reliability bins.
+/// intervals (a calibrated model covers 50 % and 90 %); the sectors' calibration is
+/// [`SectorCalibration`].
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Calibration {
     /// Number of pairs that state both standard deviations.
@@ -70,7 +70,7 @@ pub struct Calibration {
     pub tp_coverage_50: f64,
     /// Share of true Tp inside the central 90 % interval tp·exp(±Z90 σ), 0 to 1.
     pub tp_coverage_90: f64,
-    /// Mean stated standard deviation of ln Hs and ln Tp.
+    /// Mean stated standard deviation of ln Hs.
     pub hs_mean_log_std: f64,
     /// Mean stated standard deviation of ln Tp.
     pub tp_mean_log_std: f64,

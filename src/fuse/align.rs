@@ -25,7 +25,7 @@ use serde::Serialize;
 pub struct ImuSeries {
     /// The IMU's id in the rig; its channel is `/imu/<id>`.
     pub id: String,
-    /// Time of each sample \[ns\], as read (unsorted, repeated or missing ones included).
+    /// Time of each sample \[ns\], as read (possibly out of order, repeated or with gaps).
     pub t_ns: Vec<i64>,
     /// Angular velocity of each sample in {s} \[rad/s\].
     pub gyro: Vec<[f64; 3]>,

@@ -37,7 +37,7 @@ pub struct FuseConfig {
     /// Fusion method; default [`Method::GyroAided`] (the [`Default`] impl; `--method` repeats it).
     pub method: Method,
     /// Low-pass cut-off \[Hz\] (default: [`DEFAULT_CUTOFF_HZ`], or 0.4 of the output rate when
-    /// that is lower) and Butterworth order.
+    /// that is lower).
     pub cutoff_hz: Option<f64>,
     /// Order of the Butterworth low-pass, 1 to 12 (per pass; offline it runs twice, zero phase);
     /// default 4 (the [`Default`] impl; `--order` repeats it).

@@ -45,13 +45,23 @@ pub enum FuseFileError {
         #[source]
         source: FuseError,
     },
-    /// The rig (the `rig.json` attachment or the override) does not parse or is not valid.
+    /// The recording's `rig.json` attachment does not parse as a rig (a rig that parses but
+    /// fails its checks is [`FuseFileError::InvalidRig`]).
     #[error("{path}: {problem}")]
     Rig {
         /// The input recording.
         path: PathBuf,
         /// What is wrong with the rig.
         problem: String,
+    },
+    /// The rig (the recording's or the one given) has a value fusion cannot use.
+    #[error("{path}: {source}")]
+    InvalidRig {
+        /// The recording.
+        path: PathBuf,
+        /// The field and its problem.
+        #[source]
+        source: crate::text::FieldError,
     },
     /// The recording says nowhere where its IMUs are.
     #[error("{path}: no rig.json attachment saying where the IMUs are")]
@@ -109,7 +119,7 @@ pub fn recording_rig(rec: &Recording, rig: Option<&Rig>) -> Result<Rig, FuseFile
         }
     };
     rig.validate()
-        .map_err(|problem| FuseFileError::Rig { path, problem })?;
+        .map_err(|source| FuseFileError::InvalidRig { path, source })?;
     Ok(rig)
 }
 

@@ -6,7 +6,8 @@ use std::path::PathBuf;
 /// An error reading or writing a recording.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordingError {
-    /// The file cannot be opened, or its size read (missing, unreadable, a folder).
+    /// The file cannot be opened, or its size read (missing, no permission). A folder opens
+    /// and fails at its first read ([`Read`](Self::Read)).
     #[error("{}: cannot open: {source}", path.display())]
     Open {
         /// The file.
@@ -47,7 +48,8 @@ pub enum RecordingError {
         path: PathBuf,
         /// What the CRC covers: `"chunk"`, `"attachment"`, `"data section"` or `"summary section"`.
         what: &'static str,
-        /// Where the record starts (0 for the data section) [bytes from the start of the file].
+        /// Where the chunk, attachment or summary section starts (0 for the data section)
+        /// [bytes from the start of the file].
         offset: u64,
         /// The CRC-32 stored in the file.
         saved: u32,

@@ -59,7 +59,7 @@ pub enum HullError {
         dt: f64,
         /// |λ| of the fastest linear mode [rad/s].
         fastest: f64,
-        /// The longest step allowed, 2.5/|λ| \[s\].
+        /// 2.5/|λ| \[s\]: the step must be shorter than this.
         limit: f64,
     },
 }

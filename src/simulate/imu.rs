@@ -1,6 +1,7 @@
 //! IMU model (thesis eq. 35): specific force at the lever arm and angular velocity, in the
 //! sensor frame, with noise, constant bias and bias random walk.
 
+use crate::text::FieldError;
 use nalgebra::{Matrix3, Vector3};
 use rand::Rng;
 use rand_distr::StandardNormal;
@@ -126,7 +127,7 @@ impl SensorErrors {
     }
 
     /// Checks the values; the error names the field.
-    pub fn validate(&self, at: &str) -> Result<(), String> {
+    pub fn validate(&self, at: &str) -> Result<(), FieldError> {
         let all = self
             .lever_m
             .iter()
@@ -136,7 +137,10 @@ impl SensorErrors {
             .chain(&self.accel_cross_axis)
             .chain(&self.gyro_cross_axis);
         if all.clone().any(|v| !v.is_finite()) {
-            return Err(format!("{at}.errors: every value must be finite"));
+            return Err(FieldError::new(
+                format!("{at}.errors"),
+                "every value must be finite",
+            ));
         }
         if self
             .accel_scale
@@ -144,7 +148,10 @@ impl SensorErrors {
             .chain(&self.gyro_scale)
             .any(|s| *s <= -0.5)
         {
-            return Err(format!("{at}.errors: a scale-factor error must be above −0.5"));
+            return Err(FieldError::new(
+                format!("{at}.errors"),
+                "a scale-factor error must be above −0.5",
+            ));
         }
         for (name, v, max) in [
             ("timestamp_jitter_s", self.timestamp_jitter_s, 0.01),
@@ -153,7 +160,10 @@ impl SensorErrors {
             ("max_gap_s", self.max_gap_s, 10.0),
         ] {
             if !(v.is_finite() && (0.0..=max).contains(&v)) {
-                return Err(format!("{at}.errors.{name}: {v} must be in [0, {max}]"));
+                return Err(FieldError::new(
+                    format!("{at}.errors.{name}"),
+                    format!("{v} must be in [0, {max}]"),
+                ));
             }
         }
         Ok(())
@@ -225,9 +235,9 @@ impl Rig {
     }
 
     /// Checks ids and numbers; the error names the IMU and field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         if self.imus.is_empty() {
-            return Err("rig: no IMUs".into());
+            return Err(FieldError::new("rig", "no IMUs"));
         }
         for (k, imu) in self.imus.iter().enumerate() {
             if imu.id.is_empty()
@@ -236,24 +246,30 @@ impl Rig {
                     .chars()
                     .all(|c| c.is_ascii_alphanumeric() || "_-".contains(c))
             {
-                return Err(format!(
-                    "rig.imus[{k}].id: {:?} must be letters, digits, '-' or '_'",
-                    imu.id
+                return Err(FieldError::new(
+                    format!("rig.imus[{k}].id"),
+                    format!("{:?} must be letters, digits, '-' or '_'", imu.id),
                 ));
             }
             if self.imus[..k].iter().any(|o| o.id == imu.id) {
-                return Err(format!("rig.imus[{k}].id: {:?} is used twice", imu.id));
+                return Err(FieldError::new(
+                    format!("rig.imus[{k}].id"),
+                    format!("{:?} is used twice", imu.id),
+                ));
             }
             let all = imu.position_m.iter().chain(&imu.orientation_deg);
             if all.clone().any(|v| !v.is_finite()) {
-                return Err(format!(
-                    "rig.imus[{k}] ({}): position and orientation must be finite",
-                    imu.id
+                return Err(FieldError::new(
+                    format!("rig.imus[{k}] ({})", imu.id),
+                    "position and orientation must be finite",
                 ));
             }
             if let Some(r) = imu.rate_hz {
                 if !(r.is_finite() && r > 0.0) {
-                    return Err(format!("rig.imus[{k}].rate_hz ({}): must be positive", imu.id));
+                    return Err(FieldError::new(
+                        format!("rig.imus[{k}].rate_hz ({})", imu.id),
+                        "must be positive",
+                    ));
                 }
             }
             if let Some(e) = &imu.errors {
@@ -614,6 +630,10 @@ mod tests {
         assert!(flat.coplanar(1e-6));
         let mut dup = rig;
         dup.imus[1].id = "imu1".into();
-        assert!(dup.validate().unwrap_err().contains("used twice"));
+        let e = dup.validate().unwrap_err();
+        assert!(
+            e.field == "rig.imus[1].id" && e.problem.contains("used twice"),
+            "{e}"
+        );
     }
 }

@@ -7,6 +7,7 @@
 //! √((1 + δᵢ)(1 + δⱼ)), which keeps them symmetric and keeps positive definite mass and passive
 //! radiation (Re K ≥ 0) what they are (Sylvester's law of inertia).
 
+use crate::text::FieldError;
 use nalgebra::{Complex, Matrix6};
 use rand::Rng;
 use rand_distr::StandardNormal;
@@ -124,20 +125,23 @@ impl VesselPerturbation {
 
     /// Checks that every change keeps the quantity positive (δ > −0.9) and is finite; the
     /// error names the field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         for (name, x) in self.fields() {
             if !x.is_finite() || x <= -0.9 && name != "roll_quadratic" {
-                return Err(format!("{name}: {x} must be a finite relative change above −0.9"));
+                return Err(FieldError::new(
+                    name,
+                    format!("{x} must be a finite relative change above −0.9"),
+                ));
             }
         }
         if !(-1.0..=10.0).contains(&self.roll_quadratic) {
-            return Err(format!(
-                "roll_quadratic: {} must be in [−1 (purely linear), 10]",
-                self.roll_quadratic
+            return Err(FieldError::new(
+                "roll_quadratic",
+                format!("{} must be in [−1 (purely linear), 10]", self.roll_quadratic),
             ));
         }
         if self.excitation_phase_deg.iter().any(|p| !p.is_finite()) {
-            return Err("excitation_phase_deg: must be finite".into());
+            return Err(FieldError::new("excitation_phase_deg", "must be finite"));
         }
         Ok(())
     }
@@ -224,7 +228,7 @@ impl Spread {
         }
     }
 
-    fn check(&self, name: &str) -> Result<(), String> {
+    fn check(&self, name: &str) -> Result<(), FieldError> {
         // The width too must be finite: a uniform draw over [−1e308, 1e308] overflows.
         let ok = match *self {
             Self::HalfWidth(h) => (2.0 * h).is_finite(),
@@ -234,8 +238,9 @@ impl Spread {
         if ok {
             Ok(())
         } else {
-            Err(format!(
-                "uncertainty.{name}: must be finite, with a finite width (and non-negative for beyond/to)"
+            Err(FieldError::new(
+                format!("uncertainty.{name}"),
+                "must be finite, with a finite width (and non-negative for beyond/to)",
             ))
         }
     }
@@ -316,7 +321,7 @@ impl VesselSpread {
         }
     }
 
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), FieldError> {
         for (n, s) in [
             ("excitation_amplitude", &self.excitation_amplitude),
             ("excitation_phase_deg", &self.excitation_phase_deg),
@@ -333,7 +338,10 @@ impl VesselSpread {
             s.check(&format!("vessel.{n}"))?;
         }
         if self.interpolation.is_empty() {
-            return Err("uncertainty.vessel.interpolation: name at least one scheme".into());
+            return Err(FieldError::new(
+                "uncertainty.vessel.interpolation",
+                "name at least one scheme",
+            ));
         }
         Ok(())
     }
@@ -446,7 +454,7 @@ impl SensorSpread {
         }
     }
 
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), FieldError> {
         for (n, s) in [
             ("lever_arm_m", &self.lever_arm_m),
             ("misalignment_deg", &self.misalignment_deg),
@@ -459,8 +467,9 @@ impl SensorSpread {
             if r.iter().all(|v| v.is_finite() && (0.0..=max).contains(v)) && r[0] <= r[1] {
                 Ok(())
             } else {
-                Err(format!(
-                    "uncertainty.sensors.{n}: must be [lo, hi] with 0 ≤ lo ≤ hi ≤ {max}"
+                Err(FieldError::new(
+                    format!("uncertainty.sensors.{n}"),
+                    format!("must be [lo, hi] with 0 ≤ lo ≤ hi ≤ {max}"),
                 ))
             }
         };
@@ -477,11 +486,17 @@ impl SensorSpread {
             ("max_gap_s", self.max_gap_s),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("uncertainty.sensors.{n}: must be a non-negative number"));
+                return Err(FieldError::new(
+                    format!("uncertainty.sensors.{n}"),
+                    "must be a non-negative number",
+                ));
             }
         }
         if self.rates_hz.iter().any(|r| !(r.is_finite() && *r > 0.0)) {
-            return Err("uncertainty.sensors.rates_hz: rates must be positive".into());
+            return Err(FieldError::new(
+                "uncertainty.sensors.rates_hz",
+                "rates must be positive",
+            ));
         }
         Ok(())
     }
@@ -573,12 +588,15 @@ impl UncertaintySpec {
     }
 
     /// Checks every distribution; the error names the field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         self.vessel.check()?;
         self.sensors.check()?;
         if let Some([lo, hi]) = self.dp_gains {
             if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi) {
-                return Err("uncertainty.dp_gains: must be [lo, hi] with 0 < lo ≤ hi".into());
+                return Err(FieldError::new(
+                    "uncertainty.dp_gains",
+                    "must be [lo, hi] with 0 < lo ≤ hi",
+                ));
             }
         }
         Ok(())
@@ -609,7 +627,10 @@ mod tests {
                 to: f64::INFINITY,
             },
         ] {
-            assert!(s.check("x").unwrap_err().contains("finite width"), "{s:?}");
+            assert!(
+                s.check("x").unwrap_err().problem.contains("finite width"),
+                "{s:?}"
+            );
         }
         assert!(Spread::HalfWidth(0.2).check("x").is_ok());
     }
@@ -690,14 +711,14 @@ mod tests {
             gm_transverse: -0.95,
             ..Default::default()
         };
-        assert!(p.validate().unwrap_err().contains("gm_transverse"));
+        assert_eq!(p.validate().unwrap_err().field, "gm_transverse");
         let p = VesselPerturbation {
             roll_quadratic: -1.5,
             ..Default::default()
         };
-        assert!(p.validate().unwrap_err().contains("roll_quadratic"));
+        assert_eq!(p.validate().unwrap_err().field, "roll_quadratic");
         let mut s = UncertaintySpec::robust();
         s.sensors.dropout = [0.2, 0.1];
-        assert!(s.validate().unwrap_err().contains("dropout"));
+        assert_eq!(s.validate().unwrap_err().field, "uncertainty.sensors.dropout");
     }
 }

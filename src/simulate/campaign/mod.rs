@@ -80,10 +80,14 @@ pub enum CampaignError {
     /// A shard argument is not `K/N` with whole numbers 1 ≤ K ≤ N.
     #[error("shard {0}: must be K/N with 1 ≤ K ≤ N")]
     Shard(String),
-    /// The campaign fails [`CampaignSpec::validate`]: a bad uncertainty, `sea_states` or
-    /// `sea_scale`, a bad or repeated case id, no cases, or more than [`MAX_CASES`].
+    /// The campaign fails [`CampaignSpec::validate`]: a bad `sea_states` or `sea_scale`, a bad
+    /// or repeated case id, no cases, or more than [`MAX_CASES`] (a bad `uncertainty` is
+    /// [`CampaignError::Field`]).
     #[error("campaign: {0}")]
     Invalid(String),
+    /// A field of the campaign's `uncertainty` is wrong.
+    #[error("campaign: {0}")]
+    Field(#[from] crate::text::FieldError),
 }
 
 /// Which part of a campaign (or of any batch of inputs: a dataset build) this run does.
@@ -422,7 +426,7 @@ impl CampaignSpec {
             }
         }
         if let Some(u) = &self.uncertainty {
-            u.validate().map_err(CampaignError::Invalid)?;
+            u.validate()?;
         }
         if let Some(r) = &self.sea_states {
             if r.is_empty() || r.len() > 255 {
@@ -507,7 +511,8 @@ pub struct ManifestRow {
     pub sector: Option<u8>,
     /// Why the case failed (empty when it did not).
     pub error: String,
-    /// The interpolation scheme and natural periods (heave, roll, pitch) of a perturbed vessel.
+    /// The force RAOs' interpolation scheme of the case (`complex-linear`, `amplitude-phase`;
+    /// empty for a failed case).
     pub interpolation: String,
     /// Uncoupled natural periods of heave, roll and pitch \[s\] of a perturbed vessel.
     pub natural_periods_s: Option<[f64; 3]>,

@@ -25,8 +25,9 @@ fn default_imu_rate() -> f64 {
     DEFAULT_IMU_RATE_HZ
 }
 
-/// The sea of a case. Directions are relative to the vessel's initial heading \[deg\], waves
-/// going to (0 following, 90 towards starboard, 180 head sea).
+/// The sea of a case. Directions are relative to the DP set-point heading \[deg\] (the
+/// vessel's heading at t = 0 unless `initial_offset` turns it), waves going to (0 following,
+/// 90 towards starboard, 180 head sea).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum SeaConfig {
@@ -172,9 +173,9 @@ pub struct DpCase {
     pub setpoint: [f64; 3],
     /// Standard deviations of the white noise of the position measurement the DP reads
     /// (Qualisys-like, at the DP's position sensor rate, 50 Hz): north and east \[m\], heading
-    /// \[deg\]. Default [`DEFAULT_MEASUREMENT_NOISE`], [0.001, 0.1]. A negative value is read as
-    /// 0. In degrees, as every angle a case file gives; [`DpCase::position_sensor`] converts
-    /// it to the DP's [m, rad].
+    /// \[deg\]. Default [`DEFAULT_MEASUREMENT_NOISE`], [0.001, 0.1]. A negative or non-finite
+    /// value is refused. In degrees, as every angle a case file gives;
+    /// [`DpCase::position_sensor`] converts it to the DP's [m, rad].
     pub measurement_noise: [f64; 2],
     /// The controller and observer gains relative to the default tuning; as tuned when absent.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -227,7 +228,8 @@ pub struct Record {
     /// `/vessel/pose`, the true pose \[Hz\]. Default 50.
     pub pose_hz: f64,
     /// `/dp/measurement`, the noisy position the DP reads \[Hz\], written at the steps where the
-    /// DP reads one (its sensor's rate, 50 Hz) that fall on this rate. Default 50.
+    /// DP reads one (its sensor's rate, 50 Hz) that fall on this rate; a rate that does not
+    /// divide the DP's is refused. Default 50.
     pub measurement_hz: f64,
     /// `/dp/guidance`, `/dp/observer` and `/dp/thrust` \[Hz\]; none without DP. Default 10.
     pub dp_hz: f64,
@@ -329,7 +331,8 @@ pub struct CaseConfig {
     #[serde(default, skip_serializing_if = "RaoInterpolation::is_default")]
     pub interpolation: RaoInterpolation,
     /// The label's sea-state class when the campaign's own sea-state ranges drew this sea
-    /// (1 for its first range, …); absent: Table 3's class at the vessel's Froude scale.
+    /// (1 for its first range, …); absent: Table 3's class at the vessel's Froude scale. Only an
+    /// irregular sea's label carries a class: a regular wave's (and calm water's) has none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sea_state: Option<u8>,
 }

@@ -38,6 +38,18 @@ pub use config::*;
 pub use run::run_case;
 pub use sea::build_sea;
 
+/// Why a vessel cannot be simulated: its fluid memory cannot be identified from its A(ω) and
+/// B(ω), or its hull's matrices are unusable.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PrepareError {
+    /// The identification of K(s) from the frequency-domain data failed.
+    #[error(transparent)]
+    Fit(#[from] crate::simulate::memory::FitError),
+    /// The hull's mass, damping or stiffness cannot be used (singular, not finite).
+    #[error(transparent)]
+    Hull(#[from] HullError),
+}
+
 /// A case that cannot be run, with the field that is wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CaseError {
@@ -97,15 +109,14 @@ pub struct VesselModel {
 
 impl VesselModel {
     /// Fits the fluid memory and calibrates roll damping (about a second for CSAD).
-    pub fn prepare(vessel: Vessel) -> Result<Self, String> {
+    pub fn prepare(vessel: Vessel) -> Result<Self, PrepareError> {
         let roll = vessel.calibrate_roll_damping();
         let fit = fit_radiation(
             &vessel.omega,
             &vessel.added_mass,
             &vessel.damping,
             &FitOptions::default(),
-        )
-        .map_err(|e| e.to_string())?;
+        )?;
         let mut d = vessel.bv;
         d[(3, 3)] += roll.linear;
         let hull = Hull::new(
@@ -114,8 +125,7 @@ impl VesselModel {
             vessel.c,
             FluidMemory::new(fit.models.clone()),
             roll.quadratic,
-        )
-        .map_err(|e| e.to_string())?;
+        )?;
         Ok(Self {
             vessel: Arc::new(vessel),
             hull,

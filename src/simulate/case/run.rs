@@ -44,7 +44,7 @@ fn case_vessel(model: &VesselModel, case: &CaseConfig) -> Result<Option<VesselMo
         (p, scheme) => {
             let p = p.clone().unwrap_or_default();
             p.validate()
-                .map_err(|problem| field_error(id, "vessel_perturbation", problem))?;
+                .map_err(|e| field_error(id, &format!("vessel_perturbation.{}", e.field), e.problem))?;
             model
                 .perturbed(&p, scheme)
                 .map(Some)
@@ -347,7 +347,7 @@ impl<'a> CaseRun<'a> {
     fn set_up(model: &'a VesselModel, case: &'a CaseConfig) -> Result<Self, CaseError> {
         let id = case.id.as_str();
         let rig = case.rig.clone().unwrap_or_else(Rig::thesis_table_10);
-        rig.validate().map_err(|p| field_error(id, "rig", p))?;
+        rig.validate().map_err(|e| field_error(id, &e.field, e.problem))?;
         model
             .hull
             .check_step(case.dt_s)
@@ -687,8 +687,8 @@ fn imu_message(stamp_ns: u64, frame_id: &str, s: &ImuSample) -> Imu {
     }
 }
 
-/// `/truth/co_acceleration`: the acceleration of the body origin in {b} (thesis eq. 35 without
-/// lever arm) and the angular acceleration and velocity.
+/// `/truth/co_acceleration`: the acceleration of the body origin in {b}, a = v̇ + ω×v (thesis
+/// eq. 32, gravity not in it), and the angular acceleration and velocity.
 fn co_acceleration_message(ts: Time, nu: &[f64; 6], nu_dot: &[f64; 6]) -> BodyAcceleration {
     let a = co_acceleration(nu, nu_dot);
     BodyAcceleration {

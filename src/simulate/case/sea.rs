@@ -2,7 +2,8 @@
 
 use super::*;
 
-/// The sea of the case, with directions in {n} (the vessel starts at the set-point heading).
+/// The sea of the case, with directions in {n}: the case's relative directions taken from the
+/// set-point heading.
 pub fn build_sea(case: &CaseConfig) -> Result<(Sea, f64, f64, SpectrumLabel, SeaKind), CaseError> {
     let heading = case.dp.setpoint_rad()[2];
     let chi = case.sea.direction_deg().to_radians() + heading;
