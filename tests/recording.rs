@@ -505,3 +505,14 @@ fn a_channel_whose_schema_is_missing_is_an_error() {
         "{e}"
     );
 }
+
+#[test]
+fn a_folder_is_named_as_one_not_as_a_read_error() {
+    let dir = tmp();
+    let e = Recording::open(dir.path()).unwrap_err();
+    assert!(matches!(e, RecordingError::Folder { .. }), "{e:?}");
+    assert_eq!(
+        e.to_string(),
+        format!("{}: is a folder, not a recording", dir.path().display())
+    );
+}

@@ -513,7 +513,7 @@ fn a_sea_beyond_the_data_is_warned_about() {
     let s = run_case(model(), &c, |_, _| Ok::<_, ()>(())).unwrap().unwrap();
     warnings.extend(s.warnings);
     assert!(
-        warnings.iter().any(|w| w.contains("above the vessel data")),
+        warnings.iter().any(|w| w.contains("outside the vessel data")),
         "{warnings:?}"
     );
 }
@@ -581,8 +581,10 @@ fn the_dp_and_its_position_reference_give_the_messages_they_gave_before() {
     assert_eq!(got, DP_GOLDEN);
 }
 
+// The first case's summary warns of sea energy outside the vessel data (its messages are the
+// same as before; the warning's words changed from "above" to "outside", which is what it counts).
 const DP_GOLDEN: [&str; 3] = [
-    "d0346deaac704185b3de66d67c5267e7e6bd9fd07538735deae521370bc66819",
+    "fcf8449e57aa4db4129707c4c7337f4cacc6642b32228031b5a827f49734247e",
     "7392a9dcca60cb749ca4dd69d49ee9c9c2b5803431cd90698d854994397fe127",
     "9110b3e9454e1474409e4b6bfe7dc1cd68f816676ae0c06fb4dce54655762cef",
 ];

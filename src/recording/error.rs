@@ -6,14 +6,19 @@ use std::path::PathBuf;
 /// An error reading or writing a recording.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordingError {
-    /// The file cannot be opened, or its size read (missing, no permission). A folder opens
-    /// and fails at its first read ([`Read`](Self::Read)).
+    /// The file cannot be opened, or its size read (missing, no permission).
     #[error("{}: cannot open: {source}", path.display())]
     Open {
         /// The file.
         path: PathBuf,
         /// The error of the operating system.
         source: std::io::Error,
+    },
+    /// The path is a folder, where a recording was expected.
+    #[error("{}: is a folder, not a recording", path.display())]
+    Folder {
+        /// The folder.
+        path: PathBuf,
     },
     /// Seeking to or reading from a position of an open file failed.
     #[error("{}: cannot read at byte {offset}: {source}", path.display())]

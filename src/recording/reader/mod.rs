@@ -201,13 +201,14 @@ impl Recording {
             path: path.clone(),
             source,
         })?;
-        let len = file
-            .metadata()
-            .map_err(|source| RecordingError::Open {
-                path: path.clone(),
-                source,
-            })?
-            .len();
+        let meta = file.metadata().map_err(|source| RecordingError::Open {
+            path: path.clone(),
+            source,
+        })?;
+        if meta.is_dir() {
+            return Err(RecordingError::Folder { path });
+        }
+        let len = meta.len();
         if len == 0 {
             return Err(RecordingError::Empty { path });
         }

@@ -69,9 +69,6 @@ pub enum CaseError {
     /// The hull model refuses the case (its step, or a perturbed vessel); the case's id second.
     #[error("case {id}: {0}", id = .1)]
     Hull(HullError, String),
-    /// The fluid-memory fit failed: the problem, then the case's id.
-    #[error("case {id}: fluid-memory fit: {0}", id = .1)]
-    Fit(String, String),
 }
 
 /// Random streams of a case, so that changing one part of a case never changes another's draws.
@@ -265,7 +262,7 @@ pub struct CaseSummary {
     pub max_position_error_m: f64,
     /// Largest heading error from the set-point \[deg\].
     pub max_heading_error_deg: f64,
-    /// What the run warns of (a coplanar rig, sea energy above the vessel data).
+    /// What the run warns of (a coplanar rig, sea energy outside the vessel data).
     pub warnings: Vec<String>,
     /// The vessel as simulated, when it differs from the data.
     #[serde(skip_serializing_if = "Option::is_none")]

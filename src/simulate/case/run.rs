@@ -152,7 +152,7 @@ fn due(every: Option<u64>, k: u64) -> bool {
 }
 
 /// What a case warns of, in this order: a rig whose IMUs lie in one plane, and sea energy
-/// above the vessel data's frequencies.
+/// outside the vessel data's frequencies (above or below them).
 fn case_warnings(model: &VesselModel, rig: &Rig, coverage: &Coverage) -> Vec<String> {
     let mut warnings = Vec::new();
     if rig.coplanar(1e-3) {
@@ -163,10 +163,10 @@ fn case_warnings(model: &VesselModel, rig: &Rig, coverage: &Coverage) -> Vec<Str
         ));
     }
     if coverage.energy_share > 0.05 {
+        let (lo, hi) = model.vessel.frequency_range();
         warnings.push(format!(
-            "{:.0} % of the sea's energy lies above the vessel data's {:.2} rad/s and excites nothing",
-            100.0 * coverage.energy_share,
-            model.vessel.frequency_range().1
+            "{:.0} % of the sea's energy lies outside the vessel data's {lo:.2}–{hi:.2} rad/s and excites nothing",
+            100.0 * coverage.energy_share
         ));
     }
     warnings
