@@ -482,6 +482,46 @@ fn the_qualisys_clock_is_placed_as_the_run_says_and_reported() {
     assert!((clock["overlap_s"].as_f64().unwrap() - 9.5).abs() < 1e-9);
     // The poses follow the offset.
     assert_eq!(poses(&out)[0].0, 1_600_000_000_500_000_000);
+    // A capture whose first frame is 2 s into its Time column: `imu-start` puts that first frame
+    // 0.5 s after the log's start, so the overlap is 9.5 s still (counted from the Time column's
+    // zero, 2 s before the first frame, it came out as the log's whole 10 s).
+    let text = std::fs::read_to_string(&tsv).unwrap();
+    let shifted: Vec<String> = text
+        .lines()
+        .map(|l| {
+            let mut f: Vec<String> = l.split('\t').map(str::to_string).collect();
+            if f[0].parse::<u64>().is_ok() && f.len() > 1 {
+                f[1] = format!("{:.5}", f[1].parse::<f64>().unwrap() + 2.0);
+            }
+            f.join("\t")
+        })
+        .collect();
+    std::fs::write(&tsv, shifted.join("\n") + "\n").unwrap();
+    let late = dir.path().join("late.mcap");
+    let o = convert(
+        s(&rig_path),
+        &[
+            "--imu",
+            s(&log),
+            "--qualisys",
+            s(&tsv),
+            "--qualisys-clock",
+            "imu-start",
+            "--clock-offset",
+            "0.5",
+        ],
+        &late,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let clock = &Recording::open(&late)
+        .unwrap()
+        .attachment_json("run.json")
+        .unwrap()
+        .unwrap()["clock"];
+    assert!(
+        (clock["overlap_s"].as_f64().unwrap() - 9.5).abs() < 1e-6,
+        "{clock}"
+    );
 }
 
 #[test]

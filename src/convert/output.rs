@@ -260,13 +260,19 @@ pub fn convert_run(
             );
         }
         poses = std::mem::take(&mut qualisys.poses);
-        let q_end = start
-            .checked_add((qtm.time_s.last().copied().unwrap_or(0.0) * 1e9) as i64)
-            .ok_or_else(|| out_of_range(path))?;
+        // The capture spans its first to its last frame: `start` is where its Time column's
+        // zero falls, and QTM's first frame need not be at Time 0.
+        let at = |t_s: f64| {
+            start
+                .checked_add((t_s * 1e9) as i64)
+                .ok_or_else(|| out_of_range(path))
+        };
+        let q_start = at(qtm.time_s.first().copied().unwrap_or(0.0))?;
+        let q_end = at(qtm.time_s.last().copied().unwrap_or(0.0))?;
         let imu_end = imus.iter().filter_map(|s| s.t_ns.last().copied()).max();
         let overlap = match (imu_start, imu_end) {
             (Some(a), Some(b)) => {
-                ((i128::from(b.min(q_end)) - i128::from(a.max(start))) as f64 * 1e-9).max(0.0)
+                ((i128::from(b.min(q_end)) - i128::from(a.max(q_start))) as f64 * 1e-9).max(0.0)
             }
             _ => 0.0,
         };
