@@ -458,7 +458,12 @@ pub fn wave_maker_label(w: &WaveSettings, from_ns: u64, to_ns: u64) -> Option<Se
         sector: messages::sector_of(dir),
         kind,
         spectrum,
-        sea_state: crate::simulate::waves::thesis_sea_state(hs),
+        // Table 3's classes are of irregular seas (at CSAD's scale, the basin's); a regular wave
+        // has none, as in simulation.
+        sea_state: match kind {
+            SeaKind::Irregular => crate::simulate::waves::thesis_sea_state(hs),
+            SeaKind::Regular => None,
+        },
         seed: None,
         source: LabelSource::WaveMaker,
         valid_from: Time::from_nanos(from_ns),
@@ -656,6 +661,17 @@ mod tests {
         .unwrap();
         assert_eq!((l.hs, l.tp, l.direction_deg, l.sector), (0.04, 1.1, 330.0, 12));
         assert_eq!(l.source, LabelSource::WaveMaker);
+        // Table 3 classes irregular seas only: a regular wave has none (as in simulation), an
+        // irregular one of Hs 0.03 m is sea state 2 (0.025-0.04 m).
+        assert_eq!(l.sea_state, None);
+        let irregular = WaveSettings::Irregular {
+            hs_m: 0.03,
+            tp_s: 1.1,
+            direction_deg: 0.0,
+            spectrum: "jonswap".into(),
+            gamma: Some(3.3),
+        };
+        assert_eq!(wave_maker_label(&irregular, 5, 10).unwrap().sea_state, Some(2));
         assert!(wave_maker_label(&WaveSettings::Calm, 0, 1).is_none());
     }
 
