@@ -358,9 +358,10 @@ fn annotate_recording(
                     let mut e = Estimate::from_raw(o, w.start_ns, w.end_ns);
                     if let (Some(d), Some(f)) = (&card.domain, &w.features) {
                         e.flags = d.check(f, e.hs, e.tp);
-                        if sensor_fault {
-                            e.flags.push(Flag::SensorFault);
-                        }
+                    }
+                    // A failed IMU is the recording's fault, whatever the model says of its domain.
+                    if sensor_fault {
+                        e.flags.push(Flag::SensorFault);
                     }
                     estimates.push(e);
                 }
