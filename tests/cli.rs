@@ -151,6 +151,10 @@ fn usage_errors_exit_2() {
     assert_eq!(o.status.code(), Some(2));
     let o = seastate(&["frobnicate"]);
     assert_eq!(o.status.code(), Some(2));
+    // The causal path writes at the IMU rate: an output rate with it is refused, not ignored.
+    let o = seastate(&["fuse", "in.mcap", "-o", "out.mcap", "--causal", "--rate", "20"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--rate"), "{}", stderr(&o));
 }
 
 #[test]

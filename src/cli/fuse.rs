@@ -34,8 +34,9 @@ pub struct Args {
     /// Longest gap in an IMU's samples bridged by interpolation [s]; longer gaps split the output.
     #[arg(long, default_value_t = DEFAULT_MAX_GAP_S)]
     max_gap: f64,
-    /// Output rate [Hz] (default: the IMU rate).
-    #[arg(long)]
+    /// Output rate [Hz] (default: the IMU rate); offline only (the causal path writes at the IMU
+    /// rate).
+    #[arg(long, conflicts_with = "causal")]
     rate: Option<f64>,
     /// Roll and pitch for gravity: auto (the pose when the file has one), pose, or gyros.
     #[arg(long, value_enum, default_value_t = AttitudeArg::Auto)]

@@ -486,6 +486,11 @@ fn fuse_file_causal(
         Ok(())
     })?;
     let mut report = fuser.report.clone();
+    if cfg.output_rate_hz.is_some_and(|r| (r - rate).abs() > rate * 1e-9) {
+        report.warnings.push(format!(
+            "the output rate asked for was left aside: the causal path writes at the IMU rate ({rate:.1} Hz)"
+        ));
+    }
     report.alignment.matched = st.max_skew_ns == 0;
     report.alignment.rate_hz = rate;
     report.alignment.max_skew_s = st.max_skew_ns as f64 * 1e-9;
