@@ -311,3 +311,52 @@ fn a_null_in_the_input_is_reported_not_guessed() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn annotating_with_fuse_is_fusing_then_annotating() {
+    // One rule for fusion: `annotate --fuse` fuses in memory as `fuse` does offline, so its
+    // output holds the same fused channels and the same estimates as `fuse` then `annotate`.
+    let dir = tempfile::tempdir().unwrap();
+    let raw = simulate(dir.path(), "raw-60.mcap", "60");
+    let fused = dir.path().join("fused.mcap");
+    fuse_file(&raw, &fused, &FuseFileOptions::default()).unwrap();
+    let opts = AnnotateOptions {
+        stride_s: 5.0,
+        ..Default::default()
+    };
+    let (two_steps, one_step) = (dir.path().join("a.mcap"), dir.path().join("b.mcap"));
+    let mut m = model("closed-form.onnx");
+    annotate_file(&fused, &two_steps, &mut m, &opts).unwrap();
+    let s = annotate_file(&raw, &one_step, &mut m, &AnnotateOptions { fuse: true, ..opts }).unwrap();
+    assert!(s.estimates.len() >= 5);
+    for topic in ["/sea_state/estimate", "/sea_state/estimate_smoothed"] {
+        assert_eq!(
+            estimates(&two_steps, topic),
+            estimates(&one_step, topic),
+            "{topic}"
+        );
+    }
+    let co = |p: &Path| {
+        Recording::open(p)
+            .unwrap()
+            .read_typed::<BodyAcceleration>("/co/acceleration", (None, None))
+            .unwrap()
+            .into_iter()
+            .map(|m| (m.log_time, m.message))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(co(&two_steps), co(&one_step));
+    let r = Recording::open(&one_step).unwrap();
+    assert!(r.has_topic("/co/fusion"));
+    assert!(r.attachment_json("fusion.json").unwrap().is_some());
+    let stages: Vec<String> = r
+        .metadata()
+        .iter()
+        .filter(|(name, _)| name.as_str() == "seastate")
+        .filter_map(|(_, m)| m.get("stage").cloned())
+        .collect();
+    assert!(
+        stages.ends_with(&["fuse".to_string(), "annotate".to_string()]),
+        "{stages:?}"
+    );
+}
