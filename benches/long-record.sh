@@ -17,7 +17,7 @@ mkdir -p "$WORK"
 hours=("$@")
 [[ ${#hours[@]} -gt 0 ]] || hours=(3)
 # SKIP_OFFLINE=1 leaves out the offline fuse and annotate --fuse (their memory grows with the
-# record: about 390 MB an hour).
+# record: about 285 MB an hour).
 printf '%-6s %-22s %10s %12s %10s\n' hours run wall_s peak_rss_MB input_MB
 run() {
   local h=$1 name=$2 input=$3; shift 3

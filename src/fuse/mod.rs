@@ -341,12 +341,14 @@ fn rms_of(v: impl Iterator<Item = f64>) -> f64 {
 
 /// Zero-phase fusion of a whole record.
 pub fn fuse_offline(
-    series: &[ImuSeries],
+    series: Vec<ImuSeries>,
     mounting: &[Mounting],
     pose: Option<&PoseTrack>,
     cfg: &FuseConfig,
 ) -> Result<FusedSeries, FuseError> {
-    let aligned = align::align(series, cfg.max_gap_s)?;
+    let aligned = align::align(&series, cfg.max_gap_s)?;
+    // The samples as read are on the clock now: their memory goes before fusion's.
+    drop(series);
     let rate = aligned.report.rate_hz;
     let out_rate = cfg.output_rate_hz.unwrap_or(rate);
     let cfg = &cfg.resolved(out_rate);
@@ -481,6 +483,7 @@ fn fuse_segment(
             w.component_div(&wsum)
         })
         .collect();
+    drop(gyro_b); // only ω needed it
     let alpha_gyro = filter_vectors(&omega, |x| derivative_central(x, h));
     // 5. Attitude and gravity.
     let angles = match (source, pose) {
@@ -656,12 +659,20 @@ fn quality(
 /// signals; the cut-off is below the output's Nyquist frequency).
 fn decimate_into(out: &mut FusedSeries, s: Segment, rate: f64, out_rate: f64) {
     if (out_rate - rate).abs() <= rate * 1e-9 {
-        out.t_ns.extend(s.t_ns);
-        out.a.extend(s.a);
-        out.alpha.extend(s.alpha);
-        out.omega.extend(s.omega);
-        out.residual.extend(s.residual);
-        out.filled.extend(s.filled);
+        // The first segment's arrays become the output's, rather than being copied into it.
+        fn append<T>(to: &mut Vec<T>, from: Vec<T>) {
+            if to.is_empty() {
+                *to = from;
+            } else {
+                to.extend(from);
+            }
+        }
+        append(&mut out.t_ns, s.t_ns);
+        append(&mut out.a, s.a);
+        append(&mut out.alpha, s.alpha);
+        append(&mut out.omega, s.omega);
+        append(&mut out.residual, s.residual);
+        append(&mut out.filled, s.filled);
         return;
     }
     let t0 = s.t_ns[0];

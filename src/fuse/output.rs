@@ -142,12 +142,25 @@ pub fn read_imu_series(rec: &Recording, rig: &Rig) -> Result<Vec<ImuSeries>, Fus
         rec.expect_schema::<Imu>(t)?;
     }
     let index: HashMap<&str, usize> = topics.iter().enumerate().map(|(i, t)| (t.as_str(), i)).collect();
+    // Sized from the file's statistics: no doubling slack on records of hours.
+    let count = |topic: &str| -> usize {
+        rec.channels()
+            .filter(|c| c.topic == topic)
+            .map(|c| rec.channel_message_count(c.id) as usize)
+            .sum()
+    };
     let mut series: Vec<ImuSeries> = rig
         .imus
         .iter()
-        .map(|i| ImuSeries {
-            id: i.id.clone(),
-            ..Default::default()
+        .zip(&topics)
+        .map(|(i, t)| {
+            let n = count(t);
+            ImuSeries {
+                id: i.id.clone(),
+                t_ns: Vec::with_capacity(n),
+                gyro: Vec::with_capacity(n),
+                accel: Vec::with_capacity(n),
+            }
         })
         .collect();
     let mut counts = vec![0u64; topics.len()];
@@ -253,7 +266,7 @@ pub fn fuse_in_memory(rec: &Recording, opts: &FuseFileOptions) -> Result<FusedRe
     let series = read_imu_series(rec, &rig)?;
     let pose = read_pose(rec)?;
     let fused =
-        fuse_offline(&series, &mounting, pose.as_ref(), &cfg).map_err(|source| FuseFileError::Fuse {
+        fuse_offline(series, &mounting, pose.as_ref(), &cfg).map_err(|source| FuseFileError::Fuse {
             path: rec.path().to_path_buf(),
             source,
         })?;
