@@ -458,24 +458,32 @@ fn the_qualisys_clock_is_placed_as_the_run_says_and_reported() {
     let tsv = dir.path().join("q_6D.tsv");
     export(&sim, "csad", "veristand", &log);
     export(&sim, s(&rig_path), "qtm", &tsv);
-    let out = dir.path().join("out.mcap");
-    let o = convert(
-        s(&rig_path),
-        &[
+    // The log and the capture, the capture's first frame placed 0.5 s after the log's start;
+    // the run's clock report.
+    let convert_run = |out: &Path| {
+        let args = [
             "--imu",
             s(&log),
             "--qualisys",
             s(&tsv),
             "--qualisys-clock",
             "imu-start",
-            "--clock-offset",
-            "0.5",
-        ],
-        &out,
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let rec = Recording::open(&out).unwrap();
-    let clock = &rec.attachment_json("run.json").unwrap().unwrap()["clock"];
+        ];
+        let o = convert(
+            s(&rig_path),
+            &[&args[..], &["--clock-offset", "0.5"]].concat(),
+            out,
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        Recording::open(out)
+            .unwrap()
+            .attachment_json("run.json")
+            .unwrap()
+            .unwrap()["clock"]
+            .clone()
+    };
+    let out = dir.path().join("out.mcap");
+    let clock = &convert_run(&out);
     assert_eq!(clock["method"], "imu-start");
     assert_eq!(clock["offset_s"], 0.5);
     assert_eq!(clock["qualisys_start_ns"], 1_600_000_000_500_000_000i64);
@@ -497,27 +505,7 @@ fn the_qualisys_clock_is_placed_as_the_run_says_and_reported() {
         })
         .collect();
     std::fs::write(&tsv, shifted.join("\n") + "\n").unwrap();
-    let late = dir.path().join("late.mcap");
-    let o = convert(
-        s(&rig_path),
-        &[
-            "--imu",
-            s(&log),
-            "--qualisys",
-            s(&tsv),
-            "--qualisys-clock",
-            "imu-start",
-            "--clock-offset",
-            "0.5",
-        ],
-        &late,
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let clock = &Recording::open(&late)
-        .unwrap()
-        .attachment_json("run.json")
-        .unwrap()
-        .unwrap()["clock"];
+    let clock = &convert_run(&dir.path().join("late.mcap"));
     assert!(
         (clock["overlap_s"].as_f64().unwrap() - 9.5).abs() < 1e-6,
         "{clock}"

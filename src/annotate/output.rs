@@ -154,18 +154,20 @@ enum Source<'a> {
 
 impl Source<'_> {
     /// Calls `take` with each sample's time [ns] and the model's `channels` (indices into
-    /// [`CHANNELS`]), in time order; a value that is not finite is an error naming it.
+    /// [`CHANNELS`]), in time order; a value that is not finite is an error naming it and the
+    /// file `shown`.
     fn for_each(
         &self,
         channels: &[usize],
+        shown: &Path,
         mut take: impl FnMut(i64, &[f64]) -> Result<(), AnnotateFileError>,
     ) -> Result<(), AnnotateFileError> {
         let mut x = vec![0.0; channels.len()];
-        let mut pick = |t_ns: i64, all: [f64; 6], path: &Path| {
+        let mut pick = |t_ns: i64, all: [f64; 6]| {
             for (v, &i) in x.iter_mut().zip(channels) {
                 if !all[i].is_finite() {
                     return Err(AnnotateFileError::Annotate {
-                        path: path.to_path_buf(),
+                        path: shown.to_path_buf(),
                         source: AnnotateError::Input(format!(
                             "{CO}: {} is not a finite number at {:.3} s: nothing written",
                             CHANNELS[i],
@@ -183,18 +185,14 @@ impl Source<'_> {
                 for (k, m) in rec.messages(&Selection::topics([CO]))?.enumerate() {
                     let a: BodyAcceleration = rec.decode(&m?, k as u64)?;
                     let (l, w) = (&a.linear, &a.angular);
-                    pick(
-                        a.timestamp.nanos() as i64,
-                        [l.x, l.y, l.z, w.x, w.y, w.z],
-                        rec.path(),
-                    )?;
+                    pick(a.timestamp.nanos() as i64, [l.x, l.y, l.z, w.x, w.y, w.z])?;
                 }
             }
             Source::Fused(f) => {
                 let s = &f.series;
                 for k in 0..s.t_ns.len() {
                     let (l, w) = (&s.a[k], &s.alpha[k]);
-                    pick(s.t_ns[k], [l.x, l.y, l.z, w.x, w.y, w.z], Path::new(""))?;
+                    pick(s.t_ns[k], [l.x, l.y, l.z, w.x, w.y, w.z])?;
                 }
             }
         }
@@ -266,19 +264,19 @@ pub fn annotate_file(
         None
     } else if opts.fuse {
         let mut f = fuse_in_memory(&rec, &FuseFileOptions::default()).map_err(|e| e.with_damage(&rec))?;
+        // fusion.json says how its input was read, as `fuse`'s does; the summary says it once,
+        // as the input's own warning, so fusion's warnings there are its own.
+        let own = f.series.report.warnings.len();
         f.series.report.warnings.extend(rec.recovery_note());
-        Some(f)
+        Some((f, own))
     } else {
         return Err(fail(AnnotateError::NotFused(CO.to_string())).with_damage(&rec));
     };
-    let mut s = annotate_recording(&rec, fused.as_ref(), input, output, model, opts)
+    let mut s = annotate_recording(&rec, fused.as_ref().map(|f| &f.0), input, output, model, opts)
         .map_err(|e| e.with_damage(&rec))?;
-    if let Some(f) = &fused {
-        // What fusion says about the input (a cut, damaged chunks) is about this file.
+    if let Some((f, own)) = &fused {
         s.warnings.extend(
-            f.series
-                .report
-                .warnings
+            f.series.report.warnings[..*own]
                 .iter()
                 .map(|w| format!("{}: fusion: {w}", input.display())),
         );
@@ -315,17 +313,11 @@ fn annotate_recording(
         path: shown.to_path_buf(),
         source,
     };
-    let relabel = |e: AnnotateFileError| match e {
-        AnnotateFileError::Annotate { source, .. } => fail(source),
-        other => other,
-    };
     let card = model.card.clone();
     let source = fused.map_or(Source::Topic(rec), Source::Fused);
     // First pass: the channel's clock.
     let mut clock = SampleClock::default();
-    source
-        .for_each(&card.channels, |t, _| clock.push(t).map_err(fail))
-        .map_err(relabel)?;
+    source.for_each(&card.channels, shown, |t, _| clock.push(t).map_err(fail))?;
     let windows_in = |longest: usize| {
         fail(AnnotateError::Input(format!(
             "{CO} spans {:.1} s without a gap, shorter than the model's {} s window: nothing written",
@@ -381,12 +373,10 @@ fn annotate_recording(
             run(&mut batch, model, &mut estimates);
         }
     };
-    source
-        .for_each(&card.channels, |t, x| {
-            stream.push(t, x, &mut take);
-            Ok(())
-        })
-        .map_err(relabel)?;
+    source.for_each(&card.channels, shown, |t, x| {
+        stream.push(t, x, &mut take);
+        Ok(())
+    })?;
     stream.finish(&mut take);
     run(&mut batch, model, &mut estimates);
     if let Some(e) = failed {

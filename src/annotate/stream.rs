@@ -92,8 +92,6 @@ pub struct WindowStream {
 /// The stretch being read: raw samples from `offset` on, and what has been resampled of it.
 #[derive(Default)]
 struct Stretch {
-    /// Samples of the stretch so far.
-    len: usize,
     /// Stretch index of `t[0]`.
     offset: usize,
     /// Time of the stretch's first sample [ns], the output clock's origin.
@@ -112,6 +110,13 @@ struct Stretch {
     out_offset: usize,
     /// Output index of the next window's first sample.
     next_window: usize,
+}
+
+impl Stretch {
+    /// Samples of the stretch so far (those before `offset` were let go).
+    fn len(&self) -> usize {
+        self.offset + self.t.len()
+    }
 }
 
 impl WindowStream {
@@ -176,15 +181,14 @@ impl WindowStream {
             s.x = vec![Vec::new(); self.channels];
             s.out = vec![Vec::new(); self.channels];
         }
-        if s.len == 0 {
+        if s.len() == 0 {
             s.t_first = t_ns;
         }
         s.t.push(t_ns);
         for (c, v) in s.x.iter_mut().zip(x) {
             c.push(*v);
         }
-        s.len += 1;
-        if s.len >= s.next_core.saturating_add(self.block).saturating_add(self.margin) {
+        if s.len() >= s.next_core.saturating_add(self.block).saturating_add(self.margin) {
             self.run_block(false, window);
         }
     }
@@ -200,7 +204,7 @@ impl WindowStream {
     }
 
     fn finish_stretch(&mut self, window: &mut impl FnMut(Window<'_>)) {
-        if self.stretch.len >= 2 {
+        if self.stretch.len() >= 2 {
             self.run_block(true, window);
             self.stretches += 1;
             self.longest = self.longest.max(self.stretch.k);
@@ -214,9 +218,10 @@ impl WindowStream {
     fn run_block(&mut self, last: bool, window: &mut impl FnMut(Window<'_>)) {
         let s = &mut self.stretch;
         let c0 = s.next_core;
-        let c1 = if last { s.len } else { c0 + self.block };
+        let len = s.len();
+        let c1 = if last { len } else { c0 + self.block };
         let a = c0.saturating_sub(self.margin).max(s.offset);
-        let b = if last { s.len } else { c1 + self.margin };
+        let b = if last { len } else { c1 + self.margin };
         let (lo, hi) = (a - s.offset, b - s.offset);
         let f: Vec<Vec<f64>> =
             s.x.iter()
@@ -228,13 +233,13 @@ impl WindowStream {
         let t = |i: usize| s.t[i - s.offset];
         let t_first = s.t_first;
         let n_out = if last {
-            (t(s.len - 1).saturating_sub(t_first) as f64 / self.dt_ns).floor() as usize + 1
+            (t(len - 1).saturating_sub(t_first) as f64 / self.dt_ns).floor() as usize + 1
         } else {
             usize::MAX
         };
         while s.k < n_out {
             let tk = t_first as f64 + s.k as f64 * self.dt_ns;
-            while s.j < c1 && s.j + 2 < s.len && (t(s.j + 1) as f64) <= tk {
+            while s.j < c1 && s.j + 2 < len && (t(s.j + 1) as f64) <= tk {
                 s.j += 1;
             }
             if s.j >= c1 {

@@ -355,7 +355,7 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
             l.sqrt()
         ));
     }
-    let count = (0..spec.len()).filter(|&i| shard.holds(i)).count();
+    let count = spec.cases_of(shard).len();
     let opts = RunOptions {
         shard,
         jobs: super::jobs(a.jobs, count, "cases"),

@@ -260,9 +260,7 @@ pub struct FusedRecording {
 /// Fuses the IMUs of `rec` offline (zero phase) in memory, as [`fuse_file`] does without
 /// `causal`: the rig of `opts` or the recording's, gravity from its `vessel.json`.
 pub fn fuse_in_memory(rec: &Recording, opts: &FuseFileOptions) -> Result<FusedRecording, FuseFileError> {
-    let rig = recording_rig(rec, opts.rig.as_ref())?;
-    let cfg = recording_config(rec, &opts.config)?;
-    let mounting: Vec<Mounting> = rig.imus.iter().map(Mounting::from).collect();
+    let (rig, cfg, mounting) = fusion_setup(rec, opts)?;
     let series = read_imu_series(rec, &rig)?;
     let pose = read_pose(rec)?;
     let fused =
@@ -273,13 +271,20 @@ pub fn fuse_in_memory(rec: &Recording, opts: &FuseFileOptions) -> Result<FusedRe
     Ok(FusedRecording { series: fused, rig })
 }
 
-/// `config` with the recording's local gravity when its `vessel.json` gives one.
-fn recording_config(rec: &Recording, config: &FuseConfig) -> Result<FuseConfig, FuseFileError> {
-    let mut cfg = config.clone();
+/// What fusing `rec` takes, offline or causal: the rig (the recording's unless `opts` gives
+/// one), the configuration with the recording's local gravity when its `vessel.json` has one,
+/// and each IMU's mounting.
+fn fusion_setup(
+    rec: &Recording,
+    opts: &FuseFileOptions,
+) -> Result<(Rig, FuseConfig, Vec<Mounting>), FuseFileError> {
+    let rig = recording_rig(rec, opts.rig.as_ref())?;
+    let mut cfg = opts.config.clone();
     if let Some(g) = recording_gravity(rec)? {
         cfg.g = g;
     }
-    Ok(cfg)
+    let mounting = rig.imus.iter().map(Mounting::from).collect();
+    Ok((rig, cfg, mounting))
 }
 
 fn fuse_recording(
@@ -289,9 +294,7 @@ fn fuse_recording(
     opts: &FuseFileOptions,
 ) -> Result<FuseSummary, FuseFileError> {
     if opts.causal {
-        let rig = recording_rig(rec, opts.rig.as_ref())?;
-        let cfg = recording_config(rec, &opts.config)?;
-        let mounting: Vec<Mounting> = rig.imus.iter().map(Mounting::from).collect();
+        let (rig, cfg, mounting) = fusion_setup(rec, opts)?;
         return fuse_file_causal(rec, &rig, &mounting, &cfg, output, &opts.writer).map_err(|e| match e {
             Either::File(e) => e,
             Either::Fuse(source) => FuseFileError::Fuse {

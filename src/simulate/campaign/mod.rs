@@ -339,6 +339,11 @@ impl CampaignSpec {
         }
     }
 
+    /// The indices of the cases that `shard` holds, in order.
+    pub fn cases_of(&self, shard: Shard) -> Vec<usize> {
+        (0..self.len()).filter(|&i| shard.holds(i)).collect()
+    }
+
     /// Number of cases in the whole campaign (saturating: [`CampaignSpec::validate`] refuses more
     /// than [`MAX_CASES`]).
     pub fn len(&self) -> usize {

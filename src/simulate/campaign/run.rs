@@ -129,7 +129,7 @@ pub fn run_campaign(
         return Err(CampaignRunError::Complete(manifest));
     }
     let removed = crate::output::remove_stale_temps(dir);
-    let indices: Vec<usize> = (0..spec.len()).filter(|&i| opts.shard.holds(i)).collect();
+    let indices = spec.cases_of(opts.shard);
     let writer = WriterOptions {
         sync: false,
         compression_level: 1,
