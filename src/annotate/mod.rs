@@ -42,6 +42,12 @@ pub enum AnnotateError {
     NotFused(String),
 }
 
+impl From<crate::fuse::align::NotIncreasing> for AnnotateError {
+    fn from(e: crate::fuse::align::NotIncreasing) -> Self {
+        AnnotateError::Input(e.to_string())
+    }
+}
+
 /// The channels a model may ask for, as named in its `seastate.channels` metadata, and the
 /// `seastate.BodyAcceleration` component each is.
 pub const CHANNELS: [&str; 6] = [

@@ -8,53 +8,13 @@
 //! the signal) is below double-precision rounding; interpolation and window positions are the
 //! same arithmetic on the same indices.
 
-use std::collections::BTreeMap;
-
 use super::AnnotateError;
 use crate::fuse::filter::Butterworth;
 
 /// Two samples further apart than this many median intervals are the two sides of a gap.
 pub const GAP_INTERVALS: f64 = 1.5;
 
-/// The median interval between a channel's samples, from one pass over their times.
-#[derive(Debug, Clone, Default)]
-pub struct SampleClock {
-    last: Option<i64>,
-    /// Count of each interval [ns]: exact median in memory of the distinct intervals only.
-    intervals: BTreeMap<i64, u64>,
-    count: u64,
-}
-
-impl SampleClock {
-    /// Takes the next sample time \[ns\]; times must increase strictly.
-    pub fn push(&mut self, t_ns: i64) -> Result<(), AnnotateError> {
-        if let Some(last) = self.last {
-            if t_ns <= last {
-                return Err(AnnotateError::Input(
-                    "the samples are not in strictly increasing time order".into(),
-                ));
-            }
-            // Saturating: a damaged file may hold any 64-bit time.
-            *self.intervals.entry(t_ns.saturating_sub(last)).or_insert(0) += 1;
-            self.count += 1;
-        }
-        self.last = Some(t_ns);
-        Ok(())
-    }
-
-    /// The median interval \[ns\] (the upper one of an even count), or `None` below two samples.
-    pub fn median_ns(&self) -> Option<i64> {
-        let mid = self.count / 2;
-        let mut seen = 0;
-        for (&d, &n) in &self.intervals {
-            seen += n;
-            if seen > mid {
-                return Some(d);
-            }
-        }
-        None
-    }
-}
+pub use crate::fuse::align::SampleClock;
 
 /// One window of the model's channels at the model's rate.
 #[derive(Debug)]

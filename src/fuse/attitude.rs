@@ -30,8 +30,8 @@ pub const DRIFT_WINDOW_S: f64 = 60.0;
 /// [`DRIFT_WINDOW_S`] centred on each sample (clipped at the ends, where a centred mean would
 /// be pulled off by the slope), taken twice. In the interior the line's value is the window's
 /// mean, so the gain is sinc²(f W).
-fn remove_drift(x: &mut [f64], h: f64) {
-    let half = ((DRIFT_WINDOW_S / h / 2.0).round() as usize).max(1);
+pub(crate) fn remove_drift(x: &mut [f64], h: f64) {
+    let half = drift_half(h);
     let slow = local_line(&local_line(x, half), half);
     for (v, s) in x.iter_mut().zip(slow) {
         *v -= s;
@@ -118,23 +118,39 @@ pub fn from_gyros(omega: &[Vector3<f64>], h: f64) -> Vec<(f64, f64)> {
     let n = omega.len();
     let mut phi = vec![0.0; n];
     let mut theta = vec![0.0; n];
+    integrate_gyros(omega, h, &mut phi, &mut theta, 1);
+    for x in [&mut phi, &mut theta] {
+        detrend(x);
+        remove_drift(x, h);
+    }
+    phi.into_iter().zip(theta).collect()
+}
+
+/// Continues the integral of Θ̇ = T_Θ(Θ) ω over `omega` from sample `from` on, the angles
+/// before it given in `phi` and `theta`, by Heun's method: a trapezoid whose end slope uses the
+/// predicted angles.
+pub(crate) fn integrate_gyros(omega: &[Vector3<f64>], h: f64, phi: &mut [f64], theta: &mut [f64], from: usize) {
     let rate = |p: f64, t: f64, w: &Vector3<f64>| {
         let d = euler_rate_matrix(p, t) * w;
         (d.x, d.y)
     };
-    for k in 1..n {
-        // Heun's method: a trapezoid whose end slope uses the predicted angles.
+    for k in from.max(1)..omega.len() {
         let (dp0, dt0) = rate(phi[k - 1], theta[k - 1], &omega[k - 1]);
         let (pp, tp) = (phi[k - 1] + h * dp0, theta[k - 1] + h * dt0);
         let (dp1, dt1) = rate(pp, tp, &omega[k]);
         phi[k] = phi[k - 1] + 0.5 * h * (dp0 + dp1);
         theta[k] = theta[k - 1] + 0.5 * h * (dt0 + dt1);
     }
-    for x in [&mut phi, &mut theta] {
-        detrend(x);
-        remove_drift(x, h);
-    }
-    phi.into_iter().zip(theta).collect()
+}
+
+/// How far [`remove_drift`] reaches on each side of a sample \[samples\]: two moving lines of
+/// half-width [`DRIFT_WINDOW_S`]/2.
+pub(crate) fn drift_reach(h: f64) -> usize {
+    2 * drift_half(h)
+}
+
+fn drift_half(h: f64) -> usize {
+    ((DRIFT_WINDOW_S / h / 2.0).round() as usize).max(1)
 }
 
 /// Causal roll and pitch: gyro integration corrected towards the tilt of the mean specific

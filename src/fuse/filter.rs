@@ -335,23 +335,84 @@ pub fn hann(j: usize, n: usize) -> f64 {
     0.5 - 0.5 * (2.0 * PI * j as f64 / n as f64).cos()
 }
 
+/// The least-squares line through a series x_k, k = 0 .. n: x ≈ mean + slope (k − centre).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Line {
+    /// Mean of the series.
+    pub mean: f64,
+    /// Slope per sample.
+    pub slope: f64,
+    /// Centre (n − 1)/2 of the sample indices.
+    pub centre: f64,
+}
+
+impl Line {
+    /// The line through `x`, or `None` below two samples.
+    pub fn fit(x: &[f64]) -> Option<Self> {
+        let n = x.len() as f64;
+        if n < 2.0 {
+            return None;
+        }
+        let centre = (n - 1.0) / 2.0;
+        let mean = x.iter().sum::<f64>() / n;
+        let (mut sxy, mut sxx) = (0.0, 0.0);
+        for (k, v) in x.iter().enumerate() {
+            let dt = k as f64 - centre;
+            sxy += dt * (v - mean);
+            sxx += dt * dt;
+        }
+        Some(Self {
+            mean,
+            slope: sxy / sxx,
+            centre,
+        })
+    }
+
+    /// Subtracts the line from `x`, whose first sample is sample `offset` of the series.
+    pub fn remove(&self, x: &mut [f64], offset: usize) {
+        for (k, v) in x.iter_mut().enumerate() {
+            *v -= self.mean + self.slope * ((offset + k) as f64 - self.centre);
+        }
+    }
+}
+
+/// Running sums for [`Line`] over a series met in pieces: Σx and Σk·x, the centred sums
+/// following in closed form (Σ(k − c)² = n(n² − 1)/12).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LineSums {
+    n: usize,
+    sum: f64,
+    sum_kx: f64,
+}
+
+impl LineSums {
+    /// Takes sample `k` of the series, value `x` (samples in any order, each once).
+    pub fn push(&mut self, k: usize, x: f64) {
+        self.n += 1;
+        self.sum += x;
+        self.sum_kx += k as f64 * x;
+    }
+
+    /// The line, or `None` below two samples.
+    pub fn line(&self) -> Option<Line> {
+        let n = self.n as f64;
+        if self.n < 2 {
+            return None;
+        }
+        let centre = (n - 1.0) / 2.0;
+        let sxx = n * (n * n - 1.0) / 12.0;
+        Some(Line {
+            mean: self.sum / n,
+            slope: (self.sum_kx - centre * self.sum) / sxx,
+            centre,
+        })
+    }
+}
+
 /// Removes the least-squares line.
 pub fn detrend(x: &mut [f64]) {
-    let n = x.len() as f64;
-    if n < 2.0 {
-        return;
-    }
-    let tm = (n - 1.0) / 2.0;
-    let xm = x.iter().sum::<f64>() / n;
-    let (mut sxy, mut sxx) = (0.0, 0.0);
-    for (k, v) in x.iter().enumerate() {
-        let dt = k as f64 - tm;
-        sxy += dt * (v - xm);
-        sxx += dt * dt;
-    }
-    let slope = sxy / sxx;
-    for (k, v) in x.iter_mut().enumerate() {
-        *v -= xm + slope * (k as f64 - tm);
+    if let Some(line) = Line::fit(x) {
+        line.remove(x, 0);
     }
 }
 
@@ -486,6 +547,24 @@ mod tests {
         }
         let t = 9.0 * h;
         assert!((last - (2.0 + 6.0 * t)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn running_sums_give_the_fitted_line() {
+        // A line plus a sine: the pieces' sums give the whole fit's line to rounding.
+        let x: Vec<f64> = (0..10_000)
+            .map(|k| 0.3 - 2e-5 * k as f64 + (k as f64 * 0.07).sin())
+            .collect();
+        let whole = Line::fit(&x).unwrap();
+        let mut sums = LineSums::default();
+        for (k, v) in x.iter().enumerate().rev() {
+            sums.push(k, *v);
+        }
+        let part = sums.line().unwrap();
+        assert_eq!(part.centre, whole.centre);
+        assert!((part.mean - whole.mean).abs() < 1e-13, "{part:?} {whole:?}");
+        assert!((part.slope - whole.slope).abs() < 1e-15, "{part:?} {whole:?}");
+        assert!(LineSums::default().line().is_none());
     }
 
     #[test]

@@ -14,10 +14,14 @@
 //! jitter by a few ms, is bridged at the default 0.1 s); a longer gap ends a segment, and
 //! nothing is produced inside it. Nothing is dropped silently: every change is in the report.
 
+pub mod clock;
+
 use std::ops::Range;
 
 use nalgebra::Vector3;
 use serde::Serialize;
+
+pub use clock::{Aligner, ClockPlan, ImuScan, Instant, NotIncreasing, SampleClock};
 
 /// The samples of one IMU as read: time \[ns\], angular velocity [rad/s] and specific force
 /// [m/s²] in its sensor frame.
@@ -189,9 +193,11 @@ fn clean(s: &ImuSeries) -> Result<Clean, AlignError> {
         });
     }
     let t: Vec<i64> = idx.iter().map(|&k| s.t_ns[k]).collect();
-    let mut diffs: Vec<i64> = t.windows(2).map(|w| w[1] - w[0]).collect();
-    diffs.sort_unstable();
-    let dt_ns = diffs[diffs.len() / 2].max(1);
+    let mut clock = SampleClock::default();
+    for &v in &t {
+        clock.push(v).expect("sorted without repeats");
+    }
+    let dt_ns = clock.median_ns().expect("two samples").max(1);
     timing.rate_hz = 1e9 / dt_ns as f64;
     Ok(Clean {
         gyro: idx.iter().map(|&k| Vector3::from(s.gyro[k])).collect(),
@@ -202,170 +208,61 @@ fn clean(s: &ImuSeries) -> Result<Clean, AlignError> {
     })
 }
 
-/// Aligns the IMUs; `max_gap_s` is the longest gap bridged by interpolation.
+/// Aligns the IMUs of a whole record; `max_gap_s` is the longest gap bridged by
+/// interpolation. The samples are cleaned (sorted, repeated times and non-finite values taken
+/// out), then put on the clock by the same [`Aligner`] that aligns a record as it is read.
 pub fn align(series: &[ImuSeries], max_gap_s: f64) -> Result<Aligned, AlignError> {
     if series.is_empty() {
         return Err(AlignError::NoImus);
     }
-    let mut imus = series.iter().map(clean).collect::<Result<Vec<_>, _>>()?;
-    let max_gap_ns = (max_gap_s * 1e9).round() as i64;
+    let imus = series.iter().map(clean).collect::<Result<Vec<_>, _>>()?;
     let matched = imus.iter().all(|c| c.t == imus[0].t);
-    let dt_ns = imus.iter().map(|c| c.dt_ns).min().unwrap_or(1);
-    let clock = if matched {
-        clock_from_shared(&imus[0].t, dt_ns, max_gap_ns)
-    } else {
-        let start = imus.iter().map(|c| c.t[0]).max().unwrap_or(0);
-        let end = imus.iter().map(|c| *c.t.last().unwrap_or(&0)).min().unwrap_or(0);
-        if end <= start {
-            let a = imus
-                .iter()
-                .min_by_key(|c| c.t.last().copied())
-                .map(|c| c.timing.id.clone());
-            let b = imus.iter().max_by_key(|c| c.t[0]).map(|c| c.timing.id.clone());
-            return Err(AlignError::NoOverlap {
-                a: a.unwrap_or_default(),
-                b: b.unwrap_or_default(),
-            });
-        }
-        let n = ((end - start) / dt_ns) as usize + 1;
-        (0..n).map(|k| start + k as i64 * dt_ns).collect()
-    };
-    let n = clock.len();
+    let plan = ClockPlan::new(
+        imus.iter()
+            .map(|c| (c.dt_ns, (c.t[0], c.t[c.t.len() - 1]), c.timing.clone()))
+            .collect(),
+        matched,
+        max_gap_s,
+    )?;
+    let mut aligner = Aligner::new(plan);
     let mut out = Aligned {
-        t_ns: clock,
-        filled: vec![false; n],
+        gyro: vec![Vec::new(); imus.len()],
+        accel: vec![Vec::new(); imus.len()],
         ..Default::default()
     };
-    let mut usable = vec![true; n];
-    let mut max_skew_ns = 0i64;
-    for c in &mut imus {
-        let (g, a, skew) = resample(c, &out.t_ns, max_gap_ns, &mut out.filled, &mut usable);
-        max_skew_ns = max_skew_ns.max(skew);
-        out.gyro.push(g);
-        out.accel.push(a);
-    }
-    out.segments = segments(&usable, &out.t_ns, dt_ns);
-    let t0 = out.t_ns.first().copied().unwrap_or(0);
-    out.report = AlignReport {
-        matched,
-        rate_hz: 1e9 / dt_ns as f64,
-        max_skew_s: max_skew_ns as f64 * 1e-9,
-        imus: imus.into_iter().map(|c| c.timing).collect(),
-        segments: out
-            .segments
-            .iter()
-            .map(|r| {
-                (
-                    (out.t_ns[r.start] - t0) as f64 * 1e-9,
-                    (out.t_ns[r.end - 1] - t0) as f64 * 1e-9,
-                )
-            })
-            .collect(),
+    let mut open: Option<usize> = None;
+    let mut collect = |i: Instant<'_>| {
+        let k = out.t_ns.len();
+        if let (true, Some(s)) = (!i.usable || i.starts_segment, open) {
+            out.segments.push(s..k);
+            open = None;
+        }
+        if i.starts_segment {
+            open = Some(k);
+        }
+        out.t_ns.push(i.t_ns);
+        for (j, (g, a)) in i.gyro.iter().zip(i.accel).enumerate() {
+            out.gyro[j].push(*g);
+            out.accel[j].push(*a);
+        }
+        out.filled.push(i.filled);
     };
+    // The IMUs' samples merged in time order, as a recording interleaves them.
+    let mut next = vec![0usize; imus.len()];
+    while let Some(j) = (0..imus.len())
+        .filter(|&j| next[j] < imus[j].t.len())
+        .min_by_key(|&j| imus[j].t[next[j]])
+    {
+        let (c, k) = (&imus[j], next[j]);
+        aligner.push(j, c.t[k], c.gyro[k], c.accel[k], &mut collect);
+        next[j] += 1;
+    }
+    let report = aligner.finish(&mut collect);
+    if let Some(s) = open {
+        out.segments.push(s..out.t_ns.len());
+    }
+    out.report = report;
     Ok(out)
-}
-
-/// Whether a gap of `gap` between two samples is bridged: up to `max_gap` with half a nominal
-/// interval `dt` of tolerance for jittering timestamps.
-fn bridgeable(gap: i64, dt_ns: i64, max_gap_ns: i64) -> bool {
-    gap <= max_gap_ns + dt_ns / 2
-}
-
-/// The shared timestamps, with instants at the nominal interval added inside bridgeable gaps.
-fn clock_from_shared(t: &[i64], dt_ns: i64, max_gap_ns: i64) -> Vec<i64> {
-    let mut clock = Vec::with_capacity(t.len());
-    for w in t.windows(2) {
-        clock.push(w[0]);
-        let gap = w[1] - w[0];
-        if gap * 2 > dt_ns * 3 && bridgeable(gap, dt_ns, max_gap_ns) {
-            let steps = (gap as f64 / dt_ns as f64).round() as i64;
-            for k in 1..steps {
-                clock.push(w[0] + gap * k / steps);
-            }
-        }
-    }
-    clock.push(*t.last().expect("two samples"));
-    clock
-}
-
-/// Linear interpolation of one IMU onto `clock`; marks instants that fall in a bridged gap as
-/// filled and instants in a gap too long (or outside the IMU's span) as unusable. Returns the
-/// resampled values and the largest distance to a real sample.
-fn resample(
-    c: &mut Clean,
-    clock: &[i64],
-    max_gap_ns: i64,
-    filled: &mut [bool],
-    usable: &mut [bool],
-) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, i64) {
-    let mut g = Vec::with_capacity(clock.len());
-    let mut a = Vec::with_capacity(clock.len());
-    let mut j = 0usize; // c.t[j] <= t < c.t[j + 1]
-    let mut max_skew = 0i64;
-    for (k, &t) in clock.iter().enumerate() {
-        while j + 2 < c.t.len() && c.t[j + 1] <= t {
-            j += 1;
-        }
-        let (t0, t1) = (c.t[j], c.t[j + 1]);
-        if t < t0 || t > t1 {
-            usable[k] = false;
-            g.push(Vector3::zeros());
-            a.push(Vector3::zeros());
-            continue;
-        }
-        let gap = t1 - t0;
-        if gap * 2 > c.dt_ns * 3 {
-            if !bridgeable(gap, c.dt_ns, max_gap_ns) {
-                usable[k] = false;
-            } else if t != t0 && t != t1 {
-                filled[k] = true;
-            }
-        } else {
-            max_skew = max_skew.max((t - t0).min(t1 - t));
-        }
-        let w = (t - t0) as f64 / gap as f64;
-        g.push(c.gyro[j] * (1.0 - w) + c.gyro[j + 1] * w);
-        a.push(c.accel[j] * (1.0 - w) + c.accel[j + 1] * w);
-    }
-    for w in c.t.windows(2) {
-        let gap = w[1] - w[0];
-        if gap * 2 > c.dt_ns * 3 {
-            c.timing.longest_gap_s = c.timing.longest_gap_s.max(gap as f64 * 1e-9);
-            if !bridgeable(gap, c.dt_ns, max_gap_ns) {
-                c.timing.gaps_split += 1;
-            } else {
-                c.timing.gaps_bridged += 1;
-                c.timing.samples_filled += clock.iter().filter(|&&t| t > w[0] && t < w[1]).count();
-            }
-        }
-    }
-    (g, a, max_skew)
-}
-
-/// Maximal runs of usable instants without a break of the clock (a gap left unbridged).
-fn segments(usable: &[bool], clock: &[i64], dt_ns: i64) -> Vec<Range<usize>> {
-    let mut out = Vec::new();
-    let mut start = None;
-    for (k, &u) in usable.iter().enumerate() {
-        if let Some(s) = start {
-            if k > 0 && (clock[k] - clock[k - 1]) * 2 > dt_ns * 3 {
-                out.push(s..k);
-                start = None;
-            }
-        }
-        match (u, start) {
-            (true, None) => start = Some(k),
-            (false, Some(s)) => {
-                out.push(s..k);
-                start = None;
-            }
-            _ => {}
-        }
-    }
-    if let Some(s) = start {
-        out.push(s..usable.len());
-    }
-    out
 }
 
 #[cfg(test)]
@@ -452,3 +349,4 @@ mod tests {
         assert!(align(&[series("a", vec![0])], 0.1).is_err());
     }
 }
+#[cfg(test)] mod old_compare;
