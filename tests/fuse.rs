@@ -78,6 +78,7 @@ fn fuse(input: &Path, out: &Path, config: FuseConfig, causal: bool) -> FuseSumma
         causal,
         rig: None,
         writer: WriterOptions::stage("fuse").force(true),
+        in_memory_samples: None,
     };
     fuse_file(input, out, &opts).unwrap()
 }
@@ -406,4 +407,68 @@ fn gaps_repeats_disorder_and_nan_are_reported_and_handled() {
     let e = errors(&out, 0.0);
     show("imu2 with gaps, a repeat, disorder and a NaN", e);
     assert!(e.iter().all(|v| *v < 0.02), "{e:?}");
+}
+
+/// A record too long to hold (here: told so, with `in_memory_samples` 0) is fused in blocks
+/// over several passes; the output is the in-memory fusion's within rounding. Ten minutes of
+/// four noisy IMUs at 100 Hz make two blocks of the default 32 768 samples and their margins,
+/// so a block edge, the carried integrals and the gathered means all take part. Tolerance: the
+/// whole-record computation differences running sums over the record (n samples), whose
+/// rounding grows as n·ε (the unit test of `fuse::blocks` argues it); the channel stores single
+/// precision, so here the two agree to the bit.
+#[test]
+fn a_long_record_fused_in_blocks_gives_the_in_memory_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = case(150.0, 600.0, None, 21);
+    c.rig = Some(Rig::thesis_table_10().with_noise(ImuNoise::thesis()));
+    let input = simulate(dir.path(), "long.mcap", &c);
+    for (attitude, bias) in [
+        (AttitudeSource::Gyros, BiasRemoval::Mean),
+        (AttitudeSource::Pose, BiasRemoval::Window(30.0)),
+    ] {
+        let config = FuseConfig {
+            attitude,
+            bias,
+            ..FuseConfig::default()
+        };
+        let run = |in_memory_samples, name: &str| {
+            let opts = FuseFileOptions {
+                config: config.clone(),
+                writer: WriterOptions::stage("fuse").force(true),
+                in_memory_samples,
+                ..Default::default()
+            };
+            let out = dir.path().join(name);
+            (fuse_file(&input, &out, &opts).unwrap(), out)
+        };
+        let (memory, a) = run(None, "memory.mcap");
+        let (blocks, b) = run(Some(0), "blocks.mcap");
+        // The clock, the sums over whole segments (mean bias with the gyros' attitude: gyro
+        // means, attitude trend, y means, velocity trend, mean of ω × v; a moving bias with
+        // the pose: the velocity trend only), the output.
+        let gathers = if bias == BiasRemoval::Mean { 5 } else { 1 };
+        assert_eq!((memory.report.passes, blocks.report.passes), (1, gathers + 2));
+        assert_eq!(blocks.samples, memory.samples);
+        assert_eq!(blocks.report.alignment, memory.report.alignment);
+        assert_eq!(blocks.report.warnings, memory.report.warnings);
+        let (x, y) = (read_acc(&a, "/co/acceleration"), read_acc(&b, "/co/acceleration"));
+        assert_eq!(x.len(), y.len());
+        let rms = (x.iter().map(|s| s.1[2] * s.1[2]).sum::<f64>() / x.len() as f64).sqrt();
+        let worst = x
+            .iter()
+            .zip(&y)
+            .map(|(p, q)| {
+                assert_eq!(p.0, q.0);
+                (0..3)
+                    .map(|c| (p.1[c] - q.1[c]).abs().max((p.2[c] - q.2[c]).abs()))
+                    .fold(0.0, f64::max)
+            })
+            .fold(0.0, f64::max);
+        println!("{attitude:?}, {bias:?}: worst difference {worst:.2e} (heave RMS {rms:.2e})");
+        assert!(worst < 64.0 * x.len() as f64 * f64::EPSILON * rms, "{worst:e}");
+        // The rest of the input is copied as it was.
+        let (ra, rb) = (Recording::open(&a).unwrap(), Recording::open(&b).unwrap());
+        assert_eq!(ra.message_count(), rb.message_count());
+        assert_eq!(ra.topics(), rb.topics());
+    }
 }

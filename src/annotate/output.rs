@@ -317,7 +317,9 @@ fn annotate_recording(
     let source = fused.map_or(Source::Topic(rec), Source::Fused);
     // First pass: the channel's clock.
     let mut clock = SampleClock::default();
-    source.for_each(&card.channels, shown, |t, _| clock.push(t).map_err(|e| fail(e.into())))?;
+    source.for_each(&card.channels, shown, |t, _| {
+        clock.push(t).map_err(|e| fail(e.into()))
+    })?;
     let windows_in = |longest: usize| {
         fail(AnnotateError::Input(format!(
             "{CO} spans {:.1} s without a gap, shorter than the model's {} s window: nothing written",

@@ -121,6 +121,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         causal: args.causal,
         rig,
         writer: WriterOptions::stage("fuse").force(args.force),
+        in_memory_samples: None,
     };
     let work = super::shard(
         super::targets(&super::expand(&args.inputs)?, &args.output)?,

@@ -129,7 +129,13 @@ pub fn from_gyros(omega: &[Vector3<f64>], h: f64) -> Vec<(f64, f64)> {
 /// Continues the integral of Θ̇ = T_Θ(Θ) ω over `omega` from sample `from` on, the angles
 /// before it given in `phi` and `theta`, by Heun's method: a trapezoid whose end slope uses the
 /// predicted angles.
-pub(crate) fn integrate_gyros(omega: &[Vector3<f64>], h: f64, phi: &mut [f64], theta: &mut [f64], from: usize) {
+pub(crate) fn integrate_gyros(
+    omega: &[Vector3<f64>],
+    h: f64,
+    phi: &mut [f64],
+    theta: &mut [f64],
+    from: usize,
+) {
     let rate = |p: f64, t: f64, w: &Vector3<f64>| {
         let d = euler_rate_matrix(p, t) * w;
         (d.x, d.y)

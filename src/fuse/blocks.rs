@@ -148,6 +148,8 @@ pub struct BlockFusion {
     after: Afterwards,
     ready: VecDeque<FusedSample>,
     warnings: Vec<String>,
+    /// Passes ended.
+    passes: usize,
 }
 
 impl BlockFusion {
@@ -182,6 +184,7 @@ impl BlockFusion {
             waiting: VecDeque::new(),
             ready: VecDeque::new(),
             warnings: Vec::new(),
+            passes: 0,
         })
     }
 
@@ -192,13 +195,13 @@ impl BlockFusion {
 
     /// Whether the poses are read (the attitude comes from them).
     pub fn wants_pose(&self) -> bool {
-        self.chain.from_pose()
+        self.chain.attitude_from_pose()
     }
 
     /// A pass over the record: give it the IMUs' samples as read, in file order, and the poses.
     pub fn pass(&mut self, scans: Vec<ImuScan>) -> Pass<'_> {
         Pass {
-            aligner: Aligner::new(self.plan.clone()),
+            aligner: Some(Aligner::new(self.plan.clone())),
             scans,
             fusion: self,
         }
@@ -222,6 +225,7 @@ impl BlockFusion {
         }
         let mut report = self.chain.report(alignment);
         report.warnings.extend(self.warnings);
+        report.passes = self.passes;
         self.after.finish(&self.chain, &mut report);
         Ok(report)
     }
@@ -229,7 +233,7 @@ impl BlockFusion {
     /// Takes the next instant of the clock; with the attitude from the poses, it waits until
     /// the poses around it are in.
     fn instant(&mut self, i: Instant<'_>) {
-        if self.chain.from_pose() && (!self.waiting.is_empty() || !self.poses.ready(i.t_ns)) {
+        if self.chain.attitude_from_pose() && (!self.waiting.is_empty() || !self.poses.ready(i.t_ns)) {
             self.waiting.push_back(Waiting {
                 t_ns: i.t_ns,
                 gyro: i.gyro.to_vec(),
@@ -305,7 +309,7 @@ impl BlockFusion {
         }
         let gather = self.gathers.first().copied();
         let r = |x: usize| x - h.start;
-        let pose = if self.chain.from_pose() {
+        let pose = if self.chain.attitude_from_pose() {
             Some(self.poses.around(h.t_ns[r(w0)], h.t_ns[r(w1) - 1]))
         } else {
             None
@@ -378,6 +382,7 @@ impl BlockFusion {
         }
         self.segments = 0;
         self.blocked_any = false;
+        self.passes += 1;
         self.poses = Poses {
             total: self.poses.total,
             ..Default::default()
@@ -389,7 +394,7 @@ impl BlockFusion {
 pub struct Pass<'a> {
     fusion: &'a mut BlockFusion,
     scans: Vec<ImuScan>,
-    aligner: Aligner,
+    aligner: Option<Aligner>,
 }
 
 impl Pass<'_> {
@@ -397,10 +402,9 @@ impl Pass<'_> {
     /// force in its {s}.
     pub fn imu(&mut self, imu: usize, t_ns: i64, gyro: [f64; 3], accel: [f64; 3]) {
         let finite = gyro.iter().chain(&accel).all(|v| v.is_finite());
-        if self.scans[imu].push(t_ns, finite) {
+        if let (true, Some(aligner)) = (self.scans[imu].push(t_ns, finite), self.aligner.as_mut()) {
             let fusion = &mut *self.fusion;
-            self.aligner
-                .push(imu, t_ns, gyro.into(), accel.into(), &mut |i| fusion.instant(i));
+            aligner.push(imu, t_ns, gyro.into(), accel.into(), &mut |i| fusion.instant(i));
         }
     }
 
@@ -411,10 +415,24 @@ impl Pass<'_> {
         }
     }
 
-    /// Ends the pass, and returns what aligning found.
-    pub fn end(self) -> AlignReport {
-        let fusion = self.fusion;
-        let report = self.aligner.finish(&mut |i| fusion.instant(i));
+    /// The next fused sample ready (output pass).
+    pub fn pop(&mut self) -> Option<FusedSample> {
+        self.fusion.pop()
+    }
+
+    /// Time of the next fused sample ready \[ns\], if any.
+    pub fn next_time(&self) -> Option<i64> {
+        self.fusion.next_time()
+    }
+
+    /// Ends the pass, and returns what aligning found; the output pass's last samples are
+    /// ready after it.
+    pub fn end(&mut self) -> AlignReport {
+        let fusion = &mut *self.fusion;
+        let report = match self.aligner.take() {
+            Some(a) => a.finish(&mut |i| fusion.instant(i)),
+            None => return AlignReport::default(),
+        };
         fusion.end_pass();
         report
     }
@@ -456,23 +474,33 @@ mod tests {
             })
             .collect();
         let n = (seconds * 20.0) as i64;
-        let mut t: Vec<i64> = (0..n).map(|k| 5_000 * MS + k * 50 * MS + (k * 7919 % 5) * MS).collect();
+        let mut t: Vec<i64> = (0..n)
+            .map(|k| 5_000 * MS + k * 50 * MS + (k * 7919 % 5) * MS)
+            .collect();
         t.remove(n as usize / 3); // one lost sample: bridged
         t.drain(n as usize / 2..n as usize / 2 + 40); // two seconds: a new segment
         let wave = |s: f64, c: usize, i: usize| {
-            0.02 * (s * (0.7 + 0.1 * c as f64) + i as f64).sin() + 0.004 * (s * 2.9 + c as f64).cos() + 1e-3 * c as f64
+            0.02 * (s * (0.7 + 0.1 * c as f64) + i as f64).sin()
+                + 0.004 * (s * 2.9 + c as f64).cos()
+                + 1e-3 * c as f64
         };
         let series = (0..4)
             .map(|i| ImuSeries {
                 id: format!("{i}"),
-                gyro: t.iter().map(|&x| {
-                    let s = x as f64 * 1e-9;
-                    [wave(s, 0, i), wave(s, 1, i), wave(s, 2, i)]
-                }).collect(),
-                accel: t.iter().map(|&x| {
-                    let s = x as f64 * 1e-9;
-                    [3.0 * wave(s, 1, i), 2.0 * wave(s, 2, i), -9.81 + wave(s, 0, i)]
-                }).collect(),
+                gyro: t
+                    .iter()
+                    .map(|&x| {
+                        let s = x as f64 * 1e-9;
+                        [wave(s, 0, i), wave(s, 1, i), wave(s, 2, i)]
+                    })
+                    .collect(),
+                accel: t
+                    .iter()
+                    .map(|&x| {
+                        let s = x as f64 * 1e-9;
+                        [3.0 * wave(s, 1, i), 2.0 * wave(s, 2, i), -9.81 + wave(s, 0, i)]
+                    })
+                    .collect(),
                 t_ns: t.clone(),
             })
             .collect();
@@ -529,7 +557,9 @@ mod tests {
                 scan
             })
             .collect();
-        ClockPlan::from_scans(&scans, max_gap_s).unwrap().expect("in order")
+        ClockPlan::from_scans(&scans, max_gap_s)
+            .unwrap()
+            .expect("in order")
     }
 
     #[test]
@@ -538,10 +568,34 @@ mod tests {
         // What each pass gathers: gyro means, attitude trend, y means, velocity trend, mean of
         // ω × v, as the settings need them.
         for (bias, attitude, method, out_rate, gathers) in [
-            (BiasRemoval::Mean, AttitudeSource::Gyros, Method::GyroAided, None, 5),
-            (BiasRemoval::Mean, AttitudeSource::Pose, Method::GyroAided, Some(8.0), 4),
-            (BiasRemoval::Window(20.0), AttitudeSource::Gyros, Method::Thesis, None, 2),
-            (BiasRemoval::None, AttitudeSource::Pose, Method::GyroAided, None, 0),
+            (
+                BiasRemoval::Mean,
+                AttitudeSource::Gyros,
+                Method::GyroAided,
+                None,
+                5,
+            ),
+            (
+                BiasRemoval::Mean,
+                AttitudeSource::Pose,
+                Method::GyroAided,
+                Some(8.0),
+                4,
+            ),
+            (
+                BiasRemoval::Window(20.0),
+                AttitudeSource::Gyros,
+                Method::Thesis,
+                None,
+                2,
+            ),
+            (
+                BiasRemoval::None,
+                AttitudeSource::Pose,
+                Method::GyroAided,
+                None,
+                0,
+            ),
         ] {
             let cfg = FuseConfig {
                 bias,
@@ -572,14 +626,23 @@ mod tests {
             for (q, w) in report.imus.iter().zip(&whole.report.imus) {
                 assert_eq!((q.flagged, &q.id), (w.flagged, &w.id));
                 assert!(close(q.residual_rms, w.residual_rms), "{q:?} {w:?}");
-                let (a, b) = (q.others_without_rms.unwrap_or(0.0), w.others_without_rms.unwrap_or(0.0));
+                let (a, b) = (
+                    q.others_without_rms.unwrap_or(0.0),
+                    w.others_without_rms.unwrap_or(0.0),
+                );
                 assert!(close(a, b), "{q:?} {w:?}");
             }
+            assert_eq!(report.passes, gathers + 1);
             let without_quality = |r: &FuseReport| FuseReport {
                 imus: Vec::new(),
+                passes: 1,
                 ..r.clone()
             };
-            assert_eq!(without_quality(&report), without_quality(&whole.report), "{cfg:?}");
+            assert_eq!(
+                without_quality(&report),
+                without_quality(&whole.report),
+                "{cfg:?}"
+            );
             assert_eq!(got.len(), whole.t_ns.len(), "{cfg:?}");
             let rms = (whole.a.iter().map(|a| a.norm_squared()).sum::<f64>() / whole.a.len() as f64).sqrt();
             let mut worst = 0.0f64;

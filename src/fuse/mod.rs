@@ -237,6 +237,10 @@ pub struct FuseReport {
     /// One line per thing a person should know about: timestamp faults, segments left out,
     /// flagged IMUs, a recovered input.
     pub warnings: Vec<String>,
+    /// Reads of the input: 1 when the record was held in memory (and on the causal path); a
+    /// record fused in blocks is read once for its clock, once per sum over whole segments the
+    /// settings need, and once for the output.
+    pub passes: usize,
 }
 
 /// The fused series.
@@ -425,6 +429,7 @@ impl CausalFuser {
             alignment: AlignReport::default(),
             imus: Vec::new(),
             warnings: Vec::new(),
+            passes: 1,
         };
         let n = mounting.len();
         let zero = CausalState::new(&filter, 0.0);
@@ -520,4 +525,3 @@ mod tests {
         assert!(!e.to_string().contains("--"), "{e}");
     }
 }
-#[cfg(test)] mod old_compare;

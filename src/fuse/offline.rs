@@ -75,6 +75,9 @@ fn whole_segment<'a>(al: &'a Aligned, seg: Range<usize>, pose: Option<&'a PoseTr
     }
 }
 
+/// Pose times \[ns\] and their roll and pitch \[rad\].
+pub(crate) type PoseSlices<'a> = (&'a [i64], &'a [(f64, f64)]);
+
 /// A stretch of one segment on the common clock.
 pub(crate) struct Window<'a> {
     /// Times \[ns\].
@@ -91,7 +94,7 @@ pub(crate) struct Window<'a> {
     pub whole: bool,
     /// Poses (times \[ns\], roll and pitch \[rad\]) around the stretch, when the attitude comes
     /// from them.
-    pub pose: Option<(&'a [i64], &'a [(f64, f64)])>,
+    pub pose: Option<PoseSlices<'a>>,
 }
 
 /// What a pass over the record gathers for the segments fused in blocks, in the order the steps
@@ -196,7 +199,10 @@ impl<T: Copy> Carried<T> {
     /// The carried values into `to`, whose first sample is segment sample `offset`.
     fn fill(&self, offset: usize, to: &mut [T]) {
         for (k, slot) in to.iter_mut().enumerate() {
-            if let Some(v) = (offset + k).checked_sub(self.from).and_then(|j| self.values.get(j)) {
+            if let Some(v) = (offset + k)
+                .checked_sub(self.from)
+                .and_then(|j| self.values.get(j))
+            {
                 *slot = *v;
             }
         }
@@ -245,7 +251,12 @@ pub(crate) struct Chain {
 impl Chain {
     /// The steps for IMUs mounted as `mounting` on a clock of `rate` \[Hz\]; `has_pose` when
     /// the recording has a pose track. Fails where fuse_offline's checks do.
-    pub fn new(mounting: &[Mounting], cfg: &FuseConfig, rate: f64, has_pose: bool) -> Result<Self, FuseError> {
+    pub fn new(
+        mounting: &[Mounting],
+        cfg: &FuseConfig,
+        rate: f64,
+        has_pose: bool,
+    ) -> Result<Self, FuseError> {
         let out_rate = cfg.output_rate_hz.unwrap_or(rate);
         let cfg = cfg.resolved(out_rate);
         let filter = Butterworth::low_pass(cfg.order, cfg.cutoff(), rate)?;
@@ -300,11 +311,12 @@ impl Chain {
             warnings: alignment.warnings(),
             alignment,
             imus: Vec::new(),
+            passes: 1,
         }
     }
 
     /// Whether the attitude comes from the pose track.
-    pub fn from_pose(&self) -> bool {
+    pub fn attitude_from_pose(&self) -> bool {
         self.source == "pose"
     }
 
@@ -324,7 +336,7 @@ impl Chain {
             BiasRemoval::Window(s) => ((s / self.h / 2.0).round() as usize).max(1),
             _ => 0,
         };
-        let drift = if self.from_pose() {
+        let drift = if self.attitude_from_pose() {
             0
         } else {
             attitude::drift_reach(self.h)
@@ -338,7 +350,7 @@ impl Chain {
         let none = self.cfg.bias == BiasRemoval::None;
         [
             (Gather::GyroMean, mean),
-            (Gather::Attitude, !self.from_pose()),
+            (Gather::Attitude, !self.attitude_from_pose()),
             (Gather::YMean, mean),
             (Gather::Velocity, !none),
             (Gather::CoriolisMean, mean),
@@ -370,8 +382,11 @@ impl Chain {
             let rotated: Vec<Vector3<f64>> = x.iter().map(|v| m.sensor_to_body * v).collect();
             filter_vectors(&rotated, |x| self.filter.zero_phase(x))
         };
-        let mut gyro_b: Vec<Vec<Vector3<f64>>> =
-            mounting.iter().zip(&w.gyro).map(|(m, g)| into_body(g, m)).collect();
+        let mut gyro_b: Vec<Vec<Vector3<f64>>> = mounting
+            .iter()
+            .zip(&w.gyro)
+            .map(|(m, g)| into_body(g, m))
+            .collect();
         // 4. Gyro bias, then ω as the noise-weighted mean of the gyros, and its derivative.
         if cfg.bias == BiasRemoval::Mean && !w.whole {
             if let Some((Gather::GyroMean, sums)) = gather {
@@ -400,7 +415,7 @@ impl Chain {
         drop(gyro_b); // only ω needed it
         let alpha_gyro = filter_vectors(&omega, |x| derivative_central(x, h));
         // 5. Attitude and gravity.
-        let angles = match (self.from_pose(), w.pose) {
+        let angles = match (self.attitude_from_pose(), w.pose) {
             (true, Some((t, a))) => attitude::from_pose(t, a, w.t_ns),
             (true, None) => vec![(0.0, 0.0); n],
             (false, _) if w.whole => attitude::from_gyros(&omega, h),
@@ -426,8 +441,11 @@ impl Chain {
             }
         };
         let g_b: Vec<Vector3<f64>> = angles.iter().map(|&(p, t)| gravity_body(p, t, cfg.g)).collect();
-        let mut f_b: Vec<Vec<Vector3<f64>>> =
-            mounting.iter().zip(&w.accel).map(|(m, f)| into_body(f, m)).collect();
+        let mut f_b: Vec<Vec<Vector3<f64>>> = mounting
+            .iter()
+            .zip(&w.accel)
+            .map(|(m, f)| into_body(f, m))
+            .collect();
         // Accelerometer bias: the mean of y_i = f_i + ḡ − ω×(ω×l_i), which is a + α×l_i.
         let mut y: Vec<Vec<Vector3<f64>>> = mounting
             .iter()
@@ -467,14 +485,17 @@ impl Chain {
                 f_k[i] = f[k];
             }
             let mut r = vec![Vector3::zeros(); mounting.len()];
-            let x = self.solver.solve(&f_k, &g_b[k], &omega[k], &alpha_gyro[k], &mut r);
+            let x = self
+                .solver
+                .solve(&f_k, &g_b[k], &omega[k], &alpha_gyro[k], &mut r);
             a.push(x.a);
             alpha.push(x.alpha);
             residual.push(r);
         }
         if cfg.bias != BiasRemoval::None {
             let gather = gather.filter(|(g, _)| matches!(g, Gather::Velocity | Gather::CoriolisMean));
-            let restored = self.restore_mean_acceleration(&mut a, &omega, w, core.clone(), totals, carry, gather);
+            let restored =
+                self.restore_mean_acceleration(&mut a, &omega, w, core.clone(), totals, carry, gather);
             if !restored {
                 return None;
             }
@@ -825,7 +846,12 @@ fn lerp(a: &FusedSample, b: &FusedSample, t: i64) -> FusedSample {
         a: mix(&a.a, &b.a),
         alpha: mix(&a.alpha, &b.alpha),
         omega: mix(&a.omega, &b.omega),
-        residual: a.residual.iter().zip(&b.residual).map(|(x, y)| mix(x, y)).collect(),
+        residual: a
+            .residual
+            .iter()
+            .zip(&b.residual)
+            .map(|(x, y)| mix(x, y))
+            .collect(),
         filled: a.filled || b.filled,
     }
 }

@@ -7,18 +7,19 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
 
-use super::align::ImuSeries;
+use super::align::{ClockPlan, ImuScan, ImuSeries};
+use super::blocks::{BlockFusion, Pass, DEFAULT_BLOCK};
 use super::stream::Stream;
 use super::{
-    attitude_source, fuse_offline, CausalFuser, FuseConfig, FuseError, FuseReport, FusedSeries, Mounting,
-    PoseTrack,
+    attitude_source, fuse_offline, CausalFuser, FuseConfig, FuseError, FuseReport, FusedSample, FusedSeries,
+    Mounting, PoseTrack,
 };
 use crate::messages::{
     BodyAcceleration, FusionDiagnostics, Imu, ImuResidual, MessageType, PoseInFrame, Time, Vector3 as V3,
 };
 use crate::recording::{
-    copy_recording_with, ChannelHandle, RawMessage, Recording, RecordingError, RecordingWriter, Selection,
-    WriterOptions,
+    copy_recording_with, ChannelHandle, Messages, RawMessage, Recording, RecordingError, RecordingWriter,
+    Selection, WriterOptions,
 };
 use crate::simulate::imu::Rig;
 
@@ -240,7 +241,20 @@ pub struct FuseFileOptions {
     /// How the output is written; default [`WriterOptions::default`] (the command sets the
     /// stage `fuse` and `force` from `--force`).
     pub writer: WriterOptions,
+    /// IMU samples (all IMUs together) up to which the zero-phase path holds the record in
+    /// memory; a longer record is fused in blocks over several passes, in memory that does not
+    /// grow with its length. Default [`IN_MEMORY_SAMPLES`].
+    pub in_memory_samples: Option<u64>,
 }
+
+/// Default of [`FuseFileOptions::in_memory_samples`]: 100 minutes of four IMUs at 100 Hz,
+/// about 190 MB held (79 bytes an IMU sample).
+pub const IN_MEMORY_SAMPLES: u64 = 2_400_000;
+
+/// Furthest a message may lag behind the latest one before it in the file for the record to
+/// be fused in blocks \[ns\]: what the passes hold of one IMU (or the poses) while waiting
+/// for the others.
+const MAX_LAG_NS: i64 = 60_000_000_000;
 
 /// Fuses one recording into `output`.
 pub fn fuse_file(input: &Path, output: &Path, opts: &FuseFileOptions) -> Result<FuseSummary, FuseFileError> {
@@ -302,6 +316,19 @@ fn fuse_recording(
                 source,
             },
         });
+    }
+    let (rig, cfg, mounting) = fusion_setup(rec, opts)?;
+    let samples: u64 = rig.imus.iter().map(|i| topic_count(rec, &imu_topic(&i.id))).sum();
+    if samples > opts.in_memory_samples.unwrap_or(IN_MEMORY_SAMPLES) {
+        let blocks = InBlocks {
+            rec,
+            rig: &rig,
+            mounting: &mounting,
+            cfg: &cfg,
+        };
+        if let Some(summary) = blocks.fuse(output, &opts.writer)? {
+            return Ok(summary);
+        }
     }
     let mut fused = fuse_in_memory(rec, opts)?;
     fused.series.report.warnings.extend(rec.recovery_note());
@@ -385,6 +412,27 @@ impl FusedChannels {
         )
     }
 
+    /// Writes one fused sample.
+    fn write_fused(
+        &self,
+        w: &mut RecordingWriter,
+        f: &FusedSample,
+        rig: &Rig,
+        method: &str,
+    ) -> Result<(), RecordingError> {
+        self.write_sample(
+            w,
+            f.t_ns,
+            &f.a,
+            &f.alpha,
+            &f.omega,
+            &f.residual,
+            f.filled,
+            rig,
+            method,
+        )
+    }
+
     /// Writes the samples of `fused` from `next` on whose time is at most `until` \[ns\], and
     /// returns the next sample to write: how a copy interleaves them with the input's messages.
     pub fn write_until(
@@ -410,6 +458,193 @@ impl FusedChannels {
             next += 1;
         }
         Ok(next)
+    }
+}
+
+/// Messages of a topic, from the file's statistics (or its scan).
+fn topic_count(rec: &Recording, topic: &str) -> u64 {
+    rec.channels()
+        .filter(|c| c.topic == topic)
+        .map(|c| rec.channel_message_count(c.id))
+        .sum()
+}
+
+/// The zero-phase fusion of a long recording in blocks: a pass for the clock, the passes that
+/// gather what the blocks need of whole segments, and the output pass, which writes the fused
+/// samples among the copied messages.
+struct InBlocks<'a> {
+    rec: &'a Recording,
+    rig: &'a Rig,
+    mounting: &'a [Mounting],
+    cfg: &'a FuseConfig,
+}
+
+impl InBlocks<'_> {
+    fn fail(&self, source: FuseError) -> FuseFileError {
+        FuseFileError::Fuse {
+            path: self.rec.path().to_path_buf(),
+            source,
+        }
+    }
+
+    /// Fuses the recording into `output`; `None` when it cannot be read in passes (samples out
+    /// of time order, or one channel far behind the others in the file).
+    fn fuse(&self, output: &Path, writer: &WriterOptions) -> Result<Option<FuseSummary>, FuseFileError> {
+        let poses = topic_count(self.rec, POSE) as usize;
+        let with_pose = attitude_source(self.cfg.attitude, poses > 0).map_err(|e| self.fail(e))? == "pose";
+        let Some(plan) = self.clock(with_pose)? else {
+            return Ok(None);
+        };
+        let mut fusion = BlockFusion::new(self.mounting, self.cfg, plan, poses, DEFAULT_BLOCK)
+            .map_err(|e| self.fail(e))?;
+        while fusion.gathering() {
+            let mut replay = Replay::new(self.rec, self.rig, with_pose)?;
+            let mut pass = fusion.pass(self.scans());
+            while replay.step(&mut pass)? {}
+            pass.end();
+        }
+        let mut w = RecordingWriter::create(output, writer)?;
+        let ch = FusedChannels::declare(&mut w)?;
+        let method = self.cfg.method.name();
+        let mut replay = Replay::new(self.rec, self.rig, with_pose)?;
+        let mut pass = fusion.pass(self.scans());
+        let (mut alignment, mut samples) = (None, 0usize);
+        copy_recording_with(self.rec, &mut w, &[CO_ACCELERATION, CO_FUSION], |w, m| {
+            // The fused samples up to this message's time, reading ahead as far as it takes.
+            let until = m.map_or(i64::MAX, |m| m.log_time as i64);
+            loop {
+                while pass.next_time().is_some_and(|t| t <= until) {
+                    let f = pass.pop().expect("a sample ready");
+                    ch.write_fused(w, &f, self.rig, method)?;
+                    samples += 1;
+                }
+                if pass.next_time().is_some() || alignment.is_some() {
+                    return Ok(());
+                }
+                if !replay.step(&mut pass).map_err(to_recording_error)? {
+                    alignment = Some(pass.end());
+                }
+            }
+        })?;
+        drop(pass);
+        let mut report = fusion
+            .finish(alignment.unwrap_or_default())
+            .map_err(|e| self.fail(e))?;
+        report.warnings.extend(self.rec.recovery_note());
+        report.passes += 1; // the clock's
+        w.attach_json("fusion.json", 0, &report)?;
+        let path = w.finish()?;
+        Ok(Some(FuseSummary {
+            output: path,
+            samples,
+            report,
+        }))
+    }
+
+    fn scans(&self) -> Vec<ImuScan> {
+        self.rig.imus.iter().map(|i| ImuScan::new(&i.id)).collect()
+    }
+
+    /// The first pass: each IMU's timing and the clock, or `None` when the record cannot be
+    /// read in passes.
+    fn clock(&self, with_pose: bool) -> Result<Option<ClockPlan>, FuseFileError> {
+        let mut scans = self.scans();
+        let (mut latest, mut lag, mut last_pose) = (i64::MIN, 0i64, None::<i64>);
+        let mut in_order = true;
+        let mut replay = Replay::new(self.rec, self.rig, with_pose)?;
+        while let Some(event) = replay.next_event()? {
+            let t = match event {
+                Event::Imu(i, t, g, a) => {
+                    let finite = g.iter().chain(&a).all(|v| v.is_finite());
+                    if !scans[i].push(t, finite) {
+                        continue;
+                    }
+                    t
+                }
+                Event::Pose(t, _) => {
+                    in_order &= last_pose.is_none_or(|p| t > p);
+                    last_pose = Some(t);
+                    t
+                }
+            };
+            latest = latest.max(t);
+            lag = lag.max(latest.saturating_sub(t));
+        }
+        if !in_order || lag > MAX_LAG_NS {
+            return Ok(None);
+        }
+        ClockPlan::from_scans(&scans, self.cfg.max_gap_s).map_err(|e| self.fail(e.into()))
+    }
+}
+
+/// A message of a pass: IMU `i`'s sample (time, gyro, accel) or a pose (time, roll and pitch).
+enum Event {
+    Imu(usize, i64, [f64; 3], [f64; 3]),
+    Pose(i64, (f64, f64)),
+}
+
+/// A pass over a recording's IMU messages and, when asked, its poses, decoded one at a time.
+struct Replay<'r> {
+    rec: &'r Recording,
+    messages: Messages<'r>,
+    topics: HashMap<String, usize>,
+    counts: Vec<u64>,
+}
+
+impl<'r> Replay<'r> {
+    fn new(rec: &'r Recording, rig: &Rig, with_pose: bool) -> Result<Self, FuseFileError> {
+        let topics: HashMap<String, usize> = rig
+            .imus
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (imu_topic(&s.id), i))
+            .collect();
+        let mut wanted: Vec<String> = topics.keys().cloned().collect();
+        if with_pose {
+            wanted.push(POSE.to_string());
+        }
+        Ok(Self {
+            rec,
+            messages: rec.messages(&Selection::topics(wanted))?,
+            counts: vec![0; topics.len()],
+            topics,
+        })
+    }
+
+    fn next_event(&mut self) -> Result<Option<Event>, FuseFileError> {
+        let Some(m) = self.messages.next() else {
+            return Ok(None);
+        };
+        let m = m?;
+        if let Some(&i) = self.topics.get(&m.channel.topic) {
+            let (t, gyro, accel) = decode_imu(self.rec, &m, self.counts[i])?;
+            self.counts[i] += 1;
+            return Ok(Some(Event::Imu(i, t, gyro, accel)));
+        }
+        let p: PoseInFrame = decode_any(self.rec, &m)?;
+        let [phi, theta, _] = p.pose.orientation.to_euler_zyx();
+        Ok(Some(Event::Pose(p.timestamp.nanos() as i64, (phi, theta))))
+    }
+
+    /// Gives the next message to `pass`; false when there are no more.
+    fn step(&mut self, pass: &mut Pass<'_>) -> Result<bool, FuseFileError> {
+        match self.next_event()? {
+            Some(Event::Imu(i, t, g, a)) => pass.imu(i, t, g, a),
+            Some(Event::Pose(t, angles)) => pass.pose(t, angles),
+            None => return Ok(false),
+        }
+        Ok(true)
+    }
+}
+
+/// A fusion error met inside a copy, which speaks in recording errors.
+fn to_recording_error(e: FuseFileError) -> RecordingError {
+    match e {
+        FuseFileError::Recording(e) => e,
+        other => RecordingError::Invalid {
+            path: PathBuf::new(),
+            detail: other.to_string(),
+        },
     }
 }
 

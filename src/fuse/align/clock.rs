@@ -152,11 +152,14 @@ impl ImuScan {
 
     /// The timing report's counts so far (gaps are counted by the aligner).
     pub fn timing(&self) -> Result<ImuTiming, AlignError> {
-        let dt_ns = self.dt_ns().filter(|_| self.kept >= 2).ok_or(AlignError::TooShort {
-            id: self.id.clone(),
-            samples: self.samples,
-            usable: self.kept,
-        })?;
+        let dt_ns = self
+            .dt_ns()
+            .filter(|_| self.kept >= 2)
+            .ok_or(AlignError::TooShort {
+                id: self.id.clone(),
+                samples: self.samples,
+                usable: self.kept,
+            })?;
         Ok(ImuTiming {
             id: self.id.clone(),
             samples: self.samples,
@@ -494,8 +497,147 @@ impl Aligner {
             self.segment_last,
             self.first_instant,
         ) {
-            self.segments.push(((s - t0) as f64 * 1e-9, (e - t0) as f64 * 1e-9));
+            self.segments
+                .push(((s - t0) as f64 * 1e-9, (e - t0) as f64 * 1e-9));
         }
         self.in_segment = false;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{align, ImuSeries};
+    use super::*;
+
+    const MS: i64 = 1_000_000;
+
+    /// An IMU at `dt` from `start` with jitter, lost samples, a long gap, a repeated time and a
+    /// NaN, in time order.
+    fn series(id: &str, start: i64, dt: i64, n: i64) -> ImuSeries {
+        let mut t: Vec<i64> = (0..n).map(|k| start + k * dt + (k * 37 % 3) * MS).collect();
+        t.drain(40..43); // bridged at 0.1 s for 20-ms sampling
+        t.drain(200..260); // split
+        t[90] = t[89];
+        let v = |x: i64| {
+            let s = x as f64 * 1e-9;
+            [s.sin(), (2.0 * s).cos(), -s]
+        };
+        let mut s = ImuSeries {
+            id: id.into(),
+            gyro: t.iter().map(|&x| v(x)).collect(),
+            accel: t.iter().map(|&x| v(x + 1)).collect(),
+            t_ns: t,
+        };
+        s.gyro[120][2] = f64::NAN;
+        s
+    }
+
+    /// The IMUs' samples as read, interleaved with IMU `late` one second behind the others.
+    fn as_read(series: &[ImuSeries], late: usize) -> Vec<(usize, usize)> {
+        let mut order: Vec<(i64, usize, usize)> = series
+            .iter()
+            .enumerate()
+            .flat_map(|(i, s)| {
+                let shift = if i == late { 1_000 * MS } else { 0 };
+                (0..s.t_ns.len()).map(move |k| (s.t_ns[k] + shift, i, k))
+            })
+            .collect();
+        order.sort();
+        order.into_iter().map(|(_, i, k)| (i, k)).collect()
+    }
+
+    fn streamed(series: &[ImuSeries], max_gap_s: f64) -> super::super::Aligned {
+        let order = as_read(series, 1);
+        let mut scans: Vec<ImuScan> = series.iter().map(|s| ImuScan::new(&s.id)).collect();
+        let finite = |s: &ImuSeries, k: usize| s.gyro[k].iter().chain(&s.accel[k]).all(|v| v.is_finite());
+        for &(i, k) in &order {
+            scans[i].push(series[i].t_ns[k], finite(&series[i], k));
+        }
+        let plan = ClockPlan::from_scans(&scans, max_gap_s)
+            .unwrap()
+            .expect("in order");
+        let mut aligner = Aligner::new(plan);
+        let mut scans: Vec<ImuScan> = series.iter().map(|s| ImuScan::new(&s.id)).collect();
+        let mut out = super::super::Aligned {
+            gyro: vec![Vec::new(); series.len()],
+            accel: vec![Vec::new(); series.len()],
+            ..Default::default()
+        };
+        let mut sink = |i: Instant<'_>| {
+            out.t_ns.push(i.t_ns);
+            for (j, g) in i.gyro.iter().enumerate() {
+                out.gyro[j].push(*g);
+                out.accel[j].push(i.accel[j]);
+            }
+            out.filled.push(i.filled);
+        };
+        for &(i, k) in &order {
+            let s = &series[i];
+            if scans[i].push(s.t_ns[k], finite(s, k)) {
+                aligner.push(i, s.t_ns[k], s.gyro[k].into(), s.accel[k].into(), &mut sink);
+            }
+        }
+        out.report = aligner.finish(&mut sink);
+        out
+    }
+
+    #[test]
+    fn aligning_as_read_gives_the_whole_record_alignment_to_the_bit() {
+        // Sampled together (matched), and on offset clocks at two rates (resampled).
+        let together = vec![series("a", 0, 20 * MS, 600), series("b", 0, 20 * MS, 600)];
+        let apart = vec![
+            series("a", 0, 20 * MS, 600),
+            series("b", 7 * MS, 20 * MS, 600),
+            series("c", 3 * MS, 10 * MS, 1200),
+        ];
+        for (imus, matched) in [(together, true), (apart, false)] {
+            let whole = align(&imus, 0.1).unwrap();
+            let got = streamed(&imus, 0.1);
+            assert_eq!(whole.report.matched, matched);
+            assert_eq!(got.report, whole.report);
+            assert_eq!(got.t_ns, whole.t_ns);
+            assert_eq!(got.filled, whole.filled);
+            for (a, b) in got
+                .gyro
+                .iter()
+                .chain(&got.accel)
+                .zip(whole.gyro.iter().chain(&whole.accel))
+            {
+                let bits = |v: &Vec<Vector3<f64>>| {
+                    v.iter()
+                        .flat_map(|x| x.iter().map(|c| c.to_bits()))
+                        .collect::<Vec<_>>()
+                };
+                assert_eq!(bits(a), bits(b));
+            }
+            assert!(whole
+                .report
+                .imus
+                .iter()
+                .all(|t| t.gaps_split == 1 && t.duplicate_times == 1));
+        }
+    }
+
+    #[test]
+    fn a_scan_finds_the_median_interval_and_what_keeps_a_record_from_being_read_in_passes() {
+        let mut scan = ImuScan::new("a");
+        for t in [0, 10, 20, 20, 35, 45] {
+            scan.push(t, true);
+        }
+        assert!(!scan.push(50, false));
+        assert_eq!(
+            (scan.dt_ns(), scan.duplicate_times, scan.non_finite, scan.kept),
+            (Some(10), 1, 1, 5)
+        );
+        assert!(scan.in_order());
+        assert!(!scan.push(30, true));
+        assert!(!scan.in_order());
+        assert_eq!(ClockPlan::from_scans(&[scan], 0.1).unwrap(), None);
+        let mut short = ImuScan::new("b");
+        short.push(5, true);
+        assert!(matches!(
+            ClockPlan::from_scans(&[short], 0.1),
+            Err(AlignError::TooShort { usable: 1, .. })
+        ));
     }
 }

@@ -349,4 +349,3 @@ mod tests {
         assert!(align(&[series("a", vec![0])], 0.1).is_err());
     }
 }
-#[cfg(test)] mod old_compare;
