@@ -313,6 +313,64 @@ fn a_null_in_the_input_is_reported_not_guessed() {
 }
 
 #[test]
+fn a_long_record_annotated_with_fuse_in_blocks_gives_what_it_gives_in_memory() {
+    // A record too long to hold (here: told so) is fused in blocks over several passes and
+    // its windows streamed: the estimates and the fused channels are those of the in-memory
+    // path (the channels store single precision; the model's input is single precision).
+    let dir = tempfile::tempdir().unwrap();
+    let raw = simulate(dir.path(), "raw-600.mcap", "600");
+    let mut m = model("closed-form.onnx");
+    let run = |limit, name: &str, m: &mut seastate::annotate::onnx::OnnxModel| {
+        let out = dir.path().join(name);
+        let opts = AnnotateOptions {
+            stride_s: 20.0,
+            fuse: true,
+            fuse_in_memory_samples: limit,
+            ..Default::default()
+        };
+        let s = annotate_file(&raw, &out, m, &opts).unwrap();
+        (s, out)
+    };
+    let (memory, a) = run(None, "memory.mcap", &mut m);
+    let (blocks, b) = run(Some(0), "blocks.mcap", &mut m);
+    assert!(memory.estimates.len() >= 25, "{}", memory.estimates.len());
+    assert_eq!(memory.warnings, blocks.warnings);
+    for topic in [
+        "/sea_state/estimate",
+        "/sea_state/estimate_smoothed",
+        "/co/acceleration",
+    ] {
+        let count = |p: &Path| {
+            let r = Recording::open(p).unwrap();
+            r.channels()
+                .filter(|c| c.topic == topic)
+                .map(|c| r.channel_message_count(c.id))
+                .sum::<u64>()
+        };
+        assert_eq!(count(&a), count(&b), "{topic}");
+    }
+    for topic in ["/sea_state/estimate", "/sea_state/estimate_smoothed"] {
+        let (x, y) = (estimates(&a, topic), estimates(&b, topic));
+        for (p, q) in x.iter().zip(&y) {
+            assert_eq!(p.window_start, q.window_start);
+            assert!(
+                (p.hs - q.hs).abs() <= 1e-6 * p.hs && (p.tp - q.tp).abs() <= 1e-6 * p.tp,
+                "{p:?} {q:?}"
+            );
+        }
+    }
+    let report = |p: &Path| {
+        Recording::open(p)
+            .unwrap()
+            .attachment_json("fusion.json")
+            .unwrap()
+            .unwrap()
+    };
+    assert_eq!(report(&a)["passes"], 1);
+    assert!(report(&b)["passes"].as_u64().unwrap() > 2);
+}
+
+#[test]
 fn annotating_with_fuse_is_fusing_then_annotating() {
     // One rule for fusion: `annotate --fuse` fuses in memory as `fuse` does offline, so its
     // output holds the same fused channels and the same estimates as `fuse` then `annotate`.

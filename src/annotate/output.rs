@@ -10,8 +10,10 @@ use super::onnx::OnnxModel;
 use super::stream::{SampleClock, Window, WindowStream};
 use super::{interval_90, smooth, AnnotateError, Estimate, CHANNELS};
 use crate::fuse::output::{
-    fuse_in_memory, FuseFileError, FuseFileOptions, FusedChannels, FusedRecording, CO_ACCELERATION, CO_FUSION,
+    fuse_in_memory, FuseFileError, FuseFileOptions, FusedChannels, FusedRecording, FusionInBlocks,
+    CO_ACCELERATION, CO_FUSION,
 };
+use crate::fuse::FuseReport;
 use crate::messages::{BodyAcceleration, ModelId, SeaState, SeaStateEstimate, Time};
 use crate::recording::{
     copy_recording_with, Recording, RecordingError, RecordingWriter, Selection, WriterOptions,
@@ -83,6 +85,10 @@ pub struct AnnotateOptions {
     /// Fuse the IMUs first (default fusion) when the recording has no `/co/acceleration`;
     /// default off (such a recording is an error).
     pub fuse: bool,
+    /// With `fuse`: IMU samples up to which the record is fused in memory, a longer one in
+    /// blocks over several passes; default [`crate::fuse::output::IN_MEMORY_SAMPLES`] (as
+    /// [`FuseFileOptions::in_memory_samples`]).
+    pub fuse_in_memory_samples: Option<u64>,
     /// How the output is written; default `WriterOptions::stage("annotate")`, which does not
     /// replace an existing file.
     pub writer: WriterOptions,
@@ -95,6 +101,7 @@ impl Default for AnnotateOptions {
             horizon_s: DEFAULT_HORIZON_S,
             batch: DEFAULT_BATCH,
             fuse: false,
+            fuse_in_memory_samples: None,
             writer: WriterOptions::stage("annotate"),
         }
     }
@@ -147,17 +154,34 @@ fn has_flagged_imu(rec: &Recording) -> bool {
 
 /// Where the model's channels come from: the recording's `/co/acceleration`, or its IMUs
 /// fused in memory.
-enum Source<'a> {
-    Topic(&'a Recording),
-    Fused(&'a FusedRecording),
+enum Source<'s, 'a> {
+    Topic(&'s Recording),
+    Fused(&'s mut Fused<'a>),
 }
 
-impl Source<'_> {
+/// The fused samples `--fuse` reads: held in memory, or fused in blocks, pass after pass, for a
+/// record too long to hold (its report known after the first pass).
+pub(crate) enum Fused<'a> {
+    Memory(FusedRecording),
+    Blocks(Box<FusionInBlocks<'a>>, Option<FuseReport>),
+}
+
+impl Fused<'_> {
+    /// What fusion did (for blocks, known after the first pass).
+    fn report(&self) -> Option<&FuseReport> {
+        match self {
+            Fused::Memory(f) => Some(&f.series.report),
+            Fused::Blocks(_, r) => r.as_ref(),
+        }
+    }
+}
+
+impl Source<'_, '_> {
     /// Calls `take` with each sample's time [ns] and the model's `channels` (indices into
     /// [`CHANNELS`]), in time order; a value that is not finite is an error naming it and the
     /// file `shown`.
     fn for_each(
-        &self,
+        &mut self,
         channels: &[usize],
         shown: &Path,
         mut take: impl FnMut(i64, &[f64]) -> Result<(), AnnotateFileError>,
@@ -188,12 +212,20 @@ impl Source<'_> {
                     pick(a.timestamp.nanos() as i64, [l.x, l.y, l.z, w.x, w.y, w.z])?;
                 }
             }
-            Source::Fused(f) => {
+            Source::Fused(Fused::Memory(f)) => {
                 let s = &f.series;
                 for k in 0..s.t_ns.len() {
                     let (l, w) = (&s.a[k], &s.alpha[k]);
                     pick(s.t_ns[k], [l.x, l.y, l.z, w.x, w.y, w.z])?;
                 }
+            }
+            Source::Fused(Fused::Blocks(blocks, report)) => {
+                let mut pass = blocks.output()?;
+                pass.take_until(i64::MAX, |f| {
+                    let (l, w) = (&f.a, &f.alpha);
+                    pick(f.t_ns, [l.x, l.y, l.z, w.x, w.y, w.z])
+                })?;
+                *report = Some(pass.finish()?);
             }
         }
         Ok(())
@@ -260,23 +292,34 @@ pub fn annotate_file(
         source,
     };
     let rec = Recording::open(input)?;
-    let fused = if rec.has_topic(CO) {
+    let mut fused = if rec.has_topic(CO) {
         None
     } else if opts.fuse {
-        let mut f = fuse_in_memory(&rec, &FuseFileOptions::default()).map_err(|e| e.with_damage(&rec))?;
-        // fusion.json says how its input was read, as `fuse`'s does; the summary says it once,
-        // as the input's own warning, so fusion's warnings there are its own.
-        let own = f.series.report.warnings.len();
-        f.series.report.warnings.extend(rec.recovery_note());
-        Some((f, own))
+        let damaged = |e: FuseFileError| e.with_damage(&rec);
+        let fuse = FuseFileOptions {
+            in_memory_samples: opts.fuse_in_memory_samples,
+            ..FuseFileOptions::default()
+        };
+        Some(match FusionInBlocks::prepare(&rec, &fuse).map_err(damaged)? {
+            Some(blocks) => Fused::Blocks(Box::new(blocks), None),
+            None => {
+                let mut f = fuse_in_memory(&rec, &fuse).map_err(damaged)?;
+                // fusion.json says how its input was read, as `fuse`'s does.
+                f.series.report.warnings.extend(rec.recovery_note());
+                Fused::Memory(f)
+            }
+        })
     } else {
         return Err(fail(AnnotateError::NotFused(CO.to_string())).with_damage(&rec));
     };
-    let mut s = annotate_recording(&rec, fused.as_ref().map(|f| &f.0), input, output, model, opts)
+    let mut s = annotate_recording(&rec, fused.as_mut(), input, output, model, opts)
         .map_err(|e| e.with_damage(&rec))?;
-    if let Some((f, own)) = &fused {
+    if let Some(report) = fused.as_ref().and_then(|f| f.report()) {
+        // The summary says how the input was read once, as the input's own warning, so
+        // fusion's warnings there are its own.
+        let own = report.warnings.len() - rec.recovery_note().iter().count();
         s.warnings.extend(
-            f.series.report.warnings[..*own]
+            report.warnings[..own]
                 .iter()
                 .map(|w| format!("{}: fusion: {w}", input.display())),
         );
@@ -303,7 +346,7 @@ fn other_vessel(rec: &Recording, card: &super::ModelCard) -> Option<String> {
 
 fn annotate_recording(
     rec: &Recording,
-    fused: Option<&FusedRecording>,
+    mut fused: Option<&mut Fused<'_>>,
     shown: &Path,
     output: &Path,
     model: &mut OnnxModel,
@@ -314,7 +357,10 @@ fn annotate_recording(
         source,
     };
     let card = model.card.clone();
-    let source = fused.map_or(Source::Topic(rec), Source::Fused);
+    let mut source = match fused.as_deref_mut() {
+        Some(f) => Source::Fused(f),
+        None => Source::Topic(rec),
+    };
     // First pass: the channel's clock.
     let mut clock = SampleClock::default();
     source.for_each(&card.channels, shown, |t, _| {
@@ -335,9 +381,9 @@ fn annotate_recording(
     let stride = ((opts.stride_s * card.sample_rate_hz).round() as usize).max(1);
     let mut stream =
         WindowStream::new(card.channels.len(), dt_ns, card.sample_rate_hz, n, stride).map_err(fail)?;
-    let sensor_fault = match fused {
-        Some(f) => f.series.report.imus.iter().any(|q| q.flagged),
-        None => has_flagged_imu(rec),
+    let sensor_fault = match &source {
+        Source::Fused(f) => f.report().is_some_and(|r| r.imus.iter().any(|q| q.flagged)),
+        Source::Topic(_) => has_flagged_imu(rec),
     };
     let mut batch = Batch::new(opts.batch.max(1), card.channels.len() * n);
     let mut estimates: Vec<Estimate> = Vec::new();
@@ -426,9 +472,9 @@ fn annotate_recording(
         model: id.clone(),
     };
     w.attach_json("model.json", 0, &card)?;
-    let fused_channels = match fused {
-        Some(f) => {
-            w.attach_json("fusion.json", 0, &f.series.report)?;
+    let fused_channels = match fused.as_deref().and_then(|f| f.report()) {
+        Some(report) => {
+            w.attach_json("fusion.json", 0, report)?;
             Some(FusedChannels::declare(&mut w)?)
         }
         None => None,
@@ -437,11 +483,21 @@ fn annotate_recording(
         Some(_) => &[ESTIMATE, SMOOTHED, CO_ACCELERATION, CO_FUSION],
         None => &[ESTIMATE, SMOOTHED],
     };
+    // The fused channels are written as they were read: from memory, or by one more pass.
+    let (mut memory, mut pass) = (None, None);
+    match fused.as_deref_mut() {
+        Some(Fused::Memory(f)) => memory = Some(&*f),
+        Some(Fused::Blocks(b, _)) => pass = Some(b.output()?),
+        None => {}
+    }
     let (mut next, mut next_fused) = (0usize, 0usize);
     copy_recording_with(rec, &mut w, skip, |w, m| {
         let until = m.map_or(i64::MAX, |m| m.log_time as i64);
-        if let (Some(ch), Some(f)) = (&fused_channels, fused) {
+        if let (Some(ch), Some(f)) = (&fused_channels, memory) {
             next_fused = ch.write_until(w, f, next_fused, until)?;
+        }
+        if let (Some(ch), Some(p)) = (&fused_channels, pass.as_mut()) {
+            p.write_until(w, ch, until)?;
         }
         while next < estimates.len() && estimates[next].window_end_ns <= until {
             let t = estimates[next].window_end_ns.max(0) as u64;
@@ -451,6 +507,9 @@ fn annotate_recording(
         }
         Ok(())
     })?;
+    if let Some(p) = pass {
+        p.finish()?;
+    }
     if fused.is_some() {
         w.record_stage("fuse")?;
     }

@@ -62,6 +62,7 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         stride_s: a.stride,
         horizon_s: a.horizon,
         batch: a.batch,
+        fuse_in_memory_samples: None,
         fuse: a.fuse,
         writer: WriterOptions::stage("annotate").force(a.force),
     };

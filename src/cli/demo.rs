@@ -145,6 +145,7 @@ fn one_case(
         stride_s: seastate::annotate::output::DEFAULT_STRIDE_S,
         horizon_s: a.duration,
         batch: seastate::annotate::output::DEFAULT_BATCH,
+        fuse_in_memory_samples: None,
         fuse: false,
         writer: writer("annotate"),
     };

@@ -129,8 +129,8 @@ struct Waiting {
 /// Zero-phase fusion over passes of a record, block by block.
 ///
 /// Make it from the clock a first pass found; then, while [`Self::gathering`], replay the
-/// record into it ([`Self::pass`]); the pass after that gives the fused samples
-/// ([`Self::pop`]); [`Self::finish`] gives the report.
+/// record into it ([`Self::begin_pass`]); the passes after that give the fused samples
+/// ([`Self::pop`]) and the report ([`Self::report`]).
 pub struct BlockFusion {
     chain: Chain,
     plan: ClockPlan,
@@ -150,6 +150,9 @@ pub struct BlockFusion {
     warnings: Vec<String>,
     /// Passes ended.
     passes: usize,
+    /// This pass's scans (which samples are kept) and aligner.
+    scans: Vec<ImuScan>,
+    aligner: Option<Box<Aligner>>,
 }
 
 impl BlockFusion {
@@ -185,6 +188,8 @@ impl BlockFusion {
             ready: VecDeque::new(),
             warnings: Vec::new(),
             passes: 0,
+            scans: Vec::new(),
+            aligner: None,
         })
     }
 
@@ -198,13 +203,48 @@ impl BlockFusion {
         self.chain.attitude_from_pose()
     }
 
-    /// A pass over the record: give it the IMUs' samples as read, in file order, and the poses.
-    pub fn pass(&mut self, scans: Vec<ImuScan>) -> Pass<'_> {
-        Pass {
-            aligner: Some(Aligner::new(self.plan.clone())),
-            scans,
-            fusion: self,
+    /// Starts a pass over the record: then give it the IMUs' samples ([`Self::imu`]) and the
+    /// poses ([`Self::pose`]) as read, in file order, and end it ([`Self::end_pass`]). Output
+    /// passes may be repeated; each gives the same samples.
+    pub fn begin_pass(&mut self) {
+        self.scans = self.plan.imus.iter().map(|(_, t)| ImuScan::new(&t.id)).collect();
+        self.aligner = Some(Box::new(Aligner::new(self.plan.clone())));
+        if !self.gathering() {
+            self.after = Afterwards::new(&self.chain);
+            self.ready.clear();
+            self.warnings.clear();
         }
+    }
+
+    /// Takes sample `t_ns` of IMU `imu` (rig order) as read: angular velocity and specific
+    /// force in its {s}.
+    pub fn imu(&mut self, imu: usize, t_ns: i64, gyro: [f64; 3], accel: [f64; 3]) {
+        let finite = gyro.iter().chain(&accel).all(|v| v.is_finite());
+        if !self.scans[imu].push(t_ns, finite) {
+            return;
+        }
+        if let Some(mut aligner) = self.aligner.take() {
+            aligner.push(imu, t_ns, gyro.into(), accel.into(), &mut |i| self.instant(i));
+            self.aligner = Some(aligner);
+        }
+    }
+
+    /// Takes a pose: time \[ns\], roll and pitch \[rad\].
+    pub fn pose(&mut self, t_ns: i64, angles: (f64, f64)) {
+        if self.wants_pose() {
+            self.take_pose(t_ns, angles);
+        }
+    }
+
+    /// Ends the pass, and returns what aligning found; the output pass's last samples are
+    /// ready after it.
+    pub fn end_pass(&mut self) -> AlignReport {
+        let Some(aligner) = self.aligner.take() else {
+            return AlignReport::default();
+        };
+        let report = aligner.finish(&mut |i| self.instant(i));
+        self.after_pass();
+        report
     }
 
     /// The next fused sample of the output pass, if one is ready.
@@ -217,14 +257,14 @@ impl BlockFusion {
         self.ready.front().map(|f| f.t_ns)
     }
 
-    /// The report, after the output pass: what aligning found (`alignment`, as the pass gave
+    /// The report, after an output pass: what aligning found (`alignment`, as the pass gave
     /// it), the segments left out, each IMU's quality.
-    pub fn finish(self, alignment: AlignReport) -> Result<FuseReport, FuseError> {
+    pub fn report(&self, alignment: AlignReport) -> Result<FuseReport, FuseError> {
         if self.after.samples() == 0 {
             return Err(FuseError::Config("no segment long enough to fuse".into()));
         }
         let mut report = self.chain.report(alignment);
-        report.warnings.extend(self.warnings);
+        report.warnings.extend(self.warnings.iter().cloned());
         report.passes = self.passes;
         self.after.finish(&self.chain, &mut report);
         Ok(report)
@@ -279,7 +319,7 @@ impl BlockFusion {
         self.run_due_blocks();
     }
 
-    fn pose(&mut self, t_ns: i64, angles: (f64, f64)) {
+    fn take_pose(&mut self, t_ns: i64, angles: (f64, f64)) {
         self.poses.t_ns.push_back(t_ns);
         self.poses.angles.push_back(angles);
         self.poses.read += 1;
@@ -369,7 +409,7 @@ impl BlockFusion {
         self.held = None;
     }
 
-    fn end_pass(&mut self) {
+    fn after_pass(&mut self) {
         self.poses.ended = true;
         self.take_waiting();
         self.end_segment();
@@ -387,54 +427,6 @@ impl BlockFusion {
             total: self.poses.total,
             ..Default::default()
         };
-    }
-}
-
-/// One pass of a record through a [`BlockFusion`].
-pub struct Pass<'a> {
-    fusion: &'a mut BlockFusion,
-    scans: Vec<ImuScan>,
-    aligner: Option<Aligner>,
-}
-
-impl Pass<'_> {
-    /// Takes sample `t_ns` of IMU `imu` (rig order) as read: angular velocity and specific
-    /// force in its {s}.
-    pub fn imu(&mut self, imu: usize, t_ns: i64, gyro: [f64; 3], accel: [f64; 3]) {
-        let finite = gyro.iter().chain(&accel).all(|v| v.is_finite());
-        if let (true, Some(aligner)) = (self.scans[imu].push(t_ns, finite), self.aligner.as_mut()) {
-            let fusion = &mut *self.fusion;
-            aligner.push(imu, t_ns, gyro.into(), accel.into(), &mut |i| fusion.instant(i));
-        }
-    }
-
-    /// Takes a pose: time \[ns\], roll and pitch \[rad\].
-    pub fn pose(&mut self, t_ns: i64, angles: (f64, f64)) {
-        if self.fusion.wants_pose() {
-            self.fusion.pose(t_ns, angles);
-        }
-    }
-
-    /// The next fused sample ready (output pass).
-    pub fn pop(&mut self) -> Option<FusedSample> {
-        self.fusion.pop()
-    }
-
-    /// Time of the next fused sample ready \[ns\], if any.
-    pub fn next_time(&self) -> Option<i64> {
-        self.fusion.next_time()
-    }
-
-    /// Ends the pass, and returns what aligning found; the output pass's last samples are
-    /// ready after it.
-    pub fn end(&mut self) -> AlignReport {
-        let fusion = &mut *self.fusion;
-        let report = match self.aligner.take() {
-            Some(a) => a.finish(&mut |i| fusion.instant(i)),
-            None => return AlignReport::default(),
-        };
-        fusion.end_pass();
-        report
     }
 }
 
@@ -516,8 +508,8 @@ mod tests {
 
     /// The record's samples as a file interleaves them: by time, poses among them.
     fn replay(fusion: &mut BlockFusion, series: &[ImuSeries], pose: &PoseTrack) -> AlignReport {
-        let scans = series.iter().map(|s| ImuScan::new(&s.id)).collect();
-        let mut pass = fusion.pass(scans);
+        fusion.begin_pass();
+        let pass = fusion;
         let mut next = vec![0usize; series.len()];
         let mut p = 0usize;
         loop {
@@ -542,7 +534,7 @@ mod tests {
                 _ => break,
             }
         }
-        pass.end()
+        pass.end_pass()
     }
 
     fn plan_of(series: &[ImuSeries], max_gap_s: f64) -> ClockPlan {
@@ -618,7 +610,7 @@ mod tests {
             while let Some(f) = fusion.pop() {
                 got.push(f);
             }
-            let report = fusion.finish(alignment).unwrap();
+            let report = fusion.report(alignment).unwrap();
             assert_eq!(passes, gathers, "{cfg:?}");
             // The residual statistics are sums over the record: equal to rounding (the thesis'
             // method fits exactly, its residuals are rounding themselves, ~1e-16 m/s²).

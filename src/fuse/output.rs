@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::Vector3;
 
 use super::align::{ClockPlan, ImuScan, ImuSeries};
-use super::blocks::{BlockFusion, Pass, DEFAULT_BLOCK};
+use super::blocks::{BlockFusion, DEFAULT_BLOCK};
 use super::stream::Stream;
 use super::{
     attitude_source, fuse_offline, CausalFuser, FuseConfig, FuseError, FuseReport, FusedSample, FusedSeries,
@@ -317,18 +317,8 @@ fn fuse_recording(
             },
         });
     }
-    let (rig, cfg, mounting) = fusion_setup(rec, opts)?;
-    let samples: u64 = rig.imus.iter().map(|i| topic_count(rec, &imu_topic(&i.id))).sum();
-    if samples > opts.in_memory_samples.unwrap_or(IN_MEMORY_SAMPLES) {
-        let blocks = InBlocks {
-            rec,
-            rig: &rig,
-            mounting: &mounting,
-            cfg: &cfg,
-        };
-        if let Some(summary) = blocks.fuse(output, &opts.writer)? {
-            return Ok(summary);
-        }
+    if let Some(blocks) = FusionInBlocks::prepare(rec, opts)? {
+        return fuse_file_in_blocks(blocks, output, &opts.writer);
     }
     let mut fused = fuse_in_memory(rec, opts)?;
     fused.series.report.warnings.extend(rec.recovery_note());
@@ -469,112 +459,196 @@ fn topic_count(rec: &Recording, topic: &str) -> u64 {
         .sum()
 }
 
-/// The zero-phase fusion of a long recording in blocks: a pass for the clock, the passes that
-/// gather what the blocks need of whole segments, and the output pass, which writes the fused
-/// samples among the copied messages.
-struct InBlocks<'a> {
+/// The zero-phase fusion of a recording too long to hold, in blocks ([`BlockFusion`]): made
+/// by a pass for the clock and the passes that gather what the blocks need of whole segments;
+/// then each output pass ([`Self::output`]) reads the record once more and gives the fused
+/// samples in time order, the same each time.
+pub struct FusionInBlocks<'a> {
     rec: &'a Recording,
-    rig: &'a Rig,
-    mounting: &'a [Mounting],
-    cfg: &'a FuseConfig,
+    rig: Rig,
+    method: &'static str,
+    with_pose: bool,
+    fusion: BlockFusion,
 }
 
-impl InBlocks<'_> {
-    fn fail(&self, source: FuseError) -> FuseFileError {
-        FuseFileError::Fuse {
-            path: self.rec.path().to_path_buf(),
-            source,
+impl<'a> FusionInBlocks<'a> {
+    /// The fusion of `rec` as `opts` say, in blocks when it holds more IMU samples than
+    /// `opts.in_memory_samples`; `None` when it holds fewer, or cannot be read in passes (its
+    /// samples out of time order, or one channel far behind the others in the file): then it
+    /// is fused in memory.
+    pub fn prepare(rec: &'a Recording, opts: &FuseFileOptions) -> Result<Option<Self>, FuseFileError> {
+        let (rig, cfg, mounting) = fusion_setup(rec, opts)?;
+        let samples: u64 = rig.imus.iter().map(|i| topic_count(rec, &imu_topic(&i.id))).sum();
+        if samples <= opts.in_memory_samples.unwrap_or(IN_MEMORY_SAMPLES) {
+            return Ok(None);
         }
-    }
-
-    /// Fuses the recording into `output`; `None` when it cannot be read in passes (samples out
-    /// of time order, or one channel far behind the others in the file).
-    fn fuse(&self, output: &Path, writer: &WriterOptions) -> Result<Option<FuseSummary>, FuseFileError> {
-        let poses = topic_count(self.rec, POSE) as usize;
-        let with_pose = attitude_source(self.cfg.attitude, poses > 0).map_err(|e| self.fail(e))? == "pose";
-        let Some(plan) = self.clock(with_pose)? else {
+        let fail = |source| FuseFileError::Fuse {
+            path: rec.path().to_path_buf(),
+            source,
+        };
+        let poses = topic_count(rec, POSE) as usize;
+        let with_pose = attitude_source(cfg.attitude, poses > 0).map_err(fail)? == "pose";
+        let Some(plan) = clock(rec, &rig, cfg.max_gap_s, with_pose)? else {
             return Ok(None);
         };
-        let mut fusion = BlockFusion::new(self.mounting, self.cfg, plan, poses, DEFAULT_BLOCK)
-            .map_err(|e| self.fail(e))?;
-        while fusion.gathering() {
-            let mut replay = Replay::new(self.rec, self.rig, with_pose)?;
-            let mut pass = fusion.pass(self.scans());
-            while replay.step(&mut pass)? {}
-            pass.end();
+        let fusion = BlockFusion::new(&mounting, &cfg, plan, poses, DEFAULT_BLOCK).map_err(fail)?;
+        let mut this = Self {
+            rec,
+            method: cfg.method.name(),
+            rig,
+            with_pose,
+            fusion,
+        };
+        while this.fusion.gathering() {
+            let mut replay = Replay::new(rec, &this.rig, with_pose)?;
+            this.fusion.begin_pass();
+            while replay.step(&mut this.fusion)? {}
+            this.fusion.end_pass();
         }
-        let mut w = RecordingWriter::create(output, writer)?;
-        let ch = FusedChannels::declare(&mut w)?;
-        let method = self.cfg.method.name();
-        let mut replay = Replay::new(self.rec, self.rig, with_pose)?;
-        let mut pass = fusion.pass(self.scans());
-        let (mut alignment, mut samples) = (None, 0usize);
-        copy_recording_with(self.rec, &mut w, &[CO_ACCELERATION, CO_FUSION], |w, m| {
-            // The fused samples up to this message's time, reading ahead as far as it takes.
-            let until = m.map_or(i64::MAX, |m| m.log_time as i64);
-            loop {
-                while pass.next_time().is_some_and(|t| t <= until) {
-                    let f = pass.pop().expect("a sample ready");
-                    ch.write_fused(w, &f, self.rig, method)?;
-                    samples += 1;
-                }
-                if pass.next_time().is_some() || alignment.is_some() {
-                    return Ok(());
-                }
-                if !replay.step(&mut pass).map_err(to_recording_error)? {
-                    alignment = Some(pass.end());
-                }
+        Ok(Some(this))
+    }
+
+    /// The rig the IMUs are fused with.
+    pub fn rig(&self) -> &Rig {
+        &self.rig
+    }
+
+    /// An output pass.
+    pub fn output(&mut self) -> Result<OutputPass<'_, 'a>, RecordingError> {
+        let replay = Replay::new(self.rec, &self.rig, self.with_pose)?;
+        self.fusion.begin_pass();
+        Ok(OutputPass {
+            blocks: self,
+            replay,
+            alignment: None,
+        })
+    }
+}
+
+/// One output pass of a [`FusionInBlocks`].
+pub struct OutputPass<'p, 'a> {
+    blocks: &'p mut FusionInBlocks<'a>,
+    replay: Replay<'a>,
+    alignment: Option<super::align::AlignReport>,
+}
+
+impl OutputPass<'_, '_> {
+    /// Gives `each` the fused samples whose time is at most `until` \[ns\], reading the record
+    /// as far ahead as it takes.
+    pub fn take_until<E: From<RecordingError>>(
+        &mut self,
+        until: i64,
+        mut each: impl FnMut(&FusedSample) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let fusion = &mut self.blocks.fusion;
+        loop {
+            while fusion.next_time().is_some_and(|t| t <= until) {
+                each(&fusion.pop().expect("a sample ready"))?;
             }
-        })?;
-        drop(pass);
+            if fusion.next_time().is_some() || self.alignment.is_some() {
+                return Ok(());
+            }
+            if !self.replay.step(fusion)? {
+                self.alignment = Some(fusion.end_pass());
+            }
+        }
+    }
+
+    /// Ends the pass (any fused samples not yet taken are let go), and returns what fusion did.
+    pub fn finish(mut self) -> Result<FuseReport, FuseFileError> {
+        self.take_until(i64::MAX, |_| Ok::<(), RecordingError>(()))?;
+        let fusion = &self.blocks.fusion;
         let mut report = fusion
-            .finish(alignment.unwrap_or_default())
-            .map_err(|e| self.fail(e))?;
-        report.warnings.extend(self.rec.recovery_note());
+            .report(self.alignment.take().unwrap_or_default())
+            .map_err(|source| FuseFileError::Fuse {
+                path: self.blocks.rec.path().to_path_buf(),
+                source,
+            })?;
+        report.warnings.extend(self.blocks.rec.recovery_note());
         report.passes += 1; // the clock's
-        w.attach_json("fusion.json", 0, &report)?;
-        let path = w.finish()?;
-        Ok(Some(FuseSummary {
-            output: path,
-            samples,
-            report,
-        }))
+        Ok(report)
     }
 
-    fn scans(&self) -> Vec<ImuScan> {
-        self.rig.imus.iter().map(|i| ImuScan::new(&i.id)).collect()
+    /// Writes the fused samples up to `until` \[ns\] on `ch`.
+    pub fn write_until(
+        &mut self,
+        w: &mut RecordingWriter,
+        ch: &FusedChannels,
+        until: i64,
+    ) -> Result<usize, RecordingError> {
+        let (rig, method) = (self.blocks.rig.clone(), self.blocks.method);
+        let mut n = 0;
+        self.take_until(until, |f| {
+            n += 1;
+            ch.write_fused(w, f, &rig, method)
+        })?;
+        Ok(n)
     }
+}
 
-    /// The first pass: each IMU's timing and the clock, or `None` when the record cannot be
-    /// read in passes.
-    fn clock(&self, with_pose: bool) -> Result<Option<ClockPlan>, FuseFileError> {
-        let mut scans = self.scans();
-        let (mut latest, mut lag, mut last_pose) = (i64::MIN, 0i64, None::<i64>);
-        let mut in_order = true;
-        let mut replay = Replay::new(self.rec, self.rig, with_pose)?;
-        while let Some(event) = replay.next_event()? {
-            let t = match event {
-                Event::Imu(i, t, g, a) => {
-                    let finite = g.iter().chain(&a).all(|v| v.is_finite());
-                    if !scans[i].push(t, finite) {
-                        continue;
-                    }
-                    t
+/// Fuses `rec` in blocks into `output`, the fused samples among the copied messages.
+fn fuse_file_in_blocks(
+    mut blocks: FusionInBlocks<'_>,
+    output: &Path,
+    writer: &WriterOptions,
+) -> Result<FuseSummary, FuseFileError> {
+    let rec = blocks.rec;
+    let mut w = RecordingWriter::create(output, writer)?;
+    let ch = FusedChannels::declare(&mut w)?;
+    let mut pass = blocks.output()?;
+    let mut samples = 0usize;
+    copy_recording_with(rec, &mut w, &[CO_ACCELERATION, CO_FUSION], |w, m| {
+        let until = m.map_or(i64::MAX, |m| m.log_time as i64);
+        samples += pass.write_until(w, &ch, until)?;
+        Ok(())
+    })?;
+    let report = pass.finish()?;
+    w.attach_json("fusion.json", 0, &report)?;
+    let path = w.finish()?;
+    Ok(FuseSummary {
+        output: path,
+        samples,
+        report,
+    })
+}
+
+/// The first pass of a fusion in blocks: each IMU's timing and the clock, or `None` when the
+/// record cannot be read in passes.
+fn clock(
+    rec: &Recording,
+    rig: &Rig,
+    max_gap_s: f64,
+    with_pose: bool,
+) -> Result<Option<ClockPlan>, FuseFileError> {
+    let mut scans: Vec<ImuScan> = rig.imus.iter().map(|i| ImuScan::new(&i.id)).collect();
+    let (mut latest, mut lag, mut last_pose) = (i64::MIN, 0i64, None::<i64>);
+    let mut in_order = true;
+    let mut replay = Replay::new(rec, rig, with_pose)?;
+    while let Some(event) = replay.next_event()? {
+        let t = match event {
+            Event::Imu(i, t, g, a) => {
+                let finite = g.iter().chain(&a).all(|v| v.is_finite());
+                if !scans[i].push(t, finite) {
+                    continue;
                 }
-                Event::Pose(t, _) => {
-                    in_order &= last_pose.is_none_or(|p| t > p);
-                    last_pose = Some(t);
-                    t
-                }
-            };
-            latest = latest.max(t);
-            lag = lag.max(latest.saturating_sub(t));
-        }
-        if !in_order || lag > MAX_LAG_NS {
-            return Ok(None);
-        }
-        ClockPlan::from_scans(&scans, self.cfg.max_gap_s).map_err(|e| self.fail(e.into()))
+                t
+            }
+            Event::Pose(t, _) => {
+                in_order &= last_pose.is_none_or(|p| t > p);
+                last_pose = Some(t);
+                t
+            }
+        };
+        latest = latest.max(t);
+        lag = lag.max(latest.saturating_sub(t));
     }
+    if !in_order || lag > MAX_LAG_NS {
+        return Ok(None);
+    }
+    ClockPlan::from_scans(&scans, max_gap_s).map_err(|e| FuseFileError::Fuse {
+        path: rec.path().to_path_buf(),
+        source: e.into(),
+    })
 }
 
 /// A message of a pass: IMU `i`'s sample (time, gyro, accel) or a pose (time, roll and pitch).
@@ -592,7 +666,7 @@ struct Replay<'r> {
 }
 
 impl<'r> Replay<'r> {
-    fn new(rec: &'r Recording, rig: &Rig, with_pose: bool) -> Result<Self, FuseFileError> {
+    fn new(rec: &'r Recording, rig: &Rig, with_pose: bool) -> Result<Self, RecordingError> {
         let topics: HashMap<String, usize> = rig
             .imus
             .iter()
@@ -611,7 +685,7 @@ impl<'r> Replay<'r> {
         })
     }
 
-    fn next_event(&mut self) -> Result<Option<Event>, FuseFileError> {
+    fn next_event(&mut self) -> Result<Option<Event>, RecordingError> {
         let Some(m) = self.messages.next() else {
             return Ok(None);
         };
@@ -627,24 +701,13 @@ impl<'r> Replay<'r> {
     }
 
     /// Gives the next message to `pass`; false when there are no more.
-    fn step(&mut self, pass: &mut Pass<'_>) -> Result<bool, FuseFileError> {
+    fn step(&mut self, pass: &mut BlockFusion) -> Result<bool, RecordingError> {
         match self.next_event()? {
             Some(Event::Imu(i, t, g, a)) => pass.imu(i, t, g, a),
             Some(Event::Pose(t, angles)) => pass.pose(t, angles),
             None => return Ok(false),
         }
         Ok(true)
-    }
-}
-
-/// A fusion error met inside a copy, which speaks in recording errors.
-fn to_recording_error(e: FuseFileError) -> RecordingError {
-    match e {
-        FuseFileError::Recording(e) => e,
-        other => RecordingError::Invalid {
-            path: PathBuf::new(),
-            detail: other.to_string(),
-        },
     }
 }
 
