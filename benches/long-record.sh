@@ -5,10 +5,10 @@
 #   bash benches/long-record.sh [HOURS...]
 #   SEASTATE_BIN=path/to/seastate bash benches/long-record.sh ...   (skip the build)
 #
-# Per length: fuse offline and causal (the causal output feeds the annotate runs, so a record
-# too long for the offline path's memory can still be annotated), annotate of the fused record,
-# and annotate --fuse of the raw one; wall time and peak resident memory from /usr/bin/time,
-# one worker (--jobs 1). Results go to docs/performance.md.
+# Per length: fuse offline (zero phase: in blocks over several passes beyond 2.4 M IMU samples,
+# about 100 minutes of four IMUs at 100 Hz) and causal, annotate of the causal output, and
+# annotate --fuse of the raw record; wall time and peak resident memory from /usr/bin/time, one
+# worker (--jobs 1). Results go to docs/performance.md.
 set -euo pipefail
 # shellcheck source=benches/release-bin.sh
 source "$(dirname "${BASH_SOURCE[0]}")/release-bin.sh"
@@ -16,8 +16,8 @@ WORK="${SEASTATE_BENCH_DIR:-$REPO/target/bench-long}"
 mkdir -p "$WORK"
 hours=("$@")
 [[ ${#hours[@]} -gt 0 ]] || hours=(3)
-# SKIP_OFFLINE=1 leaves out the offline fuse and annotate --fuse (their memory grows with the
-# record: about 285 MB an hour).
+# SKIP_OFFLINE=1 leaves out the offline fuse and annotate --fuse (the slow ones: a long record is
+# read once per pass).
 printf '%-6s %-22s %10s %12s %10s\n' hours run wall_s peak_rss_MB input_MB
 run() {
   local h=$1 name=$2 input=$3; shift 3

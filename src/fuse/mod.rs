@@ -337,21 +337,6 @@ fn bias_name(b: BiasRemoval) -> String {
     }
 }
 
-/// One output of the causal path.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CausalSample {
-    /// Time of the sample \[ns\].
-    pub t_ns: i64,
-    /// Linear acceleration of CO in {b}, gravity removed \[m/s²\].
-    pub a: Vector3<f64>,
-    /// Angular acceleration α in {b} \[rad/s²\].
-    pub alpha: Vector3<f64>,
-    /// Body rate ω in {b}: the mean of the bias-removed gyros \[rad/s\].
-    pub omega: Vector3<f64>,
-    /// Each IMU's residual, measured minus fitted specific force in {b}, in rig order \[m/s²\].
-    pub residual: Vec<Vector3<f64>>,
-}
-
 /// Streaming fusion: causal filters, running bias estimates, a complementary attitude filter
 /// (or the latest pose); memory independent of the record's length.
 pub struct CausalFuser {
@@ -459,7 +444,7 @@ impl CausalFuser {
         gyro: &[Vector3<f64>],
         accel: &[Vector3<f64>],
         pose: Option<(f64, f64)>,
-    ) -> CausalSample {
+    ) -> FusedSample {
         let n = self.mounting.len();
         let mut g_b = vec![Vector3::zeros(); n];
         let mut f_b = vec![Vector3::zeros(); n];
@@ -498,12 +483,13 @@ impl CausalFuser {
         }
         let mut residual = vec![Vector3::zeros(); n];
         let x = self.solver.solve(&f_b, &grav, &omega, &alpha_gyro, &mut residual);
-        CausalSample {
+        FusedSample {
             t_ns,
             a: x.a,
             alpha: x.alpha,
             omega,
             residual,
+            filled: false,
         }
     }
 }

@@ -219,12 +219,7 @@ impl<T: Copy> Carried<T> {
 
 /// A segment's fused samples at the IMU rate, before decimation.
 pub(crate) struct Segment {
-    pub t_ns: Vec<i64>,
-    pub a: Vec<Vector3<f64>>,
-    pub alpha: Vec<Vector3<f64>>,
-    pub omega: Vec<Vector3<f64>>,
-    pub residual: Vec<Vec<Vector3<f64>>>,
-    pub filled: Vec<bool>,
+    pub samples: Vec<FusedSample>,
     /// Inputs of the fit, kept for the leave-one-out check: y_i per IMU and α_gyro.
     pub y: Vec<Vec<Vector3<f64>>>,
     pub alpha_gyro: Vec<Vector3<f64>>,
@@ -502,12 +497,17 @@ impl Chain {
         }
         let c = core.clone();
         Some(Segment {
-            t_ns: w.t_ns[c.clone()].to_vec(),
-            a: a[c.clone()].to_vec(),
-            alpha: alpha[c.clone()].to_vec(),
-            omega: omega[c.clone()].to_vec(),
-            residual: residual[c.clone()].to_vec(),
-            filled: w.filled[c.clone()].to_vec(),
+            samples: c
+                .clone()
+                .map(|k| FusedSample {
+                    t_ns: w.t_ns[k],
+                    a: a[k],
+                    alpha: alpha[k],
+                    omega: omega[k],
+                    residual: std::mem::take(&mut residual[k]),
+                    filled: w.filled[k],
+                })
+                .collect(),
             y: y.iter().map(|v| v[c.clone()].to_vec()).collect(),
             alpha_gyro: alpha_gyro[c].to_vec(),
         })
@@ -601,7 +601,7 @@ fn remove_bias(v: &mut [Vector3<f64>], removal: BiasRemoval, h: f64) {
     }
 }
 
-/// One fused sample at the output rate.
+/// One fused sample: at the output rate offline, at the IMU rate on the causal path.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FusedSample {
     /// Time \[ns\].
@@ -610,11 +610,13 @@ pub struct FusedSample {
     pub a: Vector3<f64>,
     /// Angular acceleration α in {b} \[rad/s²\].
     pub alpha: Vector3<f64>,
-    /// Body rate ω in {b} \[rad/s\].
+    /// Body rate ω in {b}: the mean of the bias-removed gyros (weighted by their noise
+    /// offline) \[rad/s\].
     pub omega: Vector3<f64>,
-    /// Each IMU's residual in {b}, in rig order \[m/s²\].
+    /// Each IMU's residual, measured minus fitted specific force in {b}, in rig order \[m/s²\].
     pub residual: Vec<Vector3<f64>>,
-    /// The sample leans on values interpolated across a gap.
+    /// The sample leans on values interpolated across a gap (never on the causal path, which
+    /// holds the latest sample).
     pub filled: bool,
 }
 
@@ -702,7 +704,7 @@ impl Afterwards {
         for (fit, acc) in self.others.iter().zip(&mut self.without) {
             let Some((keep, fit)) = fit else { continue };
             let mut r = vec![Vector3::zeros(); n_imu - 1];
-            for k in 0..s.t_ns.len() {
+            for k in 0..s.samples.len() {
                 // y_j already has gravity and the centripetal term in it: ḡ = 0 and ω = 0 here.
                 let yk: Vec<Vector3<f64>> = keep.iter().map(|&i| s.y[i][k]).collect();
                 fit.solve(
@@ -796,15 +798,7 @@ impl Decimator {
     }
 
     fn take(&mut self, s: Segment, mut emit: impl FnMut(FusedSample)) {
-        for k in 0..s.t_ns.len() {
-            let sample = FusedSample {
-                t_ns: s.t_ns[k],
-                a: s.a[k],
-                alpha: s.alpha[k],
-                omega: s.omega[k],
-                residual: s.residual[k].clone(),
-                filled: s.filled[k],
-            };
+        for sample in s.samples {
             if self.step.is_none() {
                 emit(sample);
                 continue;

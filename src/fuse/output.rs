@@ -136,6 +136,15 @@ fn imu_topic(id: &str) -> String {
     format!("/imu/{id}")
 }
 
+/// The topic of each IMU of the rig, and its place in the rig.
+fn imu_topics(rig: &Rig) -> HashMap<String, usize> {
+    rig.imus
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (imu_topic(&s.id), i))
+        .collect()
+}
+
 /// Every sample of the rig's IMUs, decoded into compact arrays in one pass.
 pub fn read_imu_series(rec: &Recording, rig: &Rig) -> Result<Vec<ImuSeries>, FuseFileError> {
     let topics: Vec<String> = rig.imus.iter().map(|i| imu_topic(&i.id)).collect();
@@ -603,10 +612,18 @@ fn fuse_file_in_blocks(
         Ok(())
     })?;
     let report = pass.finish()?;
+    Ok(finish_with_report(w, samples, report)?)
+}
+
+/// Attaches what fusion did (`fusion.json`) after the messages, and finishes the file.
+fn finish_with_report(
+    mut w: RecordingWriter,
+    samples: usize,
+    report: FuseReport,
+) -> Result<FuseSummary, RecordingError> {
     w.attach_json("fusion.json", 0, &report)?;
-    let path = w.finish()?;
     Ok(FuseSummary {
-        output: path,
+        output: w.finish()?,
         samples,
         report,
     })
@@ -667,12 +684,7 @@ struct Replay<'r> {
 
 impl<'r> Replay<'r> {
     fn new(rec: &'r Recording, rig: &Rig, with_pose: bool) -> Result<Self, RecordingError> {
-        let topics: HashMap<String, usize> = rig
-            .imus
-            .iter()
-            .enumerate()
-            .map(|(i, s)| (imu_topic(&s.id), i))
-            .collect();
+        let topics = imu_topics(rig);
         let mut wanted: Vec<String> = topics.keys().cloned().collect();
         if with_pose {
             wanted.push(POSE.to_string());
@@ -754,12 +766,7 @@ fn fuse_file_causal(
     let mut fuser = CausalFuser::new(mounting, rate, cfg).map_err(Either::Fuse)?;
     fuser.report.attitude = attitude_source(cfg.attitude, rec.has_topic(POSE)).map_err(Either::Fuse)?;
     let use_pose = fuser.report.attitude == "pose";
-    let topics: HashMap<String, usize> = rig
-        .imus
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (imu_topic(&s.id), i))
-        .collect();
+    let topics = imu_topics(rig);
     for t in topics.keys() {
         rec.expect_schema::<Imu>(t)?;
     }
@@ -774,17 +781,7 @@ fn fuse_file_causal(
         let now = m.map_or(i64::MAX, |m| m.log_time as i64);
         if let Some(i) = st.due(now) {
             let s = fuser.push(i.t_ns, &i.gyro, &i.accel, i.roll_pitch);
-            ch.write_sample(
-                w,
-                s.t_ns,
-                &s.a,
-                &s.alpha,
-                &s.omega,
-                &s.residual,
-                false,
-                rig,
-                method,
-            )?;
+            ch.write_fused(w, &s, rig, method)?;
             samples += 1;
         }
         let Some(m) = m else { return Ok(()) };
@@ -821,13 +818,7 @@ fn fuse_file_causal(
             st.non_finite
         ));
     }
-    w.attach_json("fusion.json", 0, &report)?;
-    let path = w.finish()?;
-    Ok(FuseSummary {
-        output: path,
-        samples,
-        report,
-    })
+    Ok(finish_with_report(w, samples, report)?)
 }
 
 fn decode_any<T: MessageType>(rec: &Recording, m: &RawMessage) -> Result<T, RecordingError> {
