@@ -2,7 +2,7 @@
 //! length: [`fuse_offline`](super::fuse_offline)'s result, read in passes.
 //!
 //! Each pass puts the IMUs on the clock as they are read ([`Aligner`]) and runs the steps of
-//! [`Chain`] over blocks of each segment, with margins of [`Chain::reach`] samples on both
+//! `Chain` over blocks of each segment, with margins of `Chain::reach` samples on both
 //! sides: 40 time constants of the low-pass (what is left there of a block edge's start-up
 //! transient, e⁻⁴⁰, is below rounding), the bias windows and the attitude's drift removal.
 //! What the steps need of a whole segment (the bias means, the trends of the gyro-integrated
