@@ -13,7 +13,7 @@ use std::sync::OnceLock;
 
 use seastate::fuse::filter::BiasRemoval;
 use seastate::fuse::fusion::Method;
-use seastate::fuse::output::{fuse_file, FuseFileOptions, FuseSummary};
+use seastate::fuse::output::{for_each_fused_sample, fuse_file, FuseFileOptions, FuseSummary};
 use seastate::fuse::{AttitudeSource, FuseConfig};
 use seastate::messages::BodyAcceleration;
 use seastate::recording::{Recording, WriterOptions};
@@ -470,5 +470,28 @@ fn a_long_record_fused_in_blocks_gives_the_in_memory_result() {
         let (ra, rb) = (Recording::open(&a).unwrap(), Recording::open(&b).unwrap());
         assert_eq!(ra.message_count(), rb.message_count());
         assert_eq!(ra.topics(), rb.topics());
+        // What `dataset --fuse` reads: the same samples, in memory or in blocks.
+        if bias == BiasRemoval::Mean {
+            let rec = Recording::open(&input).unwrap();
+            let samples = |in_memory_samples| {
+                let opts = FuseFileOptions {
+                    config: config.clone(),
+                    in_memory_samples,
+                    ..Default::default()
+                };
+                let mut out = Vec::new();
+                let report = for_each_fused_sample(&rec, &opts, |f| out.push((f.t_ns, f.a))).unwrap();
+                (out, report.passes)
+            };
+            let ((m, mp), (k, kp)) = (samples(None), samples(Some(0)));
+            assert_eq!((mp, kp), (1, gathers + 2));
+            assert_eq!(m.len(), k.len());
+            let worst = m
+                .iter()
+                .zip(&k)
+                .map(|(p, q)| (p.1 - q.1).norm())
+                .fold(0.0, f64::max);
+            assert!(worst < 64.0 * m.len() as f64 * f64::EPSILON * rms, "{worst:e}");
+        }
     }
 }

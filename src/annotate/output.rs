@@ -366,6 +366,10 @@ fn annotate_recording(
     source.for_each(&card.channels, shown, |t, _| {
         clock.push(t).map_err(|e| fail(e.into()))
     })?;
+    if let Source::Fused(Fused::Blocks(_, Some(report))) = &mut source {
+        // fusion.json says how its input was read, as `fuse`'s does.
+        report.warnings.extend(rec.recovery_note());
+    }
     let windows_in = |longest: usize| {
         fail(AnnotateError::Input(format!(
             "{CO} spans {:.1} s without a gap, shorter than the model's {} s window: nothing written",

@@ -176,22 +176,23 @@ fn fused_value(c: Channel, a: &Vector3<f64>, alpha: &Vector3<f64>, omega: &Vecto
     }
 }
 
-/// Fuses the recording's IMUs in memory with the default configuration, as `seastate fuse`
-/// would (gravity from `vessel.json` when it has one).
-fn fuse_in_memory(rec: &Recording, channels: &[Channel]) -> Result<(Series, Vec<String>), Skip> {
+/// Fuses the recording's IMUs with the default configuration, as `seastate fuse` would
+/// (gravity from `vessel.json` when it has one): in memory, or in blocks for a record too long
+/// to hold.
+fn fused_series(rec: &Recording, channels: &[Channel]) -> Result<(Series, Vec<String>), Skip> {
     let failed = |e: &dyn std::fmt::Display| Skip::FusionFailed(e.to_string());
-    let fused =
-        crate::fuse::output::fuse_in_memory(rec, &FuseFileOptions::default()).map_err(|e| failed(&e))?;
-    let f = fused.series;
-    let values = channels
-        .iter()
-        .map(|&c| {
-            (0..f.t_ns.len())
-                .map(|k| fused_value(c, &f.a[k], &f.alpha[k], &f.omega[k]))
-                .collect()
-        })
-        .collect();
-    Ok((Series { t_ns: f.t_ns, values }, f.report.warnings))
+    let mut s = Series {
+        t_ns: Vec::new(),
+        values: vec![Vec::new(); channels.len()],
+    };
+    let report = crate::fuse::output::for_each_fused_sample(rec, &FuseFileOptions::default(), |f| {
+        s.t_ns.push(f.t_ns);
+        for (v, &c) in s.values.iter_mut().zip(channels) {
+            v.push(fused_value(c, &f.a, &f.alpha, &f.omega));
+        }
+    })
+    .map_err(|e| failed(&e))?;
+    Ok((s, report.warnings))
 }
 
 /// Reads what the windows of one recording need.
@@ -202,7 +203,7 @@ pub fn read(rec: &Recording, opts: &SourceOptions) -> Result<SourceData, Skip> {
     let (mut series, fused) = if rec.has_topic(&opts.topic) {
         (read_topic(rec, opts)?, false)
     } else if opts.fuse {
-        let (s, w) = fuse_in_memory(rec, &opts.channels)?;
+        let (s, w) = fused_series(rec, &opts.channels)?;
         warnings.extend(w.into_iter().map(|w| format!("fusion: {w}")));
         (s, true)
     } else {

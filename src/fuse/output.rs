@@ -294,6 +294,36 @@ pub fn fuse_in_memory(rec: &Recording, opts: &FuseFileOptions) -> Result<FusedRe
     Ok(FusedRecording { series: fused, rig })
 }
 
+/// Gives `each` every fused sample of `rec`, offline (zero phase) as [`fuse_file`] fuses it:
+/// held in memory, or in blocks over several reads for a record too long to hold; returns what
+/// fusion did (without the note on how the input was read, which the caller gives).
+pub fn for_each_fused_sample(
+    rec: &Recording,
+    opts: &FuseFileOptions,
+    mut each: impl FnMut(&FusedSample),
+) -> Result<FuseReport, FuseFileError> {
+    if let Some(mut blocks) = FusionInBlocks::prepare(rec, opts)? {
+        let mut pass = blocks.output()?;
+        pass.take_until(i64::MAX, |f| {
+            each(f);
+            Ok::<(), RecordingError>(())
+        })?;
+        return pass.finish();
+    }
+    let f = fuse_in_memory(rec, opts)?.series;
+    for k in 0..f.t_ns.len() {
+        each(&FusedSample {
+            t_ns: f.t_ns[k],
+            a: f.a[k],
+            alpha: f.alpha[k],
+            omega: f.omega[k],
+            residual: f.residual[k].clone(),
+            filled: f.filled[k],
+        });
+    }
+    Ok(f.report)
+}
+
 /// What fusing `rec` takes, offline or causal: the rig (the recording's unless `opts` gives
 /// one), the configuration with the recording's local gravity when its `vessel.json` has one,
 /// and each IMU's mounting.
@@ -573,7 +603,6 @@ impl OutputPass<'_, '_> {
                 path: self.blocks.rec.path().to_path_buf(),
                 source,
             })?;
-        report.warnings.extend(self.blocks.rec.recovery_note());
         report.passes += 1; // the clock's
         Ok(report)
     }
@@ -611,7 +640,8 @@ fn fuse_file_in_blocks(
         samples += pass.write_until(w, &ch, until)?;
         Ok(())
     })?;
-    let report = pass.finish()?;
+    let mut report = pass.finish()?;
+    report.warnings.extend(rec.recovery_note());
     Ok(finish_with_report(w, samples, report)?)
 }
 
