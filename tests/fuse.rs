@@ -336,14 +336,12 @@ fn a_mis_mounted_imu_is_flagged_by_its_residual() {
     assert!(s.report.imus.iter().all(|q| !q.flagged));
 }
 
-#[test]
-fn gaps_repeats_disorder_and_nan_are_reported_and_handled() {
-    let dir = tempfile::tempdir().unwrap();
-    let clean = simulate(dir.path(), "clean.mcap", &case(150.0, 60.0, None, 8));
-    let broken = dir.path().join("broken.mcap");
+/// A copy of `clean` whose /imu/imu2 has a 50-ms gap, a 1-s gap, a repeated sample, a NaN
+/// written as JSON null and, with `swap`, two samples swapped in time order.
+fn break_imu2(clean: &Path, broken: &Path, swap: bool) {
     let ms = 1_000_000u64;
     let mut held: Option<(u64, serde_json::Value)> = None;
-    common::rewrite(&clean, &broken, |topic, t, mut v| {
+    common::rewrite(clean, broken, |topic, t, mut v| {
         if topic != "/imu/imu2" {
             return vec![(t, v)];
         }
@@ -356,11 +354,11 @@ fn gaps_repeats_disorder_and_nan_are_reported_and_handled() {
             // A repeated sample.
             1500 => vec![(t, v.clone()), (t, v)],
             // Two samples swapped in time order.
-            2000 => {
+            2000 if swap => {
                 held = Some((t, v));
                 vec![]
             }
-            2001 => {
+            2001 if swap => {
                 let mut out = vec![(t, v)];
                 out.extend(held.take());
                 out
@@ -373,6 +371,15 @@ fn gaps_repeats_disorder_and_nan_are_reported_and_handled() {
             _ => vec![(t, v)],
         }
     });
+}
+
+#[test]
+fn gaps_repeats_disorder_and_nan_are_reported_and_handled() {
+    let dir = tempfile::tempdir().unwrap();
+    let clean = simulate(dir.path(), "clean.mcap", &case(150.0, 60.0, None, 8));
+    let broken = dir.path().join("broken.mcap");
+    break_imu2(&clean, &broken, true);
+    let ms = 1_000_000u64;
     let out = dir.path().join("out.mcap");
     let s = fuse(&broken, &out, config(Method::GyroAided), false);
     let imu2 = s.report.alignment.imus.iter().find(|i| i.id == "imu2").unwrap();
@@ -407,6 +414,43 @@ fn gaps_repeats_disorder_and_nan_are_reported_and_handled() {
     let e = errors(&out, 0.0);
     show("imu2 with gaps, a repeat, disorder and a NaN", e);
     assert!(e.iter().all(|v| *v < 0.02), "{e:?}");
+    // Read in passes, as a record too long to hold would be: with a sample out of time order
+    // it cannot be aligned as it is read, and is fused in memory all the same; without, it is
+    // aligned as read (the repeat, the NaN and the gaps counted as in memory), and its
+    // segments, shorter than a block, are each fused whole: the result is the in-memory one to
+    // the bit.
+    let in_blocks = |input: &Path, name: &str| {
+        let opts = FuseFileOptions {
+            config: config(Method::GyroAided),
+            writer: WriterOptions::stage("fuse").force(true),
+            in_memory_samples: Some(0),
+            ..Default::default()
+        };
+        let out = dir.path().join(name);
+        (fuse_file(input, &out, &opts).unwrap(), out)
+    };
+    let (b, _) = in_blocks(&broken, "disorder-blocks.mcap");
+    assert_eq!(b.report.passes, 1);
+    assert_eq!(b.report, s.report);
+    let in_order = dir.path().join("in-order.mcap");
+    break_imu2(&clean, &in_order, false);
+    let memory = fuse(
+        &in_order,
+        &dir.path().join("in-order-memory.mcap"),
+        config(Method::GyroAided),
+        false,
+    );
+    let (b, out_b) = in_blocks(&in_order, "in-order-blocks.mcap");
+    // The clock; the first of the passes for sums, which finds every segment shorter than a
+    // block, so that nothing is to be gathered; the output.
+    assert_eq!(b.report.passes, 3);
+    assert_eq!(b.report.alignment, memory.report.alignment);
+    assert_eq!(b.report.imus, memory.report.imus);
+    assert_eq!(b.report.warnings, memory.report.warnings);
+    assert_eq!(
+        read_acc(&out_b, "/co/acceleration"),
+        read_acc(&dir.path().join("in-order-memory.mcap"), "/co/acceleration")
+    );
 }
 
 /// A record too long to hold (here: told so, with `in_memory_samples` 0) is fused in blocks
