@@ -8,7 +8,7 @@
 //! What the steps need of a whole segment (the bias means, the trends of the gyro-integrated
 //! attitude and of the velocity, the mean of ω × v) is gathered by one pass each, in the order
 //! the steps need them; the integrals go on from block to block; the last pass gives the fused
-//! samples. A segment shorter than a block is fused whole in the last pass, exactly as
+//! samples. A segment shorter than a block and its margin is fused whole in the last pass, as
 //! `fuse_offline` fuses it.
 
 use std::collections::VecDeque;

@@ -2,8 +2,8 @@
 //! common clock (`Chain::run`), and [`fuse_offline`], which runs them over each segment of a
 //! record held in memory.
 //!
-//! Four of the steps need the whole segment: the gyro and accelerometer bias means (`--bias
-//! mean`), the linear trend of the gyro-integrated attitude, and the trend of the velocity
+//! Four of the steps need the whole segment: the gyro and accelerometer bias means (bias
+//! `Mean`), the linear trend of the gyro-integrated attitude, and the trend of the velocity
 //! and mean of ω × v that restore a's mean. Over a whole segment they are taken as they come;
 //! a segment fused in blocks ([`super::blocks`]) gets them from earlier passes over the record
 //! (`Totals`), and carries the two integrals (attitude and velocity) from block to block.
