@@ -167,8 +167,13 @@ fn report(input: &Path, s: &FuseSummary) {
             r.alignment.max_skew_s * 1e3
         )
     };
+    // A record too long to hold is fused in blocks, reading it several times.
+    let reads = match r.passes {
+        0 | 1 => String::new(),
+        n => format!(", in blocks ({n} reads of the input)"),
+    };
     println!(
-        "{} -> {}: {} samples at {:.1} Hz, {} (cond {:.1}), attitude from {}, {}",
+        "{} -> {}: {} samples at {:.1} Hz, {} (cond {:.1}), attitude from {}, {}{reads}",
         input.display(),
         s.output.display(),
         s.samples,
