@@ -219,8 +219,7 @@ impl BlockFusion {
     /// Takes sample `t_ns` of IMU `imu` (rig order) as read: angular velocity and specific
     /// force in its {s}.
     pub fn imu(&mut self, imu: usize, t_ns: i64, gyro: [f64; 3], accel: [f64; 3]) {
-        let finite = gyro.iter().chain(&accel).all(|v| v.is_finite());
-        if !self.scans[imu].push(t_ns, finite) {
+        if !self.scans[imu].push(t_ns, &gyro, &accel) {
             return;
         }
         if let Some(mut aligner) = self.aligner.take() {
@@ -543,8 +542,7 @@ mod tests {
             .map(|s| {
                 let mut scan = ImuScan::new(&s.id);
                 for k in 0..s.t_ns.len() {
-                    let finite = s.gyro[k].iter().chain(&s.accel[k]).all(|v| v.is_finite());
-                    scan.push(s.t_ns[k], finite);
+                    scan.push(s.t_ns[k], &s.gyro[k], &s.accel[k]);
                 }
                 scan
             })

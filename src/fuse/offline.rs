@@ -370,7 +370,6 @@ impl Chain {
     ) -> Option<Segment> {
         let (cfg, h, n) = (&self.cfg, self.h, w.t_ns.len());
         let mounting = &self.mounting;
-        let gathering = |g: Gather| gather.as_ref().is_some_and(|(x, _)| *x == g);
         let core_end = w.offset + core.end;
         // 1. Into {b}, then 3. the low-pass, per channel.
         let into_body = |x: &[Vector3<f64>], m: &Mounting| -> Vec<Vector3<f64>> {
@@ -451,11 +450,9 @@ impl Chain {
                     .collect()
             })
             .collect();
-        if gathering(Gather::YMean) {
-            if let Some((_, sums)) = gather {
-                let cores: Vec<&[Vector3<f64>]> = y.iter().map(|v| &v[core.clone()]).collect();
-                sums.add_vectors(&cores);
-            }
+        if let Some((Gather::YMean, sums)) = gather {
+            let cores: Vec<&[Vector3<f64>]> = y.iter().map(|v| &v[core.clone()]).collect();
+            sums.add_vectors(&cores);
             return None;
         }
         for (i, yi) in y.iter_mut().enumerate() {

@@ -153,18 +153,12 @@ pub fn read_imu_series(rec: &Recording, rig: &Rig) -> Result<Vec<ImuSeries>, Fus
     }
     let index: HashMap<&str, usize> = topics.iter().enumerate().map(|(i, t)| (t.as_str(), i)).collect();
     // Sized from the file's statistics: no doubling slack on records of hours.
-    let count = |topic: &str| -> usize {
-        rec.channels()
-            .filter(|c| c.topic == topic)
-            .map(|c| rec.channel_message_count(c.id) as usize)
-            .sum()
-    };
     let mut series: Vec<ImuSeries> = rig
         .imus
         .iter()
         .zip(&topics)
         .map(|(i, t)| {
-            let n = count(t);
+            let n = topic_count(rec, t) as usize;
             ImuSeries {
                 id: i.id.clone(),
                 t_ns: Vec::with_capacity(n),
@@ -310,14 +304,14 @@ pub fn for_each_fused_sample(
         })?;
         return pass.finish();
     }
-    let f = fuse_in_memory(rec, opts)?.series;
-    for k in 0..f.t_ns.len() {
+    let mut f = fuse_in_memory(rec, opts)?.series;
+    for (k, residual) in std::mem::take(&mut f.residual).into_iter().enumerate() {
         each(&FusedSample {
             t_ns: f.t_ns[k],
             a: f.a[k],
             alpha: f.alpha[k],
             omega: f.omega[k],
-            residual: f.residual[k].clone(),
+            residual,
             filled: f.filled[k],
         });
     }
@@ -516,11 +510,13 @@ impl<'a> FusionInBlocks<'a> {
     /// samples out of time order, or one channel far behind the others in the file): then it
     /// is fused in memory.
     pub fn prepare(rec: &'a Recording, opts: &FuseFileOptions) -> Result<Option<Self>, FuseFileError> {
-        let (rig, cfg, mounting) = fusion_setup(rec, opts)?;
+        // The count first: a short record (most are) needs no more than its rig to say so.
+        let rig = recording_rig(rec, opts.rig.as_ref())?;
         let samples: u64 = rig.imus.iter().map(|i| topic_count(rec, &imu_topic(&i.id))).sum();
         if samples <= opts.in_memory_samples.unwrap_or(IN_MEMORY_SAMPLES) {
             return Ok(None);
         }
+        let (rig, cfg, mounting) = fusion_setup(rec, opts)?;
         let fail = |source| FuseFileError::Fuse {
             path: rec.path().to_path_buf(),
             source,
@@ -577,20 +573,14 @@ impl OutputPass<'_, '_> {
     pub fn take_until<E: From<RecordingError>>(
         &mut self,
         until: i64,
-        mut each: impl FnMut(&FusedSample) -> Result<(), E>,
+        each: impl FnMut(&FusedSample) -> Result<(), E>,
     ) -> Result<(), E> {
-        let fusion = &mut self.blocks.fusion;
-        loop {
-            while fusion.next_time().is_some_and(|t| t <= until) {
-                each(&fusion.pop().expect("a sample ready"))?;
-            }
-            if fusion.next_time().is_some() || self.alignment.is_some() {
-                return Ok(());
-            }
-            if !self.replay.step(fusion)? {
-                self.alignment = Some(fusion.end_pass());
-            }
-        }
+        let Self {
+            blocks,
+            replay,
+            alignment,
+        } = self;
+        take_fused_until(&mut blocks.fusion, replay, alignment, until, each)
     }
 
     /// Ends the pass (any fused samples not yet taken are let go), and returns what fusion did.
@@ -614,13 +604,42 @@ impl OutputPass<'_, '_> {
         ch: &FusedChannels,
         until: i64,
     ) -> Result<usize, RecordingError> {
-        let (rig, method) = (self.blocks.rig.clone(), self.blocks.method);
+        let Self {
+            blocks,
+            replay,
+            alignment,
+        } = self;
+        let FusionInBlocks {
+            fusion, rig, method, ..
+        } = &mut **blocks;
         let mut n = 0;
-        self.take_until(until, |f| {
+        take_fused_until(fusion, replay, alignment, until, |f| {
             n += 1;
-            ch.write_fused(w, f, &rig, method)
+            ch.write_fused(w, f, rig, method)
         })?;
         Ok(n)
+    }
+}
+
+/// Gives `each` the fused samples of `fusion`'s output pass whose time is at most `until`
+/// \[ns\], reading on from `replay` as far as it takes; `alignment` is set when the record ends.
+fn take_fused_until<E: From<RecordingError>>(
+    fusion: &mut BlockFusion,
+    replay: &mut Replay<'_>,
+    alignment: &mut Option<super::align::AlignReport>,
+    until: i64,
+    mut each: impl FnMut(&FusedSample) -> Result<(), E>,
+) -> Result<(), E> {
+    loop {
+        while fusion.next_time().is_some_and(|t| t <= until) {
+            each(&fusion.pop().expect("a sample ready"))?;
+        }
+        if fusion.next_time().is_some() || alignment.is_some() {
+            return Ok(());
+        }
+        if !replay.step(fusion)? {
+            *alignment = Some(fusion.end_pass());
+        }
     }
 }
 
@@ -674,8 +693,7 @@ fn clock(
     while let Some(event) = replay.next_event()? {
         let t = match event {
             Event::Imu(i, t, g, a) => {
-                let finite = g.iter().chain(&a).all(|v| v.is_finite());
-                if !scans[i].push(t, finite) {
+                if !scans[i].push(t, &g, &a) {
                     continue;
                 }
                 t

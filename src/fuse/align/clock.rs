@@ -54,6 +54,11 @@ impl SampleClock {
     }
 }
 
+/// Whether an IMU sample's values are all finite (a NaN or infinite one is taken out).
+pub(crate) fn finite_sample(gyro: &[f64; 3], accel: &[f64; 3]) -> bool {
+    gyro.iter().chain(accel).all(|v| v.is_finite())
+}
+
 /// Two samples further apart than 1.5 nominal intervals `dt_ns` are the two sides of a gap.
 pub(crate) fn is_gap(interval_ns: i64, dt_ns: i64) -> bool {
     interval_ns.saturating_mul(2) > dt_ns.saturating_mul(3)
@@ -106,11 +111,11 @@ impl ImuScan {
         }
     }
 
-    /// Takes the next sample as read: its time \[ns\] and whether all its values are finite.
+    /// Takes the next sample as read: its time \[ns\], angular velocity and specific force.
     /// Returns whether the sample is kept (finite and later than every sample before it).
-    pub fn push(&mut self, t_ns: i64, finite: bool) -> bool {
+    pub fn push(&mut self, t_ns: i64, gyro: &[f64; 3], accel: &[f64; 3]) -> bool {
         self.samples += 1;
-        if !finite {
+        if !finite_sample(gyro, accel) {
             self.non_finite += 1;
             return false;
         }
@@ -549,9 +554,9 @@ mod tests {
     fn streamed(series: &[ImuSeries], max_gap_s: f64) -> super::super::Aligned {
         let order = as_read(series, 1);
         let mut scans: Vec<ImuScan> = series.iter().map(|s| ImuScan::new(&s.id)).collect();
-        let finite = |s: &ImuSeries, k: usize| s.gyro[k].iter().chain(&s.accel[k]).all(|v| v.is_finite());
         for &(i, k) in &order {
-            scans[i].push(series[i].t_ns[k], finite(&series[i], k));
+            let s = &series[i];
+            scans[i].push(s.t_ns[k], &s.gyro[k], &s.accel[k]);
         }
         let plan = ClockPlan::from_scans(&scans, max_gap_s)
             .unwrap()
@@ -573,7 +578,7 @@ mod tests {
         };
         for &(i, k) in &order {
             let s = &series[i];
-            if scans[i].push(s.t_ns[k], finite(s, k)) {
+            if scans[i].push(s.t_ns[k], &s.gyro[k], &s.accel[k]) {
                 aligner.push(i, s.t_ns[k], s.gyro[k].into(), s.accel[k].into(), &mut sink);
             }
         }
@@ -621,20 +626,21 @@ mod tests {
     #[test]
     fn a_scan_finds_the_median_interval_and_what_keeps_a_record_from_being_read_in_passes() {
         let mut scan = ImuScan::new("a");
+        let (ok, nan) = ([0.0; 3], [f64::NAN, 0.0, 0.0]);
         for t in [0, 10, 20, 20, 35, 45] {
-            scan.push(t, true);
+            scan.push(t, &ok, &ok);
         }
-        assert!(!scan.push(50, false));
+        assert!(!scan.push(50, &nan, &ok));
         assert_eq!(
             (scan.dt_ns(), scan.duplicate_times, scan.non_finite, scan.kept),
             (Some(10), 1, 1, 5)
         );
         assert!(scan.in_order());
-        assert!(!scan.push(30, true));
+        assert!(!scan.push(30, &ok, &ok));
         assert!(!scan.in_order());
         assert_eq!(ClockPlan::from_scans(&[scan], 0.1).unwrap(), None);
         let mut short = ImuScan::new("b");
-        short.push(5, true);
+        short.push(5, &[0.0; 3], &[0.0; 3]);
         assert!(matches!(
             ClockPlan::from_scans(&[short], 0.1),
             Err(AlignError::TooShort { usable: 1, .. })

@@ -177,7 +177,7 @@ fn clean(s: &ImuSeries) -> Result<Clean, AlignError> {
         ..Default::default()
     };
     let mut idx: Vec<usize> = (0..s.t_ns.len())
-        .filter(|&k| s.gyro[k].iter().chain(&s.accel[k]).all(|v| v.is_finite()))
+        .filter(|&k| clock::finite_sample(&s.gyro[k], &s.accel[k]))
         .collect();
     timing.non_finite = s.t_ns.len() - idx.len();
     timing.out_of_order = idx.windows(2).filter(|w| s.t_ns[w[1]] < s.t_ns[w[0]]).count();
