@@ -15,8 +15,9 @@
 # fixtures/vessels/wigley.nc, a Wigley hull of CSAD's size; SEASTATE_VESSEL_DATA and
 # SEASTATE_VESSEL_PARTICULARS choose another): import, check, a Froude-scaled robust campaign
 # (COUNT, default 6000) cut into 40-s windows every 10 s, and 300 held-out cases; a model
-# trained from scratch on both cores (SEASTATE_TRAIN_MINUTES, default 34, so that the whole
-# recipe fits in an hour on a 2-core machine), scored with the floor (docs/results.md, "A vessel
+# trained from scratch on both cores with a cosine learning rate, for what is left of the
+# recipe's hour (SEASTATE_RECIPE_MINUTES, default 60, less 4 minutes for calibration, export and
+# scoring; or SEASTATE_TRAIN_MINUTES exactly), scored with the floor (docs/results.md, "A vessel
 # of one's own"). SEASTATE_VESSEL_FINETUNE=1 also fine-tunes the built-in model, the two side
 # by side on one core each.
 #
@@ -68,37 +69,48 @@ case "$protocol" in
     exit 0
     ;;
   vessel)
+    started=$SECONDS
     fx="$REPO/fixtures/vessels"
     data="${SEASTATE_VESSEL_DATA:-$fx/wigley.nc}"
     particulars="${SEASTATE_VESSEL_PARTICULARS:-$fx/wigley.particulars.json}"
+    at() { echo "vessel recipe: $1 at $((SECONDS - started)) s" >&2; }
     "$BIN" vessel import "$data" --particulars "$particulars" -o "$work/vessel.json" --force
     "$BIN" vessel check "$work/vessel.json"
+    at simulate
     "$BIN" simulate --vessel "$work/vessel.json" --campaign robust --seed 1 --count "${3:-6000}" -o "$work/sim"
     "$BIN" simulate --vessel "$work/vessel.json" --campaign robust --seed 77 --count 300 -o "$work/heldout"
+    at "dataset build"
     "$BIN" dataset build "$work/sim" --fuse --stride 10 -o "$work/vessel.parquet"
+    at train
+    # Training gets the rest of the hour, less what calibration, export and scoring take.
+    minutes="${SEASTATE_TRAIN_MINUTES:-$(( ${SEASTATE_RECIPE_MINUTES:-60} - 4 - (SECONDS - started + 59) / 60 ))}"
+    (( minutes >= 1 )) || { echo "reproduce-results.sh: no time left to train ($minutes minutes)" >&2; exit 1; }
+    echo "training for $minutes minutes" >&2
     models=(scratch)
     if [[ -n "${SEASTATE_VESSEL_FINETUNE:-}" ]]; then
       # Both side by side, one core each.
       models+=(tuned)
       "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/scratch.onnx" \
-        --time-limit "${SEASTATE_TRAIN_MINUTES:-34}" > "$work/train-scratch.log" 2>&1 &
+        --time-limit "$minutes" --schedule cosine > "$work/train-scratch.log" 2>&1 &
       scratch=$!
       "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/tuned.onnx" \
-        --time-limit "${SEASTATE_TRAIN_MINUTES:-34}" --init models/default.onnx.pt --adapt all \
+        --time-limit "$minutes" --schedule cosine --init models/default.onnx.pt --adapt all \
         > "$work/train-tuned.log" 2>&1 &
       tuned=$!
       wait "$scratch" || { tail -n 20 "$work/train-scratch.log" >&2; exit 1; }
       wait "$tuned" || { tail -n 20 "$work/train-tuned.log" >&2; exit 1; }
     else
       "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/scratch.onnx" --threads 2 \
-        --time-limit "${SEASTATE_TRAIN_MINUTES:-34}" > "$work/train-scratch.log" 2>&1 \
+        --time-limit "$minutes" --schedule cosine > "$work/train-scratch.log" 2>&1 \
         || { tail -n 20 "$work/train-scratch.log" >&2; exit 1; }
     fi
+    at score
     for m in "${models[@]}"; do
       "$BIN" model check "$work/$m.onnx"
       "$BIN" annotate --fuse --model "$work/$m.onnx" --stride 20 "$work/heldout" -o "$work/annotated-$m" >/dev/null
       "$BIN" evaluate "$work/annotated-$m" -o "$work/eval-$m"
     done
+    at done
     exit 0
     ;;
   finetune)

@@ -69,6 +69,9 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--batch", type=int, default=64, help="batch size (default 64)")
     g.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (default 1e-3)")
     g.add_argument("--patience", type=int, default=10, help="epochs without a better validation loss before stopping (default 10)")
+    g.add_argument("--schedule", choices=("plateau", "cosine"), default="plateau",
+                   help="learning rate: halved on plateaus of the validation loss (default), or along half a cosine from --lr "
+                        "to --min-lr over --epochs or --time-limit, whichever ends first (for a run of a fixed length)")
     g.add_argument("--lr-decay", type=float, default=0.5,
                    help="learning rate times this after --lr-patience epochs without a better validation loss (default 0.5; 1: constant)")
     g.add_argument("--lr-patience", type=int, default=3, help="epochs without improvement before the learning rate decays (default 3)")
@@ -195,7 +198,7 @@ def run(args: argparse.Namespace):
         raise ValueError(f"{max(cfg.blocks)} blocks pool a window to nothing: {ds.window_samples} samples < {model.net.min_length()}")
     n_params = parameter_count(model)
     fcfg = FitConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, patience=args.patience, seed=args.seed,
-                     lr_decay=args.lr_decay, lr_patience=args.lr_patience, min_lr=args.min_lr,
+                     schedule=args.schedule, lr_decay=args.lr_decay, lr_patience=args.lr_patience, min_lr=args.min_lr,
                      w_hs=args.loss_weights[0], w_tp=args.loss_weights[1], w_sector=args.loss_weights[2],
                      w_direction=args.loss_weights[3], loss=args.loss, beta=args.beta, threads=args.threads,
                      device=args.device)

@@ -1,4 +1,5 @@
-"""Training: Adam, early stopping on the validation loss, fixed seeds, CPU or CUDA.
+"""Training: Adam with a reduce-on-plateau or cosine learning rate, early stopping on the validation
+loss, fixed seeds, CPU or CUDA.
 
 Loss (every term is O(1) at the start, so the weights default to 1):
 
@@ -41,8 +42,11 @@ class FitConfig:
     batch: int = 64
     lr: float = 1e-3
     patience: int = 10
-    # Learning rate times lr_decay after lr_patience epochs without a better validation loss,
-    # down to min_lr (reduce-on-plateau); lr_decay 1 keeps it constant.
+    # "plateau": the learning rate times lr_decay after lr_patience epochs without a better
+    # validation loss, down to min_lr; lr_decay 1 keeps it constant. "cosine": from lr down to
+    # min_lr along half a cosine over the run (Loshchilov & Hutter 2017, SGDR, without restarts),
+    # the run being the epochs or the time limit, whichever ends first.
+    schedule: str = "plateau"
     lr_decay: float = 0.5
     lr_patience: int = 3
     min_lr: float = 1e-5
@@ -181,13 +185,21 @@ def fit(model: SeaStateModel, train: Split, validation: Split, cfg: FitConfig, l
     stopped = "max epochs"
     t0, c0 = time.perf_counter(), time.process_time()
     epochs_done = 0
+    steps_per_epoch = -(-tr.rows // cfg.batch)
+    step = 0
     for epoch in range(1, cfg.epochs + 1):
         model.train()
         order = torch.randperm(tr.rows, generator=gen)
         run, seen = 0.0, 0
         te = time.perf_counter()
+        lr_first = None
         for start in range(0, tr.rows, cfg.batch):
             idx = order[start : start + cfg.batch]
+            if cfg.schedule == "cosine":
+                lr = cosine_lr(cfg, run_progress(step, cfg.epochs * steps_per_epoch, time.perf_counter() - t0, time_limit_s))
+                set_lr(opt, lr)
+            lr_first = lr if lr_first is None else lr_first
+            step += 1
             opt.zero_grad(set_to_none=True)
             total, _ = losses(model, tr.batch(idx), cfg)
             total.backward()
@@ -197,7 +209,7 @@ def fit(model: SeaStateModel, train: Split, validation: Split, cfg: FitConfig, l
         val = evaluate_loss(model, va, cfg)
         epochs_done = epoch
         row = {"epoch": epoch, "train_loss": run / max(seen, 1), "validation_loss": val["total"],
-               "validation": val, "lr": lr, "seconds": time.perf_counter() - te}
+               "validation": val, "lr": lr_first, "lr_last": lr, "seconds": time.perf_counter() - te}
         history.append(row)
         improved = val["total"] < best - cfg.min_delta
         if improved:
@@ -208,16 +220,19 @@ def fit(model: SeaStateModel, train: Split, validation: Split, cfg: FitConfig, l
             since_decay += 1
         log(f"epoch {epoch:3d}  train {row['train_loss']:.4f}  validation {val['total']:.4f}"
             f"  (hs {val['hs']:.4f} tp {val['tp']:.4f} sector {val['sector']:.4f} dir {val['direction']:.4f})"
-            f"  lr {lr:.2g}  {row['seconds']:.1f} s{'  *' if improved else ''}")
-        if since_decay >= cfg.lr_patience and lr * cfg.lr_decay >= cfg.min_lr and cfg.lr_decay < 1.0:
+            f"  lr {lr_first:.2g}{'' if lr == lr_first else f'-{lr:.2g}'}  {row['seconds']:.1f} s{'  *' if improved else ''}")
+        if (cfg.schedule == "plateau" and since_decay >= cfg.lr_patience and lr * cfg.lr_decay >= cfg.min_lr
+                and cfg.lr_decay < 1.0):
             lr *= cfg.lr_decay
-            for g in opt.param_groups:
-                g["lr"] = lr
+            set_lr(opt, lr)
             since_decay = 0
         if epoch - best_epoch >= cfg.patience:
             stopped = "early stopping"
             break
-        if time_limit_s is not None and time.perf_counter() - t0 > time_limit_s:
+        # A limited run ends before an epoch that would end past the limit (at the mean epoch's
+        # length so far), so that the fit as a whole keeps within it.
+        elapsed = time.perf_counter() - t0
+        if time_limit_s is not None and elapsed + elapsed / epoch > time_limit_s:
             stopped = "time limit"
             break
     model.load_state_dict(best_state)
@@ -226,6 +241,23 @@ def fit(model: SeaStateModel, train: Split, validation: Split, cfg: FitConfig, l
     cpu = time.process_time() - c0
     return FitResult(history, best_epoch, best, stopped, seconds, seconds / max(epochs_done, 1),
                      cpu / max(epochs_done, 1), str(device), torch.get_num_threads())
+
+
+def cosine_lr(cfg: FitConfig, progress: float) -> float:
+    """The cosine schedule's rate at `progress` (0 at the start, 1 at the end of the run)."""
+    p = min(max(progress, 0.0), 1.0)
+    return cfg.min_lr + (cfg.lr - cfg.min_lr) * 0.5 * (1.0 + math.cos(math.pi * p))
+
+
+def run_progress(step: int, total_steps: int, elapsed_s: float, time_limit_s: float | None) -> float:
+    """How far through its run training is: by steps, or by time when a limit would end it first."""
+    by_steps = step / max(total_steps, 1)
+    return by_steps if time_limit_s is None else max(by_steps, elapsed_s / time_limit_s)
+
+
+def set_lr(opt: torch.optim.Optimizer, lr: float) -> None:
+    for g in opt.param_groups:
+        g["lr"] = lr
 
 
 # --- calibration -------------------------------------------------------------------------------

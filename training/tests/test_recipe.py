@@ -19,7 +19,7 @@ import torch
 
 from seastate_train import cli, data, synthetic
 from seastate_train.export import INPUT, OUTPUTS, ParityError, check_parity
-from seastate_train.fit import FitConfig, Targets, evaluate_loss, fit, seed_everything
+from seastate_train.fit import FitConfig, Targets, cosine_lr, evaluate_loss, fit, run_progress, seed_everything
 from seastate_train.model import ModelConfig, SeaStateModel, TargetScale
 
 N = 200  # 10-s windows at 20 Hz keep the tests quick; the recipe reads N from the metadata
@@ -286,6 +286,41 @@ def test_learning_rate_halves_on_a_plateau_down_to_its_floor(table):
     cfg = FitConfig(epochs=9, patience=100, lr=1e-3, min_delta=1e9, lr_patience=2, min_lr=1e-4, threads=1)
     r = fit(model, ds.splits["train"], ds.splits["validation"], cfg, log=lambda m: None)
     assert [h["lr"] for h in r.history] == pytest.approx([1e-3, 1e-3, 1e-3, 5e-4, 5e-4, 2.5e-4, 2.5e-4, 1.25e-4, 1.25e-4])
+
+
+def test_cosine_schedule_runs_from_the_rate_to_its_floor_over_the_run(table):
+    ds = data.load(table[0])
+    cfg = FitConfig(epochs=4, patience=100, lr=1e-3, min_lr=1e-5, schedule="cosine", threads=1)
+    # The ends and the middle of half a cosine.
+    assert cosine_lr(cfg, 0.0) == pytest.approx(1e-3) and cosine_lr(cfg, 1.0) == pytest.approx(1e-5)
+    assert cosine_lr(cfg, 0.5) == pytest.approx(0.5 * (1e-3 + 1e-5)) and cosine_lr(cfg, 7.0) == pytest.approx(1e-5)
+    # Progress by steps, or by time when the limit comes first.
+    assert run_progress(25, 100, 10.0, None) == 0.25
+    assert run_progress(25, 100, 30.0, 60.0) == 0.5 and run_progress(75, 100, 30.0, 60.0) == 0.75
+    seed_everything(0)
+    r = fit(small_model(ds), ds.splits["train"], ds.splits["validation"], cfg, log=lambda m: None)
+    # Without a time limit each epoch starts where the cosine is at epoch/epochs, whatever the
+    # validation loss does, and the last step is one step short of the floor.
+    steps = -(-len(ds.splits["train"]) // cfg.batch)
+    assert [h["lr"] for h in r.history] == pytest.approx([cosine_lr(cfg, e / 4) for e in range(4)])
+    assert r.history[-1]["lr_last"] == pytest.approx(cosine_lr(cfg, (4 * steps - 1) / (4 * steps)))
+    rates = [h["lr"] for h in r.history] + [r.history[-1]["lr_last"]]
+    assert all(a > b for a, b in zip(rates, rates[1:]))
+
+
+def test_a_time_limit_does_not_start_an_epoch_that_would_end_past_it(table):
+    ds = data.load(table[0])
+    cfg = FitConfig(epochs=50, patience=100, lr=1e-3, threads=1)
+    seed_everything(0)
+    # Any limit shorter than two epochs' time: the first epoch always runs, the second would end
+    # past the limit at the first one's length.
+    r = fit(small_model(ds), ds.splits["train"], ds.splits["validation"], cfg, log=lambda m: None, time_limit_s=1e-6)
+    assert r.stopped == "time limit" and len(r.history) == 1
+    # A limit far beyond the run leaves it to its epochs.
+    seed_everything(0)
+    cfg.epochs = 3
+    r = fit(small_model(ds), ds.splits["train"], ds.splits["validation"], cfg, log=lambda m: None, time_limit_s=1e9)
+    assert r.stopped == "max epochs" and len(r.history) == 3
 
 
 def test_same_seed_same_model_other_seed_other_model(tmp, table, trained):
