@@ -325,7 +325,15 @@ fn fusion_setup(
     rec: &Recording,
     opts: &FuseFileOptions,
 ) -> Result<(Rig, FuseConfig, Vec<Mounting>), FuseFileError> {
-    let rig = recording_rig(rec, opts.rig.as_ref())?;
+    setup_with_rig(rec, recording_rig(rec, opts.rig.as_ref())?, opts)
+}
+
+/// `fusion_setup` for a rig already resolved.
+fn setup_with_rig(
+    rec: &Recording,
+    rig: Rig,
+    opts: &FuseFileOptions,
+) -> Result<(Rig, FuseConfig, Vec<Mounting>), FuseFileError> {
     let mut cfg = opts.config.clone();
     if let Some(g) = recording_gravity(rec)? {
         cfg.g = g;
@@ -516,7 +524,7 @@ impl<'a> FusionInBlocks<'a> {
         if samples <= opts.in_memory_samples.unwrap_or(IN_MEMORY_SAMPLES) {
             return Ok(None);
         }
-        let (rig, cfg, mounting) = fusion_setup(rec, opts)?;
+        let (rig, cfg, mounting) = setup_with_rig(rec, rig, opts)?;
         let fail = |source| FuseFileError::Fuse {
             path: rec.path().to_path_buf(),
             source,

@@ -71,7 +71,7 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--patience", type=int, default=10, help="epochs without a better validation loss before stopping (default 10)")
     g.add_argument("--schedule", choices=("plateau", "cosine"), default="plateau",
                    help="learning rate: halved on plateaus of the validation loss (default), or along half a cosine from --lr "
-                        "to --min-lr over --epochs or --time-limit, whichever ends first (for a run of a fixed length)")
+                        "to --min-lr over --epochs or --time-limit, whichever ends first (for a run of a fixed length; --patience still applies)")
     g.add_argument("--lr-decay", type=float, default=0.5,
                    help="learning rate times this after --lr-patience epochs without a better validation loss (default 0.5; 1: constant)")
     g.add_argument("--lr-patience", type=int, default=3, help="epochs without improvement before the learning rate decays (default 3)")
