@@ -560,6 +560,11 @@ fn vessel_check_passes_good_data_and_names_what_is_off() {
     let c: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(c["failures"], serde_json::json!([]));
     assert!(
+        c["symmetry"]["excitation"].as_f64().unwrap() <= 0.01,
+        "{}",
+        c["symmetry"]
+    );
+    assert!(
         c["raos"][2]["max_error"].as_f64().unwrap() < 0.01,
         "{}",
         c["raos"][2]
@@ -582,6 +587,11 @@ fn vessel_check_passes_good_data_and_names_what_is_off() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
         text.contains("natural periods  heave 1.006 s") && text.contains("heave–heave"),
+        "{text}"
+    );
+    // A box barge is symmetric port–starboard: the training's mirror may be used.
+    assert!(
+        text.contains("symmetry port–starboard holds") && text.contains("--mirror may be used"),
         "{text}"
     );
     // A file whose heave RAOs were scaled by 3 % no longer follows from its forces.

@@ -33,7 +33,13 @@ fn a_new_vessel_goes_from_its_hydrodynamics_to_a_model_of_its_own() {
         ]),
         "vessel import",
     );
-    ok(&seastate(&["vessel", "check", s(&vessel)]), "vessel check");
+    let check = seastate(&["vessel", "check", s(&vessel)]);
+    ok(&check, "vessel check");
+    assert!(
+        String::from_utf8_lossy(&check.stdout).contains("--mirror may be used"),
+        "{}",
+        String::from_utf8_lossy(&check.stdout)
+    );
     let sha = seastate::annotate::onnx::sha256_hex(&std::fs::read(&vessel).unwrap());
 
     // A robust campaign at the barge's size: Lpp 2.0 m against CSAD's 2.578 m, λ = 0.776.
@@ -98,7 +104,9 @@ fn a_new_vessel_goes_from_its_hydrodynamics_to_a_model_of_its_own() {
     let o = Command::new(training_python(repo))
         .arg(repo.join("training/train.py"))
         .args(["--data", s(&table), "--out", s(&model)])
-        .args(["--epochs", "1", "--filters", "4", "--threads", "1", "--quiet"])
+        // As the recipe trains (the barge is symmetric port–starboard, as the check said).
+        .args(["--epochs", "1", "--schedule", "cosine", "--mirror"])
+        .args(["--filters", "4", "--threads", "1", "--quiet"])
         .output()
         .unwrap();
     ok(&o, "train.py");

@@ -17,7 +17,9 @@
 # (COUNT, default 6000) cut into 40-s windows every 10 s, and 300 held-out cases; a model
 # trained from scratch on both cores with a cosine learning rate, for what is left of the
 # recipe's hour (SEASTATE_RECIPE_MINUTES, default 60, less 4 minutes for calibration, export and
-# scoring; or SEASTATE_TRAIN_MINUTES exactly), scored with the floor (docs/results.md, "A vessel
+# scoring; or SEASTATE_TRAIN_MINUTES exactly), each window seen at random as recorded or as its
+# port-starboard mirror image (train.py --mirror: the hull is symmetric about its centre plane;
+# SEASTATE_VESSEL_MIRROR=0 for one that is not), scored with the floor (docs/results.md, "A vessel
 # of one's own"). SEASTATE_VESSEL_FINETUNE=1 also fine-tunes the built-in model, the two side
 # by side on one core each.
 #
@@ -86,22 +88,24 @@ case "$protocol" in
     minutes="${SEASTATE_TRAIN_MINUTES:-$(( ${SEASTATE_RECIPE_MINUTES:-60} - 4 - (SECONDS - started + 59) / 60 ))}"
     (( minutes >= 1 )) || { echo "reproduce-results.sh: no time left to train ($minutes minutes)" >&2; exit 1; }
     echo "training for $minutes minutes" >&2
+    mirror=(--mirror)
+    [[ "${SEASTATE_VESSEL_MIRROR:-1}" == 0 ]] && mirror=()
     models=(scratch)
     if [[ -n "${SEASTATE_VESSEL_FINETUNE:-}" ]]; then
       # Both side by side, one core each.
       models+=(tuned)
       "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/scratch.onnx" \
-        --time-limit "$minutes" --schedule cosine > "$work/train-scratch.log" 2>&1 &
+        --time-limit "$minutes" --schedule cosine "${mirror[@]}" > "$work/train-scratch.log" 2>&1 &
       scratch=$!
       "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/tuned.onnx" \
-        --time-limit "$minutes" --schedule cosine --init models/default.onnx.pt --adapt all \
+        --time-limit "$minutes" --schedule cosine "${mirror[@]}" --init models/default.onnx.pt --adapt all \
         > "$work/train-tuned.log" 2>&1 &
       tuned=$!
       wait "$scratch" || { tail -n 20 "$work/train-scratch.log" >&2; exit 1; }
       wait "$tuned" || { tail -n 20 "$work/train-tuned.log" >&2; exit 1; }
     else
       "$PY" training/train.py --data "$work/vessel.parquet" --out "$work/scratch.onnx" --threads 2 \
-        --time-limit "$minutes" --schedule cosine > "$work/train-scratch.log" 2>&1 \
+        --time-limit "$minutes" --schedule cosine "${mirror[@]}" > "$work/train-scratch.log" 2>&1 \
         || { tail -n 20 "$work/train-scratch.log" >&2; exit 1; }
     fi
     at score

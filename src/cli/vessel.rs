@@ -185,6 +185,14 @@ fn check(path: Option<&Path>, tp: Option<&str>, json: bool) -> anyhow::Result<Ex
             g.widest_between_rad_s.1,
             100.0 * g.energy_outside
         );
+        let s = &c.symmetry;
+        println!(
+            "symmetry port–starboard {}: mirrored headings' excitation within {:.2} %, even–odd DOF coupling {:.2} % of the diagonal{}",
+            if s.holds() { "holds" } else { "does not hold" },
+            100.0 * s.excitation,
+            100.0 * s.coupling,
+            if s.holds() { " (train.py --mirror may be used)" } else { " (do not train with --mirror)" }
+        );
     }
     if c.coverage.is_coarse() {
         super::warn(&format!(

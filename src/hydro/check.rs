@@ -10,6 +10,7 @@
 //! - The fluid-memory identification per DOF pair: K(iω) of the fitted rational model against
 //!   B(ω) + iω(A(ω) − A∞) (Perez & Fossen 2009, frequency-domain identification).
 //! - The frequency grid's coverage of the wave band of the sea states asked for.
+//! - Port–starboard symmetry ([`super::symmetry`]), which the training's mirror assumes.
 
 use std::f64::consts::TAU;
 
@@ -19,6 +20,7 @@ use crate::simulate::case::VesselModel;
 use crate::simulate::vessel::GridPoint;
 use crate::simulate::waves::THESIS_SEA_STATES;
 
+use super::symmetry::{symmetry, Symmetry};
 use super::DOF;
 
 /// The largest difference of heave or pitch RAOs through the equation of motion from the
@@ -113,6 +115,8 @@ pub struct VesselCheck {
     pub memory: Vec<MemoryFit>,
     /// The grid's coverage of the sea states' wave band.
     pub coverage: Coverage,
+    /// How far the vessel is from port–starboard symmetry.
+    pub symmetry: Symmetry,
 }
 
 impl VesselCheck {
@@ -249,6 +253,7 @@ pub fn check(model: &VesselModel, tp: (f64, f64)) -> VesselCheck {
         roll_damping_added: (model.roll.linear, model.roll.linear_slope),
         memory,
         coverage: coverage(&v.omega, tp),
+        symmetry: symmetry(v),
     }
 }
 

@@ -2,7 +2,7 @@
 //! file: Capytaine's NetCDF dataset ([`capytaine`]) and WAMIT's numeric outputs ([`wamit`]),
 //! with the main particulars, viscous damping and thrusters from a small JSON the user writes
 //! ([`particulars`]). [`vessel_file`] builds the vessel file; [`check`] tests a vessel file against the
-//! physics.
+//! physics, [`symmetry`] whether it is symmetric port–starboard.
 //!
 //! Every reader returns a [`Hydrodynamics`] already in this project's conventions
 //! (vessels/README.md, docs/vessels.md):
@@ -20,6 +20,7 @@ pub mod capytaine;
 pub mod check;
 pub mod files;
 pub mod particulars;
+pub mod symmetry;
 pub mod vessel_file;
 pub mod wamit;
 

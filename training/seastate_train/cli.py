@@ -88,6 +88,9 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--loss", choices=("beta-nll", "mse"), default="beta-nll",
                    help="Hs and Tp loss: beta-weighted Gaussian likelihood with a predicted standard deviation (default), or MSE of the means alone")
     g.add_argument("--beta", type=float, default=0.5, help="beta of the beta-NLL loss, 0..1 (default 0.5)")
+    g.add_argument("--mirror", action="store_true",
+                   help="train on each window or its port-starboard mirror image (sea from -beta), at random: "
+                        "for a hull symmetric about its centre plane only")
     g.add_argument("--kind", choices=("irregular", "regular"), default=None,
                    help="the seas the model is for, in its metadata and domain (default: from the table's labels, else irregular)")
     f = p.add_argument_group("fine-tuning")
@@ -201,12 +204,12 @@ def run(args: argparse.Namespace):
                      schedule=args.schedule, lr_decay=args.lr_decay, lr_patience=args.lr_patience, min_lr=args.min_lr,
                      w_hs=args.loss_weights[0], w_tp=args.loss_weights[1], w_sector=args.loss_weights[2],
                      w_direction=args.loss_weights[3], loss=args.loss, beta=args.beta, threads=args.threads,
-                     device=args.device)
+                     device=args.device, mirror=args.mirror)
     log(f"model: {cfg.trunk} trunk, {cfg.filters} filters, kernel {cfg.kernel}, blocks {list(cfg.blocks)}, "
         f"layers {list(cfg.layers)}: {n_params} parameters; device {pick_device(args.device)}")
 
     result = fit(model, train, ds.splits["validation"], fcfg, log=log,
-                 time_limit_s=None if args.time_limit is None else 60.0 * args.time_limit)
+                 time_limit_s=None if args.time_limit is None else 60.0 * args.time_limit, channels=ds.channels)
     log(f"{result.stopped} after {len(result.history)} epochs; best validation loss {result.best_validation_loss:.5f} "
         f"at epoch {result.best_epoch}; {result.seconds_per_epoch:.1f} s per epoch")
 

@@ -23,6 +23,11 @@ SPLITS = ("train", "validation", "test")
 DEFAULT_CHANNELS = ("linear_z", "angular_x", "angular_y")
 
 
+def sector_of(direction_deg: float) -> int:
+    """Sector k in 1..12 covers [(k-1)*30 - 15, (k-1)*30 + 15) degrees (docs/channels.md)."""
+    return int(((direction_deg + 15.0) % 360.0) // 30.0) + 1
+
+
 class DatasetError(Exception):
     """A dataset that does not follow the table contract; the message names file and field."""
 

@@ -31,6 +31,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
+from . import mirror
 from .data import Split
 from .metrics import Z90
 from .model import SeaStateModel
@@ -60,6 +61,9 @@ class FitConfig:
     beta: float = 0.5
     threads: int = 1  # 0: torch's default (one per core)
     device: str = "auto"
+    # Each training window is replaced by its port–starboard mirror image with probability 1/2
+    # (mirror.py; only for a hull symmetric about its centre plane).
+    mirror: bool = False
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -90,9 +94,10 @@ def pick_device(name: str) -> torch.device:
 
 
 class Targets:
-    """A split's labels as tensors in the units the heads are trained in."""
+    """A split's labels as tensors in the units the heads are trained in; with `channels`, also
+    each window's port–starboard mirror image (mirror.py), taken where `batch` is asked to flip."""
 
-    def __init__(self, split: Split, model: SeaStateModel, device: torch.device):
+    def __init__(self, split: Split, model: SeaStateModel, device: torch.device, channels: list[str] | None = None):
         mean = model.target_mean.cpu().double().numpy()
         std = model.target_std.cpu().double().numpy()
         self.x = torch.from_numpy(np.ascontiguousarray(split.x))
@@ -103,9 +108,21 @@ class Targets:
         self.sincos = torch.from_numpy(np.stack([np.sin(b), np.cos(b)], axis=1)).float()
         self.device = device
         self.rows = len(split)
+        self.mirror = None
+        if channels is not None:
+            signs = torch.from_numpy(mirror.channel_signs(channels)).view(1, -1, 1)
+            onehot_m = torch.from_numpy(mirror.mirrored_onehot(split.direction_deg))
+            self.mirror = (signs, onehot_m, self.sincos * torch.tensor([[-1.0, 1.0]]))
 
-    def batch(self, idx: torch.Tensor):
-        return tuple(t[idx].to(self.device, non_blocking=True) for t in (self.x, self.z_hs, self.z_tp, self.onehot, self.sincos))
+    def batch(self, idx: torch.Tensor, flip: torch.Tensor | None = None):
+        x, onehot, sincos = self.x[idx], self.onehot[idx], self.sincos[idx]
+        if flip is not None:
+            signs, onehot_m, sincos_m = self.mirror
+            f = flip.view(-1, 1)
+            x = torch.where(f.view(-1, 1, 1), x * signs, x)
+            onehot = torch.where(f, onehot_m[idx], onehot)
+            sincos = torch.where(f, sincos_m[idx], sincos)
+        return tuple(t.to(self.device, non_blocking=True) for t in (x, self.z_hs[idx], self.z_tp[idx], onehot, sincos))
 
 
 def gaussian_nll(mean: torch.Tensor, log_std: torch.Tensor, target: torch.Tensor, beta: float) -> torch.Tensor:
@@ -163,13 +180,16 @@ class FitResult:
 
 
 def fit(model: SeaStateModel, train: Split, validation: Split, cfg: FitConfig, log=print,
-        time_limit_s: float | None = None) -> FitResult:
-    """Trains in place; on return the model holds the weights of the best validation epoch."""
+        time_limit_s: float | None = None, channels: list[str] | None = None) -> FitResult:
+    """Trains in place; on return the model holds the weights of the best validation epoch.
+    `cfg.mirror` needs the dataset's `channels` (their signs under the mirror)."""
     device = pick_device(cfg.device)
     if cfg.threads > 0:
         torch.set_num_threads(cfg.threads)
     model.to(device)
-    tr = Targets(train, model, device)
+    if cfg.mirror and channels is None:
+        raise ValueError("mirror: the dataset's channels are needed")
+    tr = Targets(train, model, device, channels if cfg.mirror else None)
     va = Targets(validation, model, device)
     if va.rows == 0:
         raise ValueError("early stopping needs validation rows")
@@ -200,8 +220,10 @@ def fit(model: SeaStateModel, train: Split, validation: Split, cfg: FitConfig, l
                 set_lr(opt, lr)
             lr_first = lr if lr_first is None else lr_first
             step += 1
+            # The validation windows stay as recorded: the loss that picks the epoch is comparable.
+            flip = torch.rand(len(idx), generator=gen) < 0.5 if cfg.mirror else None
             opt.zero_grad(set_to_none=True)
-            total, _ = losses(model, tr.batch(idx), cfg)
+            total, _ = losses(model, tr.batch(idx, flip), cfg)
             total.backward()
             opt.step()
             run += float(total.detach()) * len(idx)

@@ -21,14 +21,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .data import DEFAULT_CHANNELS, METADATA_KEY, SECTORS
+from .data import DEFAULT_CHANNELS, METADATA_KEY, SECTORS, sector_of
 
 UNITS = {"linear_z": "m/s^2", "angular_x": "rad/s^2", "angular_y": "rad/s^2"}
-
-
-def sector_of(direction_deg: float) -> int:
-    """Sector k in 1..12 covers [(k-1)*30 - 15, (k-1)*30 + 15) degrees (docs/channels.md)."""
-    return int(((direction_deg + 15.0) % 360.0) // 30.0) + 1
 
 
 def _components(rng: np.random.Generator, hs: float, wp: float, count: int = 5):
@@ -58,11 +53,13 @@ def write(
     metadata_in: str = "parquet",
     noise: float = 0.05,
     sea: str = "regular",
+    directions: tuple[float, float] = (0.0, 360.0),
 ) -> dict:
     """Writes a table of `cases * windows_per_case` rows; returns its metadata.
 
     `metadata_in` is "parquet" (key-value metadata) or "sidecar" (`<path>.json`). Splits are by
-    case, so all windows of a case fall in one split.
+    case, so all windows of a case fall in one split. Each case's direction is drawn uniformly
+    from `directions` [deg].
     """
     if sea not in ("regular", "irregular"):
         raise ValueError(f"sea must be 'regular' or 'irregular', not {sea!r}")
@@ -93,7 +90,7 @@ def write(
     for case in range(cases):
         hs = float(rng.uniform(0.01, 0.10))
         tp = float(rng.uniform(0.6, 1.6))
-        beta = float(rng.uniform(0.0, 360.0))
+        beta = float(rng.uniform(*directions))
         k = sector_of(beta)
         omega = 2.0 * math.pi / tp
         amp = hs * omega**2  # an acceleration amplitude that grows with Hs and falls with Tp

@@ -359,3 +359,56 @@ def test_trains_on_cuda_unchanged(tmp, table):
     out, report, _ = train(tmp, table[0], "cuda.onnx", "--epochs", "2", "--device", "auto")
     assert report["training"]["device"].startswith("cuda")
     assert report["parity"]["max_abs_diff"] <= 1e-4
+
+
+# --- the port-starboard mirror ------------------------------------------------------------------
+
+def test_the_mirror_image_is_the_reflection_of_the_window(table):
+    ds = data.load(table[0])
+    split = ds.splits["train"].take(np.arange(4))
+    split.direction_deg = np.array([0.0, 30.0, 15.0, 180.0])
+    model = small_model(ds)
+    t = Targets(split, model, torch.device("cpu"), ds.channels)
+    idx = torch.arange(4)
+    x, z_hs, z_tp, onehot, sincos = t.batch(idx, torch.tensor([True, True, True, False]))
+    x0, z_hs0, z_tp0, _, sincos0 = t.batch(idx)
+    roll = ds.channels.index("angular_x")
+    # Roll (a pseudovector's x) changes sign, heave and pitch do not, nor do the labels Hs, Tp.
+    for c in range(len(ds.channels)):
+        sign = -1.0 if c == roll else 1.0
+        assert torch.equal(x[:3, c], sign * x0[:3, c])
+    assert torch.equal(x[3], x0[3]) and torch.equal(z_hs, z_hs0) and torch.equal(z_tp, z_tp0)
+    # beta -> -beta: sin changes sign, cos does not; sectors by the rule itself (15 deg opens
+    # sector 2, its mirror 345 deg lies in sector 1); the unflipped row keeps its label.
+    assert torch.allclose(sincos[:3], sincos0[:3] * torch.tensor([-1.0, 1.0]))
+    assert (onehot.argmax(dim=1) + 1).tolist() == [1, 12, 1, int(split.sector[3])]
+    with pytest.raises(ValueError, match="no mirror rule"):
+        Targets(split, model, torch.device("cpu"), ["linear_z", "roll_angle", "angular_y"])
+
+
+def test_the_mirror_teaches_the_side_of_the_hull_it_never_saw(tmp):
+    # Trained on seas from starboard only (beta 20..160 deg, sectors 2..6), tested on seas from
+    # port (200..340 deg, sectors 8..12): without the mirror the network has never seen a port
+    # sector; with it, it has, and the synthetic responses are symmetric (roll ~ sin beta).
+    starboard = tmp / "starboard.parquet"
+    port = tmp / "port.parquet"
+    synthetic.write(starboard, cases=200, window_samples=N, seed=21, split_fractions=(0.8, 0.2, 0.0),
+                    directions=(20.0, 160.0), noise=0.02)
+    synthetic.write(port, cases=60, window_samples=N, seed=22, split_fractions=(0.0, 0.0, 1.0),
+                    directions=(200.0, 340.0), noise=0.02)
+    ds, test = data.load(starboard), data.load(port).splits["test"]
+    within_one = {}
+    for mirrored in (False, True):
+        seed_everything(0)
+        norm = ds.normalisation()
+        # A network just large enough to tell the side the sea comes from in 25 epochs.
+        model = SeaStateModel(ModelConfig(filters=8, blocks=(3,), layers=(1,)),
+                              [norm[c]["mean"] for c in ds.channels], [norm[c]["std"] for c in ds.channels],
+                              TargetScale(float(np.log(ds.splits["train"].hs).mean()), 1.0, 0.0, 1.0))
+        cfg = FitConfig(epochs=25, patience=100, lr=3e-3, threads=1, mirror=mirrored)
+        fit(model, ds.splits["train"], ds.splits["validation"], cfg, log=lambda m: None, channels=ds.channels)
+        with torch.no_grad():
+            probabilities = model(torch.from_numpy(test.x))[2].numpy()
+        d = np.abs(probabilities.argmax(axis=1) + 1 - test.sector)
+        within_one[mirrored] = float((np.minimum(d, 12 - d) <= 1).mean())
+    assert within_one[False] < 0.2 < 0.8 < within_one[True], within_one
