@@ -1,7 +1,8 @@
 """The port–starboard mirror image of a window (`train.py --mirror`).
 
-A hull whose shape, mass and thrusters are symmetric about its centre plane is mapped onto itself
-by the reflection M = diag(1, -1, 1) of the body frame {b} (x to the bow, y to starboard, z down),
+A hull whose shape and mass are symmetric about its centre plane (`seastate vessel check` says
+whether a vessel's data are; its thrusters need not be, src/hydro/symmetry.rs) is mapped onto
+itself by the reflection M = diag(1, -1, 1) of the body frame {b} (x to the bow, y to starboard, z down),
 and M maps its motion in a sea from beta onto its motion in the same sea from -beta: the wave's
 direction of travel (cos beta, sin beta) becomes (cos beta, -sin beta). Linear accelerations are
 vectors, a' = M a, so only y changes sign; angular velocities and accelerations are

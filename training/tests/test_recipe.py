@@ -18,6 +18,7 @@ import pytest
 import torch
 
 from seastate_train import cli, data, synthetic
+from seastate_train.metrics import sector_distance
 from seastate_train.export import INPUT, OUTPUTS, ParityError, check_parity
 from seastate_train.fit import FitConfig, Targets, cosine_lr, evaluate_loss, fit, run_progress, seed_everything
 from seastate_train.model import ModelConfig, SeaStateModel, TargetScale
@@ -252,9 +253,9 @@ def test_the_model_learns_something(trained):
 
 # --- training behaviour -------------------------------------------------------------------------
 
-def small_model(ds: data.Dataset) -> SeaStateModel:
+def small_model(ds: data.Dataset, filters: int = 4, blocks: int = 2) -> SeaStateModel:
     norm = ds.normalisation()
-    return SeaStateModel(ModelConfig(filters=4, blocks=(2,), layers=(1,)),
+    return SeaStateModel(ModelConfig(filters=filters, blocks=(blocks,), layers=(1,)),
                          [norm[c]["mean"] for c in ds.channels], [norm[c]["std"] for c in ds.channels],
                          TargetScale(float(np.log(ds.splits["train"].hs).mean()), 1.0, 0.0, 1.0))
 
@@ -400,15 +401,11 @@ def test_the_mirror_teaches_the_side_of_the_hull_it_never_saw(tmp):
     within_one = {}
     for mirrored in (False, True):
         seed_everything(0)
-        norm = ds.normalisation()
         # A network just large enough to tell the side the sea comes from in 25 epochs.
-        model = SeaStateModel(ModelConfig(filters=8, blocks=(3,), layers=(1,)),
-                              [norm[c]["mean"] for c in ds.channels], [norm[c]["std"] for c in ds.channels],
-                              TargetScale(float(np.log(ds.splits["train"].hs).mean()), 1.0, 0.0, 1.0))
+        model = small_model(ds, filters=8, blocks=3)
         cfg = FitConfig(epochs=25, patience=100, lr=3e-3, threads=1, mirror=mirrored)
         fit(model, ds.splits["train"], ds.splits["validation"], cfg, log=lambda m: None, channels=ds.channels)
         with torch.no_grad():
             probabilities = model(torch.from_numpy(test.x))[2].numpy()
-        d = np.abs(probabilities.argmax(axis=1) + 1 - test.sector)
-        within_one[mirrored] = float((np.minimum(d, 12 - d) <= 1).mean())
+        within_one[mirrored] = float((sector_distance(probabilities.argmax(axis=1) + 1, test.sector) <= 1).mean())
     assert within_one[False] < 0.2 < 0.8 < within_one[True], within_one
