@@ -109,6 +109,10 @@ fn the_built_in_models_card_is_the_recipes_metadata() {
     assert_eq!(card["window_s"], 40.0);
     assert_eq!(card["sample_rate_hz"], 20.0);
     assert_eq!(card["window_samples"], 800);
+    assert_eq!(
+        card["channels"],
+        serde_json::json!(["linear_z", "angular_x", "angular_y"])
+    );
     assert_eq!(card["sha256"], sha256_hex(DEFAULT_MODEL));
     assert_eq!(card["vessel"], "CSAD 1:90");
     // The dataset it was trained on is the robust campaign's table (docs/model-card.md).

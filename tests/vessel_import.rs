@@ -560,7 +560,7 @@ fn vessel_check_passes_good_data_and_names_what_is_off() {
     let c: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(c["failures"], serde_json::json!([]));
     assert!(
-        c["symmetry"]["excitation"].as_f64().unwrap() <= 0.01,
+        c["symmetry"]["excitation"].as_f64().unwrap() <= 0.01 && c["symmetry"]["holds"] == true,
         "{}",
         c["symmetry"]
     );

@@ -95,6 +95,10 @@ fn a_new_vessel_goes_from_its_hydrodynamics_to_a_model_of_its_own() {
             "20",
             "--split",
             "0.6,0.2,0.2",
+            // As the recipe builds its table: all six accelerations (the horizontal ones carry
+            // the direction, and the mirror's signs for linear y and angular z get used).
+            "--channels",
+            "linear_x,linear_y,linear_z,angular_x,angular_y,angular_z",
             "-o",
             s(&table),
         ]),
@@ -116,6 +120,18 @@ fn a_new_vessel_goes_from_its_hydrodynamics_to_a_model_of_its_own() {
     let card: serde_json::Value = serde_json::from_slice(&card.stdout).unwrap();
     assert_eq!(card["vessel"], "Barge", "{card}");
     assert_eq!(card["vessel_sha256"], sha.as_str(), "{card}");
+    assert_eq!(
+        card["channels"],
+        serde_json::json!([
+            "linear_x",
+            "linear_y",
+            "linear_z",
+            "angular_x",
+            "angular_y",
+            "angular_z"
+        ]),
+        "{card}"
+    );
 
     // Annotating the barge's own recordings: no vessel warning. A CSAD recording: a warning
     // that names both vessels.

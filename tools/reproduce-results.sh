@@ -18,10 +18,12 @@
 # trained from scratch on both cores with a cosine learning rate, for what is left of the
 # recipe's hour (SEASTATE_RECIPE_MINUTES, default 60, less 4 minutes for calibration, export and
 # scoring; or SEASTATE_TRAIN_MINUTES exactly), each window seen at random as recorded or as its
-# port-starboard mirror image (train.py --mirror: the hull is symmetric about its centre plane;
-# SEASTATE_VESSEL_MIRROR=0 for one that is not), scored with the floor (docs/results.md, "A vessel
-# of one's own"). SEASTATE_VESSEL_FINETUNE=1 also fine-tunes the built-in model, the two side
-# by side on one core each.
+# port-starboard mirror image when `vessel check` finds the hull symmetric about its centre
+# plane (train.py --mirror; SEASTATE_VESSEL_MIRROR=1 or 0 overrides the check), on all six CO
+# accelerations (SEASTATE_VESSEL_CHANNELS, comma separated, chooses others), scored with the
+# floor (docs/results.md, "A vessel of one's own"). SEASTATE_VESSEL_FINETUNE=1 also fine-tunes
+# the built-in model, the two side by side on one core each, both then on the built-in model's
+# three channels (heave, roll, pitch), which a fine-tuned model must keep.
 #
 # SEASTATE_BIN: the seastate executable to use (default: a release build made first).
 # COUNT: cases of the campaign (default: the preset's, 6000 / 24000). Needs about 7 GB
@@ -78,18 +80,23 @@ case "$protocol" in
     at() { echo "vessel recipe: $1 at $((SECONDS - started)) s" >&2; }
     "$BIN" vessel import "$data" --particulars "$particulars" -o "$work/vessel.json" --force
     "$BIN" vessel check "$work/vessel.json"
+    symmetric="$("$BIN" vessel check --json "$work/vessel.json" \
+      | "$PY" -c 'import json, sys; print(int(json.load(sys.stdin)["symmetry"]["holds"]))')"
     at simulate
     "$BIN" simulate --vessel "$work/vessel.json" --campaign robust --seed 1 --count "${3:-6000}" -o "$work/sim"
     "$BIN" simulate --vessel "$work/vessel.json" --campaign robust --seed 77 --count 300 -o "$work/heldout"
     at "dataset build"
-    "$BIN" dataset build "$work/sim" --fuse --stride 10 -o "$work/vessel.parquet"
+    channels=linear_x,linear_y,linear_z,angular_x,angular_y,angular_z
+    [[ -n "${SEASTATE_VESSEL_FINETUNE:-}" ]] && channels=linear_z,angular_x,angular_y
+    channels="${SEASTATE_VESSEL_CHANNELS:-$channels}"
+    "$BIN" dataset build "$work/sim" --fuse --stride 10 --channels "$channels" -o "$work/vessel.parquet"
     at train
     # Training gets the rest of the hour, less what calibration, export and scoring take.
     minutes="${SEASTATE_TRAIN_MINUTES:-$(( ${SEASTATE_RECIPE_MINUTES:-60} - 4 - (SECONDS - started + 59) / 60 ))}"
     (( minutes >= 1 )) || { echo "reproduce-results.sh: no time left to train ($minutes minutes)" >&2; exit 1; }
-    echo "training for $minutes minutes" >&2
     mirror=(--mirror)
-    [[ "${SEASTATE_VESSEL_MIRROR:-1}" == 0 ]] && mirror=()
+    [[ "${SEASTATE_VESSEL_MIRROR:-$symmetric}" == 0 ]] && mirror=()
+    echo "training for $minutes minutes on $channels, ${mirror[*]:-without the mirror}" >&2
     models=(scratch)
     if [[ -n "${SEASTATE_VESSEL_FINETUNE:-}" ]]; then
       # Both side by side, one core each.

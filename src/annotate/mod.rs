@@ -59,6 +59,11 @@ pub const CHANNELS: [&str; 6] = [
     "angular_z",
 ];
 
+/// Serialises channel indices as their [`CHANNELS`] names, as the model's metadata gives them.
+fn serialize_channel_names<S: serde::Serializer>(channels: &[usize], s: S) -> Result<S::Ok, S::Error> {
+    s.collect_seq(channels.iter().map(|&i| CHANNELS[i]))
+}
+
 /// What a model says about itself in its ONNX metadata (`seastate.*` keys, written by the
 /// training recipe).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -73,7 +78,8 @@ pub struct ModelCard {
     pub sample_rate_hz: f64,
     /// Samples per channel in a window (`seastate.window_samples`): `window_s` × `sample_rate_hz`.
     pub window_samples: usize,
-    /// Indices into [`CHANNELS`], in the model's input order.
+    /// Indices into [`CHANNELS`], in the model's input order; serialised as the names.
+    #[serde(serialize_with = "serialize_channel_names")]
     pub channels: Vec<usize>,
     /// Name of the vessel the model was trained for (`seastate.vessel`), when it says.
     pub vessel: Option<String>,

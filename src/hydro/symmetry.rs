@@ -28,8 +28,9 @@ use super::MIRROR_SIGN;
 /// gyration: 1 % is 1.5 mm on CSAD.)
 pub const SYMMETRY_TOLERANCE: f64 = 0.01;
 
-/// How far a vessel is from port–starboard symmetry.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// How far a vessel is from port–starboard symmetry. Serialised with `holds`, the verdict of
+/// [`Symmetry::holds`], so that a script can decide on the mirror without its own tolerance.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Symmetry {
     /// max |F_k(ω, −β) − s_k F_k(ω, β)| / max_β |F_k(ω, β)| over DOF, frequency and heading.
     pub excitation: f64,
@@ -41,6 +42,17 @@ impl Symmetry {
     /// Whether the vessel is symmetric within [`SYMMETRY_TOLERANCE`].
     pub fn holds(&self) -> bool {
         self.excitation <= SYMMETRY_TOLERANCE && self.coupling <= SYMMETRY_TOLERANCE
+    }
+}
+
+impl Serialize for Symmetry {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut s = serializer.serialize_struct("Symmetry", 3)?;
+        s.serialize_field("excitation", &self.excitation)?;
+        s.serialize_field("coupling", &self.coupling)?;
+        s.serialize_field("holds", &self.holds())?;
+        s.end()
     }
 }
 
@@ -117,6 +129,12 @@ mod tests {
         let s = symmetry(&w);
         let expected = w.mass * yg / (w.mrb[(2, 2)] * w.mrb[(3, 3)]).sqrt();
         assert!((s.coupling - expected).abs() < 1e-12 && !s.holds(), "{s:?}");
+        // The JSON carries the verdict the recipe reads.
+        let j = serde_json::to_value(&s).unwrap();
+        assert_eq!(
+            (j["holds"].as_bool(), j["coupling"].as_f64()),
+            (Some(false), Some(s.coupling))
+        );
     }
 
     #[test]
