@@ -59,9 +59,14 @@ pub const CHANNELS: [&str; 6] = [
     "angular_z",
 ];
 
-/// Serialises channel indices as their [`CHANNELS`] names, as the model's metadata gives them.
+/// The [`CHANNELS`] names of channel indices, in their order.
+fn names_of(channels: &[usize]) -> impl Iterator<Item = &'static str> + '_ {
+    channels.iter().map(|&i| CHANNELS[i])
+}
+
+/// Serialises channel indices as their names, as the model's metadata gives them.
 fn serialize_channel_names<S: serde::Serializer>(channels: &[usize], s: S) -> Result<S::Ok, S::Error> {
-    s.collect_seq(channels.iter().map(|&i| CHANNELS[i]))
+    s.collect_seq(names_of(channels))
 }
 
 /// What a model says about itself in its ONNX metadata (`seastate.*` keys, written by the
@@ -218,7 +223,7 @@ impl ModelCard {
 
     /// The names of the model's input channels ([`CHANNELS`]), in its input order.
     pub fn channel_names(&self) -> Vec<&'static str> {
-        self.channels.iter().map(|&i| CHANNELS[i]).collect()
+        names_of(&self.channels).collect()
     }
 }
 

@@ -186,12 +186,15 @@ fn check(path: Option<&Path>, tp: Option<&str>, json: bool) -> anyhow::Result<Ex
             100.0 * g.energy_outside
         );
         let s = &c.symmetry;
+        let (verdict, advice) = if s.holds() {
+            ("holds", "train.py --mirror may be used")
+        } else {
+            ("does not hold", "do not train with --mirror")
+        };
         println!(
-            "symmetry port–starboard {}: mirrored headings' excitation within {:.2} %, even–odd DOF coupling {:.2} % of the diagonal{}",
-            if s.holds() { "holds" } else { "does not hold" },
+            "symmetry port–starboard {verdict}: mirrored headings' excitation within {:.2} %, even–odd DOF coupling {:.2} % of the diagonal ({advice})",
             100.0 * s.excitation,
             100.0 * s.coupling,
-            if s.holds() { " (train.py --mirror may be used)" } else { " (do not train with --mirror)" }
         );
     }
     if c.coverage.is_coarse() {
