@@ -99,9 +99,17 @@ fn windows_carry_their_labels_traces_and_the_fused_signal() {
     let meta = meta.unwrap();
     assert_eq!(df.height(), 18);
     assert_eq!(meta["window_samples"], 800);
+    // The default channels are the built-in model's: the six CO accelerations.
     assert_eq!(
         meta["channels"],
-        serde_json::json!(["linear_z", "angular_x", "angular_y"])
+        serde_json::json!([
+            "linear_x",
+            "linear_y",
+            "linear_z",
+            "angular_x",
+            "angular_y",
+            "angular_z"
+        ])
     );
     assert_eq!(meta["format_version"], 1);
     assert_eq!(meta["split"]["by"], "case");
@@ -159,7 +167,8 @@ fn windows_carry_their_labels_traces_and_the_fused_signal() {
         assert!(strs(&df, c).iter().all(|v| v.as_deref() == Some(want)), "{c}");
     }
     assert!(f64s(&df, "sample_rate_hz").iter().all(|r| *r == Some(20.0)));
-    for c in ["linear_z", "angular_x", "angular_y"] {
+    for c in meta["channels"].as_array().unwrap() {
+        let c = c.as_str().unwrap();
         assert!(
             lists(&df, c).iter().all(|v| v.as_ref().unwrap().len() == 800),
             "{c}"

@@ -101,23 +101,24 @@ fn a_run_sheet_becomes_a_fine_tuned_model_that_annotates_the_runs_again() {
     ok(&annotate("default", &annotated), "annotate");
 
     // Every labelled window a pick (no tolerance to speak of), split by run for fine-tuning.
+    // Its default channels are the built-in model's, so the table feeds its checkpoint.
     let curated = d.join("curated.parquet");
-    ok(
-        &seastate(&[
-            "dataset",
-            "curate",
-            s(&annotated),
-            "--hs-error",
-            "1e-9",
-            "--tp-error",
-            "1e-9",
-            "--split",
-            "0.67,0.33,0",
-            "-o",
-            s(&curated),
-        ]),
+    let o = seastate(&[
+        "dataset",
         "curate",
-    );
+        s(&annotated),
+        "--hs-error",
+        "1e-9",
+        "--tp-error",
+        "1e-9",
+        "--split",
+        "0.67,0.33,0",
+        "-o",
+        s(&curated),
+    ]);
+    ok(&o, "curate");
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(said.contains("|Hs error| > 0.0000001 %"), "{said}");
 
     // Fine-tune the built-in model's last block and heads on them: one epoch, one thread.
     let model = d.join("tuned.onnx");

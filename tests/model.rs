@@ -109,12 +109,16 @@ fn the_built_in_models_card_is_the_recipes_metadata() {
     assert_eq!(card["window_s"], 40.0);
     assert_eq!(card["sample_rate_hz"], 20.0);
     assert_eq!(card["window_samples"], 800);
-    assert_eq!(
-        card["channels"],
-        serde_json::json!(["linear_z", "angular_x", "angular_y"])
-    );
+    // What `dataset build` cuts by default (the six CO accelerations, tests/dataset.rs), so
+    // that a table built or curated at the defaults fine-tunes it.
+    let default: Vec<&str> = seastate::dataset::Channel::DEFAULT
+        .iter()
+        .map(|c| c.name())
+        .collect();
+    assert_eq!(card["channels"], serde_json::json!(default));
     assert_eq!(card["sha256"], sha256_hex(DEFAULT_MODEL));
-    assert_eq!(card["vessel"], "CSAD 1:90");
+    assert_eq!(card["vessel"], "CSAD");
+    assert!(card["vessel_sha256"].as_str().is_some_and(|h| h.len() == 64));
     // The dataset it was trained on is the robust campaign's table (docs/model-card.md).
     assert!(card["dataset_sha256"].as_str().is_some_and(|h| h.len() == 64));
     assert_eq!(card["kind"], "irregular");
@@ -175,6 +179,8 @@ fn annotate_without_a_model_uses_the_built_in_one_and_its_estimates_follow_the_s
         let out = dir.path().join(format!("out{k}.mcap"));
         let o = seastate(&["annotate", s(&fused), "-o", s(&out)]);
         assert!(o.status.success(), "{}", stderr(&o));
+        // The built-in model was trained for the built-in vessel: no warning of another one.
+        assert!(!stderr(&o).contains("simulated with vessel"), "{}", stderr(&o));
         // Default stride 10 s; the default 20-minute horizon spans the whole record, so the last
         // smoothed estimate is the mean of all 13 windows.
         let rec = Recording::open(&out).unwrap();

@@ -95,10 +95,8 @@ fn a_new_vessel_goes_from_its_hydrodynamics_to_a_model_of_its_own() {
             "20",
             "--split",
             "0.6,0.2,0.2",
-            // As the recipe builds its table: all six accelerations (the horizontal ones carry
-            // the direction, and the mirror's signs for linear y and angular z get used).
-            "--channels",
-            "linear_x,linear_y,linear_z,angular_x,angular_y,angular_z",
+            // As the recipe builds its table: the default, all six accelerations (the horizontal
+            // ones carry the direction, and the mirror's signs for linear y and angular z get used).
             "-o",
             s(&table),
         ]),
@@ -120,18 +118,11 @@ fn a_new_vessel_goes_from_its_hydrodynamics_to_a_model_of_its_own() {
     let card: serde_json::Value = serde_json::from_slice(&card.stdout).unwrap();
     assert_eq!(card["vessel"], "Barge", "{card}");
     assert_eq!(card["vessel_sha256"], sha.as_str(), "{card}");
-    assert_eq!(
-        card["channels"],
-        serde_json::json!([
-            "linear_x",
-            "linear_y",
-            "linear_z",
-            "angular_x",
-            "angular_y",
-            "angular_z"
-        ]),
-        "{card}"
-    );
+    let six: Vec<&str> = seastate::dataset::Channel::DEFAULT
+        .iter()
+        .map(|c| c.name())
+        .collect();
+    assert_eq!(card["channels"], serde_json::json!(six), "{card}");
 
     // Annotating the barge's own recordings: no vessel warning. A CSAD recording: a warning
     // that names both vessels.

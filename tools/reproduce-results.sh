@@ -5,7 +5,7 @@
 #
 #   bash tools/reproduce-results.sh realistic|thesis-irregular|robust|regular|finetune|vessel WORKDIR [COUNT]
 #
-# robust: the built-in model's recipe (the robust campaign, seed 1), then the held-out test sets
+# robust: the built-in model's recipe (the robust campaign, seed 1, six channels), then the held-out test sets
 # of campaigns/ (robust-heldout, robust-outside, realistic-heldout, field-heldout, robust-long),
 # annotated and evaluated with the floor. regular: the regular-wave model on basin-regular (seed
 # 1), tested on campaigns/basin-regular-heldout.json and thesis-regular (seed 7). finetune: the
@@ -22,8 +22,8 @@
 # plane (train.py --mirror; SEASTATE_VESSEL_MIRROR=1 or 0 overrides the check), on all six CO
 # accelerations (SEASTATE_VESSEL_CHANNELS, comma separated, chooses others), scored with the
 # floor (docs/results.md, "A vessel of one's own"). SEASTATE_VESSEL_FINETUNE=1 also fine-tunes
-# the built-in model, the two side by side on one core each, both then on the built-in model's
-# three channels (heave, roll, pitch), which a fine-tuned model must keep.
+# the built-in model, the two side by side on one core each (a fine-tuned model keeps the
+# built-in model's channels, the same six).
 #
 # SEASTATE_BIN: the seastate executable to use (default: a release build made first).
 # COUNT: cases of the campaign (default: the preset's, 6000 / 24000). Needs about 7 GB
@@ -52,8 +52,11 @@ heldout() { # heldout SET MODEL: a campaign file's recordings annotated (20-s st
 case "$protocol" in
   robust)
     "$BIN" simulate --campaign robust --seed 1 "${count[@]}" -o "$work/sim"
-    "$BIN" dataset build "$work/sim" --fuse --stride 20 -o "$work/data.parquet"
-    "$PY" training/train.py --data "$work/data.parquet" --out "$work/model.onnx" --time-limit 55
+    # The six CO accelerations (dataset build's default), 40-s windows every 10 s; both cores,
+    # a cosine rate over 38 minutes, each window at random as recorded or port-starboard mirrored.
+    "$BIN" dataset build "$work/sim" --fuse --stride 10 -o "$work/data.parquet"
+    "$PY" training/train.py --data "$work/data.parquet" --out "$work/model.onnx" --threads 2 \
+      --time-limit 38 --schedule cosine --mirror
     for set in robust-heldout robust-outside realistic-heldout field-heldout; do heldout "$set" "$work/model.onnx"; done
     "$BIN" simulate --campaign campaigns/robust-long.json -o "$work/robust-long"
     "$BIN" annotate --fuse --model "$work/model.onnx" "$work/robust-long"/*.mcap -o "$work/annotated-robust-long" >/dev/null
@@ -86,9 +89,7 @@ case "$protocol" in
     "$BIN" simulate --vessel "$work/vessel.json" --campaign robust --seed 1 --count "${3:-6000}" -o "$work/sim"
     "$BIN" simulate --vessel "$work/vessel.json" --campaign robust --seed 77 --count 300 -o "$work/heldout"
     at "dataset build"
-    channels=linear_x,linear_y,linear_z,angular_x,angular_y,angular_z
-    [[ -n "${SEASTATE_VESSEL_FINETUNE:-}" ]] && channels=linear_z,angular_x,angular_y
-    channels="${SEASTATE_VESSEL_CHANNELS:-$channels}"
+    channels="${SEASTATE_VESSEL_CHANNELS:-linear_x,linear_y,linear_z,angular_x,angular_y,angular_z}"
     "$BIN" dataset build "$work/sim" --fuse --stride 10 --channels "$channels" -o "$work/vessel.parquet"
     at train
     # Training gets the rest of the hour, less what calibration, export and scoring take.

@@ -58,8 +58,13 @@ struct Common {
     #[arg(short, long)]
     output: PathBuf,
     /// Signal columns, comma separated: linear_x, linear_y, linear_z (heave), angular_x
-    /// (roll), angular_y (pitch), angular_z; angular_velocity_x/y/z.
-    #[arg(long, default_value = "linear_z,angular_x,angular_y")]
+    /// (roll), angular_y (pitch), angular_z; angular_velocity_x/y/z. The default is the
+    /// built-in model's input; the `regular` model and the reference thesis read
+    /// linear_z,angular_x,angular_y.
+    #[arg(
+        long,
+        default_value = "linear_x,linear_y,linear_z,angular_x,angular_y,angular_z"
+    )]
     channels: String,
     /// Window length [s].
     #[arg(long, default_value_t = 40.0)]
@@ -379,13 +384,21 @@ fn run_curate(a: &CurateArgs) -> anyhow::Result<ExitCode> {
             "picked {} of {} estimates (|Hs error| > {} %, |Tp error| > {} %{}, or unlabelled with max probability < {})",
             c.picked,
             c.estimates,
-            a.hs_error * 100.0,
-            a.tp_error * 100.0,
+            percent(a.hs_error),
+            percent(a.tp_error),
             if a.ignore_sector { "" } else { ", wrong sector" },
             a.max_probability
         );
     }
     Ok(summarise(&summary, "picked windows", a.common.json))
+}
+
+/// A fraction in per cent to four significant digits, so that 1e-9 prints as 0.0000001 and
+/// not with the binary rounding of 1e-9 × 100.
+fn percent(fraction: f64) -> f64 {
+    format!("{:.3e}", fraction * 100.0)
+        .parse()
+        .unwrap_or(fraction * 100.0)
 }
 
 fn run_merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {

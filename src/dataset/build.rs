@@ -106,7 +106,7 @@ impl FileOutcome {
 /// Options of [`build_dataset`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct BuildOptions {
-    /// What each recording is read for (default: heave, roll and pitch acceleration of
+    /// What each recording is read for (default: the six accelerations of
     /// `/co/acceleration`, no fusion).
     pub source: SourceOptions,
     /// How windows are cut (default: 40-s windows at 20 Hz side by side, unlabelled recordings

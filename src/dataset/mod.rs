@@ -86,8 +86,11 @@ impl Channel {
         Channel::AngularVelocityZ,
     ];
 
-    /// Heave, roll and pitch acceleration (section 7.1 of the reference thesis).
-    pub const DEFAULT: [Channel; 3] = [Channel::LinearZ, Channel::AngularX, Channel::AngularY];
+    /// The six CO accelerations, the built-in model's input (docs/model-card.md): surge, sway
+    /// and yaw beside the heave, roll and pitch of section 7.1 of the reference thesis, because
+    /// surge against pitch tells head from following seas and sway against roll port from
+    /// starboard. The first six of [`Channel::ALL`].
+    pub const DEFAULT: &'static [Channel] = Channel::ALL.split_at(6).0;
 
     /// The column name.
     pub fn name(self) -> &'static str {

@@ -26,7 +26,7 @@ pub struct SourceOptions {
     /// The `seastate.BodyAcceleration` topic windows are cut from.
     /// Default: [`CO_ACCELERATION`].
     pub topic: String,
-    /// The signal channels, in column order (default: heave, roll and pitch acceleration).
+    /// The signal channels, in column order (default: the six CO accelerations, [`Channel::DEFAULT`]).
     pub channels: Vec<Channel>,
     /// Fuse the IMUs in memory (default configuration) when the topic is missing.
     /// Default: false.

@@ -67,7 +67,8 @@ def load_checkpoint(path: Path) -> dict:
 def check_compatible(ckpt: dict, ds: Dataset, path: Path) -> None:
     """The table must feed the checkpoint's input: the same channels, window and rate."""
     if list(ckpt["channels"]) != list(ds.channels):
-        raise ValueError(f"--init {path}: the model reads channels {ckpt['channels']}, the table {ds.path} has {ds.channels}")
+        raise ValueError(f"--init {path}: the model reads channels {ckpt['channels']}, the table {ds.path} has {ds.channels}; "
+                         f"build the table with `seastate dataset build --channels {','.join(ckpt['channels'])}`")
     if int(ckpt["window_samples"]) != ds.window_samples or abs(float(ckpt["sample_rate_hz"]) - ds.sample_rate_hz) > 1e-9:
         raise ValueError(f"--init {path}: the model reads {ckpt['window_samples']} samples at {ckpt['sample_rate_hz']} Hz, "
                          f"the table {ds.path} has {ds.window_samples} at {ds.sample_rate_hz} Hz")

@@ -20,7 +20,6 @@ import pyarrow.parquet as pq
 METADATA_KEY = "seastate.dataset"
 SECTORS = 12
 SPLITS = ("train", "validation", "test")
-DEFAULT_CHANNELS = ("linear_z", "angular_x", "angular_y")
 
 
 def sector_of(direction_deg: float) -> int:

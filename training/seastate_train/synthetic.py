@@ -21,8 +21,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .data import DEFAULT_CHANNELS, METADATA_KEY, SECTORS, sector_of
+from .data import METADATA_KEY, SECTORS, sector_of
 
+# Heave, roll and pitch: the channels a synthetic table has (the reference thesis' input).
+CHANNELS = ("linear_z", "angular_x", "angular_y")
 UNITS = {"linear_z": "m/s^2", "angular_x": "rad/s^2", "angular_y": "rad/s^2"}
 
 
@@ -80,7 +82,7 @@ def write(
     case_split[order[n_train + n_val :]] = "test"
 
     rows = cases * windows_per_case
-    sig = {c: np.empty((rows, n), dtype=np.float32) for c in DEFAULT_CHANNELS}
+    sig = {c: np.empty((rows, n), dtype=np.float32) for c in CHANNELS}
     cols: dict[str, list] = {k: [] for k in (
         "window_id", "source_file", "case_id", "origin", "kind", "spectrum", "seed", "sea_state",
         "hs_m", "tp_s", "direction_deg", "sector", "sector_onehot", "window_start_s",
@@ -154,7 +156,7 @@ def write(
         "sample_rate_hz": pa.array(cols["sample_rate_hz"], pa.float64()),
         "split": pa.array(cols["split"], pa.utf8()),
     }
-    for c in DEFAULT_CHANNELS:
+    for c in CHANNELS:
         flat = pa.array(sig[c].reshape(-1), pa.float32())
         offsets = pa.array(np.arange(0, rows * n + 1, n, dtype=np.int32), pa.int32())
         arrays[c] = pa.ListArray.from_arrays(offsets, flat)
@@ -162,13 +164,13 @@ def write(
 
     train = np.array(cols["split"]) == "train"
     h = hashlib.sha256()
-    for c in DEFAULT_CHANNELS:
+    for c in CHANNELS:
         h.update(sig[c].tobytes())
     h.update(np.array(cols["hs_m"]).tobytes())
     meta = {
         "format_version": 1,
-        "channels": list(DEFAULT_CHANNELS),
-        "units": {c: UNITS[c] for c in DEFAULT_CHANNELS},
+        "channels": list(CHANNELS),
+        "units": {c: UNITS[c] for c in CHANNELS},
         "window_s": window_s,
         "stride_s": stride_s,
         "sample_rate_hz": fs,
@@ -184,7 +186,7 @@ def write(
                 "mean": float(sig[c][train].astype(np.float64).mean()) if train.any() else 0.0,
                 "std": float(sig[c][train].astype(np.float64).std()) if train.any() else 1.0,
             }
-            for c in DEFAULT_CHANNELS
+            for c in CHANNELS
         },
         "dataset_sha256": h.hexdigest(),
         "seastate_version": "synthetic",

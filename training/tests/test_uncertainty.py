@@ -11,7 +11,7 @@ import onnx
 import pytest
 import torch
 
-from seastate_train import checkpoint, cli, domain, synthetic
+from seastate_train import checkpoint, cli, data, domain, synthetic
 from seastate_train.fit import Z90, fit_temperature, gaussian_nll, interval_scale, persistent_share
 
 N = 200
@@ -175,3 +175,15 @@ def test_a_checkpoint_for_other_channels_is_one_line(base, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 1 and len(err.splitlines()) == 1 and "--init" in err and "samples" in err
     assert not (tmp / "x.onnx").exists()
+
+
+def test_a_checkpoint_for_other_channels_names_the_table_to_build(base):
+    # A table of heave, roll and pitch against a model of the six CO accelerations (the
+    # built-in one's): the message says which `dataset build --channels` feeds the model.
+    tmp, table, out, _ = base
+    ck = checkpoint.load_checkpoint(Path(str(out) + ".pt"))
+    six = ["linear_x", "linear_y", "linear_z", "angular_x", "angular_y", "angular_z"]
+    with pytest.raises(ValueError) as e:
+        checkpoint.check_compatible({**ck, "channels": six}, data.load(table), Path("six.pt"))
+    assert "--channels linear_x,linear_y,linear_z,angular_x,angular_y,angular_z" in str(e.value)
+    checkpoint.check_compatible(ck, data.load(table), Path("same.pt"))  # its own table feeds it
