@@ -1,5 +1,5 @@
 //! A dataset read by pyarrow exactly as the training recipe reads it
-//! (`tests/interop/read_dataset.py`): contract types, metadata JSON, a [rows, 3, N] float32
+//! (`tests/interop/read_dataset.py`): contract types, metadata JSON, a [rows, channels, N] float32
 //! array, normalisation and content hash recomputed in Python.
 
 use crate::common;
@@ -67,7 +67,9 @@ fn pyarrow_reads_the_table_as_the_training_recipe_does() {
     assert_eq!(v["rows"], 12);
     assert_eq!(v["x_dtype"], "float32");
     let train = v["train_rows"].as_u64().unwrap();
-    assert_eq!(v["x_shape"], serde_json::json!([train, 3, 800]));
+    // The default channels (the six CO accelerations) × 40 s at 20 Hz.
+    let channels = seastate::dataset::Channel::DEFAULT.len();
+    assert_eq!(v["x_shape"], serde_json::json!([train, channels, 800]));
     assert_eq!(train, 6, "two of four cases, three windows each");
     assert_eq!(v["splits"], serde_json::json!(["test", "train", "validation"]));
     let (_, meta) = seastate::dataset::table::read_table(&table).unwrap();
