@@ -65,8 +65,10 @@ case "$protocol" in
     ;;
   regular)
     "$BIN" simulate --campaign basin-regular --seed 1 "${count[@]}" -o "$work/sim"
-    "$BIN" dataset build "$work/sim" --fuse --stride 20 -o "$work/data.parquet"
-    "$PY" training/train.py --data "$work/data.parquet" --out "$work/model.onnx" --kind regular --time-limit 40
+    # As the built-in irregular model: six channels every 10 s, both cores, cosine, mirror.
+    "$BIN" dataset build "$work/sim" --fuse --stride 10 -o "$work/data.parquet"
+    "$PY" training/train.py --data "$work/data.parquet" --out "$work/model.onnx" --kind regular --threads 2 \
+      --epochs 24 --schedule cosine --mirror
     "$BIN" simulate --campaign campaigns/basin-regular-heldout.json -o "$work/heldout"
     "$BIN" dataset build "$work/heldout" --fuse --stride 20 --split 0,0,1 -o "$work/heldout.parquet"
     "$BIN" evaluate --dataset "$work/heldout.parquet" --model "$work/model.onnx" -o "$work/eval-heldout"

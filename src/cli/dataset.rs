@@ -59,8 +59,7 @@ struct Common {
     output: PathBuf,
     /// Signal columns, comma separated: linear_x, linear_y, linear_z (heave), angular_x
     /// (roll), angular_y (pitch), angular_z; angular_velocity_x/y/z. The default is the
-    /// built-in model's input; the `regular` model and the reference thesis read
-    /// linear_z,angular_x,angular_y.
+    /// built-in models' input; the reference thesis read linear_z,angular_x,angular_y.
     #[arg(
         long,
         default_value = "linear_x,linear_y,linear_z,angular_x,angular_y,angular_z"

@@ -86,7 +86,7 @@ impl Channel {
         Channel::AngularVelocityZ,
     ];
 
-    /// The six CO accelerations, the built-in model's input (docs/model-card.md): surge, sway
+    /// The six CO accelerations, the built-in models' input (docs/model-card.md): surge, sway
     /// and yaw beside the heave, roll and pitch of section 7.1 of the reference thesis, because
     /// surge against pitch tells head from following seas and sway against roll port from
     /// starboard. The first six of [`Channel::ALL`].
