@@ -179,7 +179,14 @@ fn annotate_without_a_model_uses_the_built_in_one_and_its_estimates_follow_the_s
         let out = dir.path().join(format!("out{k}.mcap"));
         let o = seastate(&["annotate", s(&fused), "-o", s(&out)]);
         assert!(o.status.success(), "{}", stderr(&o));
-        // The built-in model was trained for the built-in vessel: no warning of another one.
+        // The built-in model was trained for the built-in vessel, which the fused recording
+        // names: no warning of another one.
+        let named = seastate::simulate::output::recorded_vessel(&Recording::open(&fused).unwrap())
+            .unwrap()
+            .and_then(|v| v.sha256);
+        let card = seastate(&["model", "show", "--json"]);
+        let card: serde_json::Value = serde_json::from_slice(&card.stdout).unwrap();
+        assert_eq!(named.as_deref(), card["vessel_sha256"].as_str());
         assert!(!stderr(&o).contains("simulated with vessel"), "{}", stderr(&o));
         // Default stride 10 s; the default 20-minute horizon spans the whole record, so the last
         // smoothed estimate is the mean of all 13 windows.
