@@ -670,10 +670,7 @@ fn shard_tables(inputs: &[PathBuf], n: usize, opts: &BuildOptions, dir: &Path, n
 }
 
 fn windows_of(path: &Path) -> Vec<seastate::dataset::Window> {
-    let channels: Vec<&str> = seastate::dataset::Channel::DEFAULT
-        .iter()
-        .map(|c| c.name())
-        .collect();
+    let channels = seastate::dataset::Channel::names(seastate::dataset::Channel::DEFAULT);
     read_windows(path, &channels).unwrap().0
 }
 

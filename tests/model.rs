@@ -111,10 +111,7 @@ fn the_built_in_models_card_is_the_recipes_metadata() {
     assert_eq!(card["window_samples"], 800);
     // What `dataset build` cuts by default (the six CO accelerations, tests/dataset.rs), so
     // that a table built or curated at the defaults fine-tunes it.
-    let default: Vec<&str> = seastate::dataset::Channel::DEFAULT
-        .iter()
-        .map(|c| c.name())
-        .collect();
+    let default = seastate::dataset::Channel::names(seastate::dataset::Channel::DEFAULT);
     assert_eq!(card["channels"], serde_json::json!(default));
     assert_eq!(card["sha256"], sha256_hex(DEFAULT_MODEL));
     assert_eq!(card["vessel"], "CSAD");
@@ -141,6 +138,8 @@ fn annotate_without_a_model_uses_the_built_in_one_and_its_estimates_follow_the_s
     let dir = tempfile::tempdir().unwrap();
     // (Hs, Tp, direction): a low and a high sea from Table 3's outer ranges.
     let seas = [(0.02, 0.9, 180.0), (0.075, 1.35, 90.0)];
+    let card = seastate(&["model", "show", "--json"]);
+    let card: serde_json::Value = serde_json::from_slice(&card.stdout).unwrap();
     let mut est = Vec::new();
     for (k, (hs, tp, direction)) in seas.iter().enumerate() {
         let raw = dir.path().join(format!("raw{k}.mcap"));
@@ -184,8 +183,6 @@ fn annotate_without_a_model_uses_the_built_in_one_and_its_estimates_follow_the_s
         let named = seastate::simulate::output::recorded_vessel(&Recording::open(&fused).unwrap())
             .unwrap()
             .and_then(|v| v.sha256);
-        let card = seastate(&["model", "show", "--json"]);
-        let card: serde_json::Value = serde_json::from_slice(&card.stdout).unwrap();
         assert_eq!(named.as_deref(), card["vessel_sha256"].as_str());
         assert!(!stderr(&o).contains("simulated with vessel"), "{}", stderr(&o));
         // Default stride 10 s; the default 20-minute horizon spans the whole record, so the last

@@ -118,10 +118,7 @@ fn a_new_vessel_goes_from_its_hydrodynamics_to_a_model_of_its_own() {
     let card: serde_json::Value = serde_json::from_slice(&card.stdout).unwrap();
     assert_eq!(card["vessel"], "Barge", "{card}");
     assert_eq!(card["vessel_sha256"], sha.as_str(), "{card}");
-    let six: Vec<&str> = seastate::dataset::Channel::DEFAULT
-        .iter()
-        .map(|c| c.name())
-        .collect();
+    let six = seastate::dataset::Channel::names(seastate::dataset::Channel::DEFAULT);
     assert_eq!(card["channels"], serde_json::json!(six), "{card}");
 
     // Annotating the barge's own recordings: no vessel warning. A CSAD recording: a warning

@@ -60,10 +60,7 @@ struct Common {
     /// Signal columns, comma separated: linear_x, linear_y, linear_z (heave), angular_x
     /// (roll), angular_y (pitch), angular_z; angular_velocity_x/y/z. The default is the
     /// built-in models' input; the reference thesis read linear_z,angular_x,angular_y.
-    #[arg(
-        long,
-        default_value = "linear_x,linear_y,linear_z,angular_x,angular_y,angular_z"
-    )]
+    #[arg(long, default_value_t = Channel::names(Channel::DEFAULT).join(","))]
     channels: String,
     /// Window length [s].
     #[arg(long, default_value_t = 40.0)]

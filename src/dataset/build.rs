@@ -19,6 +19,7 @@ use super::window::{
     match_label, resampled_segments, window_at, LabelMatch, WindowOptions, WindowSpec, ANTI_ALIAS_FRACTION,
     ANTI_ALIAS_ORDER, DROP_NON_FINITE, DROP_STRADDLES,
 };
+use super::Channel;
 use super::{
     count, order_and_number, Counts, DatasetError, Skip, Split, SplitFractions, Window, FORMAT_VERSION,
 };
@@ -348,7 +349,7 @@ impl InputTally {
 }
 
 fn metadata(opts: &BuildOptions, windows: &[Window], inputs: &InputTally, dropped: Counts) -> Metadata {
-    let names: Vec<&str> = opts.source.channels.iter().map(|c| c.name()).collect();
+    let names = Channel::names(&opts.source.channels);
     let mut units: BTreeMap<String, String> = [
         ("hs_m", "m"),
         ("tp_s", "s"),
@@ -495,7 +496,7 @@ pub(crate) fn finish(
     let mut meta = metadata(opts, &windows, inputs, dropped);
     meta.curation = curation;
     let json = serde_json::to_string(&meta).expect("metadata serialises");
-    let names: Vec<&str> = opts.source.channels.iter().map(|c| c.name()).collect();
+    let names = Channel::names(&opts.source.channels);
     let bytes = write_table(output, &windows, &names, &json, opts.force)?;
     Ok(BuildSummary {
         output: output.to_path_buf(),

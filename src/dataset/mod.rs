@@ -107,6 +107,11 @@ impl Channel {
         }
     }
 
+    /// The column names of `channels`, in their order.
+    pub fn names(channels: &[Channel]) -> Vec<&'static str> {
+        channels.iter().map(|c| c.name()).collect()
+    }
+
     /// The unit as the metadata writes it: `m/s^2`, `rad/s^2` or `rad/s`.
     pub fn unit(self) -> &'static str {
         match self {
