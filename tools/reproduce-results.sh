@@ -5,7 +5,8 @@
 #
 #   bash tools/reproduce-results.sh realistic|thesis-irregular|robust|regular|finetune|vessel WORKDIR [COUNT]
 #
-# robust: the built-in model's recipe (the robust campaign, seed 1, six channels), then the held-out test sets
+# robust: the built-in model's recipe (an ensemble of three trained on the robust campaign, seed 1,
+# six channels, calibrated on campaigns/robust-calibration.json), then the held-out test sets
 # of campaigns/ (robust-heldout, robust-outside, realistic-heldout, field-heldout, robust-long),
 # annotated and evaluated with the floor. regular: the regular-wave model on basin-regular (seed
 # 1), tested on campaigns/basin-regular-heldout.json and thesis-regular (seed 7). finetune: the
@@ -53,10 +54,23 @@ case "$protocol" in
   robust)
     "$BIN" simulate --campaign robust --seed 1 "${count[@]}" -o "$work/sim"
     # The six CO accelerations (dataset build's default), 40-s windows every 10 s; both cores,
-    # a cosine rate over 38 minutes, each window at random as recorded or port-starboard mirrored.
+    # a cosine rate over 20 epochs, each window at random as recorded or port-starboard mirrored.
     "$BIN" dataset build "$work/sim" --fuse --stride 10 -o "$work/data.parquet"
-    "$PY" training/train.py --data "$work/data.parquet" --out "$work/model.onnx" --threads 2 \
-      --time-limit 38 --schedule cosine --mirror
+    # Three members: two seeds on the robust campaign, one on the same vessel draws with each
+    # sea-state box widened (campaigns/robust-wide.json).
+    for seed in 0 2; do
+      "$PY" training/train.py --data "$work/data.parquet" --out "$work/member-$seed.onnx" --seed "$seed" \
+        --threads 2 --epochs 20 --schedule cosine --mirror
+    done
+    "$BIN" simulate --campaign campaigns/robust-wide.json "${count[@]}" -o "$work/sim-wide"
+    "$BIN" dataset build "$work/sim-wide" --fuse --stride 10 -o "$work/data-wide.parquet"
+    "$PY" training/train.py --data "$work/data-wide.parquet" --out "$work/member-wide.onnx" \
+      --threads 2 --epochs 20 --schedule cosine --mirror
+    # Combined and calibrated on vessel draws none of them saw (half to calibrate, half to test).
+    "$BIN" simulate --campaign campaigns/robust-calibration.json -o "$work/calibration"
+    "$BIN" dataset build "$work/calibration" --fuse --stride 20 --split 0,0.5,0.5 -o "$work/calibration.parquet"
+    "$PY" training/train.py --data "$work/calibration.parquet" --out "$work/model.onnx" \
+      --members "$work"/member-{0,2,wide}.onnx.pt
     for set in robust-heldout robust-outside realistic-heldout field-heldout; do heldout "$set" "$work/model.onnx"; done
     "$BIN" simulate --campaign campaigns/robust-long.json -o "$work/robust-long"
     "$BIN" annotate --fuse --model "$work/model.onnx" "$work/robust-long"/*.mcap -o "$work/annotated-robust-long" >/dev/null

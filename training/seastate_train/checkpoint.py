@@ -8,7 +8,9 @@ Fine-tuning (`--init CHECKPOINT --adapt heads|last|all`) trains, of the network:
   last   the heads and the last convolution block of each trunk (the features nearest the output)
   all    every weight
 the normalisation and the target scale are kept from the checkpoint (they are constants of
-the input and output units, not something 20 recordings should move).
+the input and output units, not something 20 recordings should move). An ensemble's checkpoint
+(ensemble.py) holds its members; fine-tuning adapts the same layers of every member, trained
+together through the ensemble's combined output.
 """
 
 from __future__ import annotations
@@ -21,13 +23,27 @@ import torch
 from torch import nn
 
 from .data import Dataset
+from .ensemble import SeaStateEnsemble, members_of
 from .model import ModelConfig, SeaStateModel, TargetScale
 
 FORMAT_VERSION = 1
 
 
-def save_checkpoint(path: Path, model: SeaStateModel, cfg: ModelConfig, norm: dict, scale: TargetScale,
-                    domain: dict, uncertainty: dict, kind: str, ds: Dataset, model_sha256: str) -> None:
+def member_record(model: SeaStateModel, channels: list[str]) -> dict:
+    """What rebuilds one member: its architecture, normalisation and target scale."""
+    mean = model.normalise.mean.view(-1).double().tolist()
+    inv = model.normalise.inv_std.view(-1).double().tolist()
+    tm, ts = model.target_mean.double().tolist(), model.target_std.double().tolist()
+    return {
+        "model": model.net.cfg.to_dict(),
+        "normalisation": {c: {"mean": m, "std": 1.0 / i} for c, m, i in zip(channels, mean, inv)},
+        "target_scale": asdict(TargetScale(tm[0], ts[0], tm[1], ts[1])),
+    }
+
+
+def save_checkpoint(path: Path, model: SeaStateModel | SeaStateEnsemble, cfg: ModelConfig, norm: dict,
+                    scale: TargetScale, domain: dict, uncertainty: dict, kind: str, ds: Dataset,
+                    model_sha256: str) -> None:
     doc = {
         "format_version": FORMAT_VERSION,
         "model": cfg.to_dict(),
@@ -42,51 +58,81 @@ def save_checkpoint(path: Path, model: SeaStateModel, cfg: ModelConfig, norm: di
         "sample_rate_hz": ds.sample_rate_hz,
         "model_sha256": model_sha256,
     }
+    if isinstance(model, SeaStateEnsemble):
+        doc["members"] = [member_record(m, ds.channels) for m in model.members]
     tmp = path.with_name(path.name + ".tmp")
     torch.save(doc, tmp)
     tmp.replace(path)
 
 
-def load_checkpoint(path: Path) -> dict:
+def load_checkpoint(path: Path, flag: str = "--init") -> dict:
     if not path.exists():
-        raise ValueError(f"--init {path}: no such file")
+        raise ValueError(f"{flag} {path}: no such file")
     try:
         doc = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises many kinds for a file that is not a checkpoint
-        raise ValueError(f"--init {path}: not a seastate checkpoint ({e.__class__.__name__})") from None
+        raise ValueError(f"{flag} {path}: not a seastate checkpoint ({e.__class__.__name__})") from None
     if not isinstance(doc, dict) or doc.get("format_version") != FORMAT_VERSION:
-        raise ValueError(f"--init {path}: not a seastate checkpoint of format {FORMAT_VERSION}")
-    m = dict(doc["model"])
-    m["blocks"], m["layers"] = tuple(m["blocks"]), tuple(m["layers"])
-    doc["model"] = ModelConfig(**m)
+        raise ValueError(f"{flag} {path}: not a seastate checkpoint of format {FORMAT_VERSION}")
+    doc["model"] = model_config(doc["model"])
     doc["target_scale"] = TargetScale(**doc["target_scale"])
+    for m in doc.get("members") or []:
+        m["model"] = model_config(m["model"])
+        m["target_scale"] = TargetScale(**m["target_scale"])
     doc["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
     return doc
 
 
-def check_compatible(ckpt: dict, ds: Dataset, path: Path) -> None:
+def model_config(d: dict) -> ModelConfig:
+    m = dict(d)
+    m["blocks"], m["layers"] = tuple(m["blocks"]), tuple(m["layers"])
+    return ModelConfig(**m)
+
+
+def build(ckpt: dict) -> SeaStateModel | SeaStateEnsemble:
+    """The checkpoint's model (one network, or an ensemble of them) with its weights."""
+    channels = list(ckpt["channels"])
+
+    def single(cfg: ModelConfig, norm: dict, scale: TargetScale) -> SeaStateModel:
+        return SeaStateModel(cfg, [norm[c]["mean"] for c in channels], [norm[c]["std"] for c in channels], scale)
+
+    if ckpt.get("members"):
+        model = SeaStateEnsemble([single(m["model"], m["normalisation"], m["target_scale"]) for m in ckpt["members"]])
+    else:
+        model = single(ckpt["model"], ckpt["normalisation"], ckpt["target_scale"])
+    model.load_state_dict(ckpt["state_dict"])
+    return model
+
+
+def check_compatible(ckpt: dict, ds: Dataset, path: Path, flag: str = "--init") -> None:
     """The table must feed the checkpoint's input: the same channels, window and rate."""
     if list(ckpt["channels"]) != list(ds.channels):
-        raise ValueError(f"--init {path}: the model reads channels {ckpt['channels']}, the table {ds.path} has {ds.channels}; "
+        raise ValueError(f"{flag} {path}: the model reads channels {ckpt['channels']}, the table {ds.path} has {ds.channels}; "
                          f"build the table with `seastate dataset build --channels {','.join(ckpt['channels'])}`")
     if int(ckpt["window_samples"]) != ds.window_samples or abs(float(ckpt["sample_rate_hz"]) - ds.sample_rate_hz) > 1e-9:
-        raise ValueError(f"--init {path}: the model reads {ckpt['window_samples']} samples at {ckpt['sample_rate_hz']} Hz, "
+        raise ValueError(f"{flag} {path}: the model reads {ckpt['window_samples']} samples at {ckpt['sample_rate_hz']} Hz, "
                          f"the table {ds.path} has {ds.window_samples} at {ds.sample_rate_hz} Hz")
 
 
-def freeze(model: SeaStateModel, adapt: str) -> int:
-    """Freezes what `adapt` does not train; returns the number of frozen parameters."""
-    net = model.net
+def adapted(net: nn.Module, adapt: str) -> list[nn.Module]:
+    """The parts of one network that `adapt` trains."""
     trainable: list[nn.Module] = [net.hs, net.tp, net.sector, net.sincos]
     if adapt == "all":
-        trainable = [net]
-    elif adapt == "last":
+        return [net]
+    if adapt == "last":
         layers = net.cfg.per_trunk(net.cfg.layers, "layers")
         for trunk, n in zip(net.trunks.values(), layers):
             convs = [m for m in trunk.body if isinstance(m, nn.Conv1d)]
             trainable += convs[-n:]
     elif adapt != "heads":
         raise ValueError(f"--adapt {adapt!r}: heads, last or all")
+    return trainable
+
+
+def freeze(model: SeaStateModel | SeaStateEnsemble, adapt: str) -> int:
+    """Freezes what `adapt` does not train (in every member of an ensemble); returns the number
+    of frozen parameters."""
+    trainable = [part for m in members_of(model) for part in adapted(m.net, adapt)]
     for p in model.parameters():
         p.requires_grad_(False)
     for m in trainable:

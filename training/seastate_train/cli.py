@@ -98,6 +98,11 @@ def parser() -> argparse.ArgumentParser:
                    help="start from a model's checkpoint (MODEL.onnx.pt, e.g. models/default.onnx.pt): its architecture, "
                         "normalisation and target scale are kept (and its domain, unless --data has at least "
                         f"{MIN_DOMAIN_WINDOWS} training windows to refit it on), its weights trained further on --data")
+    e = p.add_argument_group("ensemble")
+    e.add_argument("--members", type=Path, nargs="+", default=None, metavar="CHECKPOINT",
+                   help="combine these trained models' checkpoints (MODEL.onnx.pt) into one ensemble instead of "
+                        "training: their mean ln Hs and ln Tp, the spread of the mixture, their mean sector "
+                        "probabilities; calibrated on DATA's validation split, which none of them may have trained on")
     f.add_argument("--adapt", choices=("heads", "last", "all"), default="all",
                    help="with --init: train only the linear heads, the heads and each trunk's last block, or everything (default all)")
     m = p.add_argument_group("model")
@@ -153,7 +158,9 @@ def run(args: argparse.Namespace):
     from .export import (OUTPUTS, FORMAT_VERSION, INPUT, OPSET, ParityError, check_parity, code_version,
                          parity_inputs, save, set_metadata, to_onnx, write_parity)
     from .fit import FitConfig, fit, pick_device, seed_everything
-    from .checkpoint import check_compatible, freeze, load_checkpoint, save_checkpoint
+    from .checkpoint import build, check_compatible, freeze, load_checkpoint, save_checkpoint
+    from .ensemble import SeaStateEnsemble, members_of
+    from .fit import FitResult
     from .domain import features as domain_features
     from .domain import fit as fit_domain
     from .fit import calibrate
@@ -167,7 +174,7 @@ def run(args: argparse.Namespace):
     ds = load(args.data)
     hold_out_validation(ds, args.validation_fraction, args.seed)
     rows = {s: len(v) for s, v in ds.splits.items()}
-    if rows["train"] == 0:
+    if rows["train"] == 0 and args.members is None:
         raise DatasetError(f"{args.data}: the training split is empty")
     if rows["validation"] == 0:
         raise DatasetError(f"{args.data}: no validation rows, and too few training cases to hold some out")
@@ -179,14 +186,29 @@ def run(args: argparse.Namespace):
     train = ds.splits["train"]
     kind = args.kind or ds.kind() or "irregular"
     init = None
-    if args.init is not None:
+    members = None
+    if args.members is not None and args.init is not None:
+        raise ValueError("--members and --init: give one (fine-tune an ensemble with --init ENSEMBLE.onnx.pt)")
+    if args.members is not None:
+        members = [load_checkpoint(path, "--members") for path in args.members]
+        for ckpt, path in zip(members, args.members):
+            check_compatible(ckpt, ds, path, "--members")
+            if ckpt.get("members"):
+                raise ValueError(f"--members {path}: already an ensemble; give its members' checkpoints")
+        kinds = {ckpt["kind"] for ckpt in members}
+        if len(kinds) > 1:
+            raise ValueError(f"--members: the models estimate different seas ({', '.join(sorted(kinds))})")
+        kind = args.kind or kinds.pop()
+        cfg, norm, scale = members[0]["model"], members[0]["normalisation"], members[0]["target_scale"]
+        std = [norm[c]["std"] for c in ds.channels]
+        model = SeaStateEnsemble([build(ckpt) for ckpt in members])
+        log(f"ensemble of {len(members)} trained models: " + ", ".join(str(p) for p in args.members))
+    elif args.init is not None:
         init = load_checkpoint(args.init)
         check_compatible(init, ds, args.init)
         cfg, norm, scale = init["model"], init["normalisation"], init["target_scale"]
-        mean = [norm[c]["mean"] for c in ds.channels]
         std = [norm[c]["std"] for c in ds.channels]
-        model = SeaStateModel(cfg, mean, std, scale)
-        model.load_state_dict(init["state_dict"])
+        model = build(init)
         frozen = freeze(model, args.adapt)
         log(f"fine-tuning {args.init}: adapting {args.adapt} ({frozen} of {parameter_count(model)} parameters frozen)")
     else:
@@ -200,21 +222,44 @@ def run(args: argparse.Namespace):
     if model.net.min_length() > ds.window_samples:
         raise ValueError(f"{max(cfg.blocks)} blocks pool a window to nothing: {ds.window_samples} samples < {model.net.min_length()}")
     n_params = parameter_count(model)
+    single_cfgs = [m.net.cfg.to_dict() for m in members_of(model)]
+    architecture = single_cfgs[0] if not isinstance(model, SeaStateEnsemble) else {"ensemble": single_cfgs}
     fcfg = FitConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, patience=args.patience, seed=args.seed,
                      schedule=args.schedule, lr_decay=args.lr_decay, lr_patience=args.lr_patience, min_lr=args.min_lr,
                      w_hs=args.loss_weights[0], w_tp=args.loss_weights[1], w_sector=args.loss_weights[2],
                      w_direction=args.loss_weights[3], loss=args.loss, beta=args.beta, threads=args.threads,
                      device=args.device, mirror=args.mirror)
-    log(f"model: {cfg.trunk} trunk, {cfg.filters} filters, kernel {cfg.kernel}, blocks {list(cfg.blocks)}, "
+    log(f"model: {len(single_cfgs)} x {cfg.trunk} trunk, {cfg.filters} filters, kernel {cfg.kernel}, blocks {list(cfg.blocks)}, "
         f"layers {list(cfg.layers)}: {n_params} parameters; device {pick_device(args.device)}")
 
-    result = fit(model, train, ds.splits["validation"], fcfg, log=log,
-                 time_limit_s=None if args.time_limit is None else 60.0 * args.time_limit, channels=ds.channels)
-    log(f"{result.stopped} after {len(result.history)} epochs; best validation loss {result.best_validation_loss:.5f} "
-        f"at epoch {result.best_epoch}; {result.seconds_per_epoch:.1f} s per epoch")
+    validation_split = ds.splits["validation"]
+    if members is None:
+        singles = members_of(model)
+        # A time limit is shared out among an ensemble's members.
+        time_limit_s = None if args.time_limit is None else 60.0 * args.time_limit / len(singles)
+        results = []
+        # An ensemble's members are fine-tuned one by one, each exactly as it would be alone
+        # (the same seed, options and data: the seeds are set again before each fit of a
+        # fine-tuning run), and combined again: trained together through their mean, they
+        # would learn to share one error and stop being an ensemble.
+        for i, single in enumerate(singles):
+            if init is not None:
+                seed_everything(args.seed)
+            if len(singles) > 1:
+                log(f"member {i + 1} of {len(singles)}")
+            r = fit(single, train, validation_split, fcfg, log=log, time_limit_s=time_limit_s, channels=ds.channels)
+            log(f"{r.stopped} after {len(r.history)} epochs; best validation loss {r.best_validation_loss:.5f} "
+                f"at epoch {r.best_epoch}; {r.seconds_per_epoch:.1f} s per epoch")
+            results.append(r)
+        result = results[0] if len(results) == 1 else merged(results)
+    else:
+        if len(validation_split) < MIN_CALIBRATION_WINDOWS:
+            raise DatasetError(f"{args.data}: {len(validation_split)} validation windows are too few to calibrate an ensemble on "
+                               f"(at least {MIN_CALIBRATION_WINDOWS})")
+        result = FitResult(history=[], best_epoch=0, best_validation_loss=float("nan"), stopped="not trained (ensemble of trained models)",
+                           seconds=0.0, seconds_per_epoch=0.0, cpu_seconds_per_epoch=0.0, device="cpu", threads=args.threads)
 
     model.cpu().eval()
-    validation_split = ds.splits["validation"]
     if init is not None and len(validation_split) < MIN_CALIBRATION_WINDOWS:
         # The checkpoint's sigma_scale and temperature came in with its state_dict.
         calibration = {**init["uncertainty"], "note": f"kept from {args.init.name}: {len(validation_split)} validation windows "
@@ -225,7 +270,13 @@ def run(args: argparse.Namespace):
         f"x {calibration['tp_sigma_scale']:.3f} (Tp); sector temperature {calibration['temperature']:.3f}")
     calibration["method"] = ("heteroscedastic Gaussian on ln Hs and ln Tp (beta-NLL), standard deviations scaled to cover 90 % "
                              "of the validation windows; sector softmax temperature-scaled on the validation windows")
-    if init is not None and len(train.hs) < MIN_DOMAIN_WINDOWS:
+    if isinstance(model, SeaStateEnsemble):
+        calibration["method"] = (f"ensemble of {len(model.members)}: mean of the members' ln Hs and ln Tp, standard deviation of "
+                                 "the mixture of their Gaussians, mean of their sector probabilities; then " + calibration["method"])
+    if members is not None:
+        domain = members[0]["domain"]
+        log(f"domain: the first member's ({args.members[0]})")
+    elif init is not None and len(train.hs) < MIN_DOMAIN_WINDOWS:
         domain = init["domain"]
         log(f"domain: the checkpoint's ({len(train.hs)} training windows are fewer than {MIN_DOMAIN_WINDOWS} to refit it on)")
     else:
@@ -260,7 +311,7 @@ def run(args: argparse.Namespace):
             "direction_sincos": {"shape": ["batch", 2], "unit": "1",
                                  "note": "unit vector (sin b, cos b) of the relative direction b the waves travel to"},
         }),
-        "seastate.architecture": json.dumps({**cfg.to_dict(), "parameters": n_params}),
+        "seastate.architecture": json.dumps({**architecture, "parameters": n_params}),
         "seastate.training": json.dumps({
             "recipe_version": RECIPE_VERSION, "seed": args.seed, "epochs_run": len(result.history),
             "best_epoch": result.best_epoch, "stopped": result.stopped, "device": result.device,
@@ -268,6 +319,8 @@ def run(args: argparse.Namespace):
             "loss": args.loss, "beta": args.beta,
             "init": None if init is None else {"checkpoint": str(args.init), "model_sha256": init.get("model_sha256"),
                                                "adapt": args.adapt},
+            "members": None if members is None else [{"checkpoint": str(p), "model_sha256": c.get("model_sha256")}
+                                                      for p, c in zip(args.members, members)],
         }),
         "seastate.kind": kind,
         "seastate.uncertainty": json.dumps(calibration),
@@ -300,7 +353,7 @@ def run(args: argparse.Namespace):
 
     report = {
         "model": {"path": str(out), "sha256": sha, "bytes": out.stat().st_size, "parameters": n_params,
-                  "opset": OPSET, "input": INPUT, "outputs": list(OUTPUTS), "architecture": cfg.to_dict()},
+                  "opset": OPSET, "input": INPUT, "outputs": list(OUTPUTS), "architecture": architecture},
         "metadata": meta,
         "dataset": {"path": str(args.data), "sha256": ds.sha256, "rows": rows, "channels": ds.channels,
                     "window_samples": ds.window_samples, "sample_rate_hz": ds.sample_rate_hz, "notes": ds.notes},
@@ -320,6 +373,25 @@ def run(args: argparse.Namespace):
     report_path.write_text(json.dumps(report, indent=1, allow_nan=True))
     log(f"wrote {out} ({report['model']['bytes']} bytes), {out.name}.pt, {parity_path.name}, {report_path.name}")
     return report, model
+
+
+def merged(results):
+    """One record of the fits of an ensemble's members: their epochs in turn, each row with its
+    member's number; per member the best epoch and why it stopped."""
+    from .fit import FitResult
+
+    epochs = sum(len(r.history) for r in results)
+    return FitResult(
+        history=[{"member": i + 1, **row} for i, r in enumerate(results) for row in r.history],
+        best_epoch=[r.best_epoch for r in results],
+        best_validation_loss=[r.best_validation_loss for r in results],
+        stopped="; ".join(f"member {i + 1}: {r.stopped}" for i, r in enumerate(results)),
+        seconds=sum(r.seconds for r in results),
+        seconds_per_epoch=sum(r.seconds for r in results) / max(epochs, 1),
+        cpu_seconds_per_epoch=sum(r.cpu_seconds_per_epoch * len(r.history) for r in results) / max(epochs, 1),
+        device=results[0].device,
+        threads=results[0].threads,
+    )
 
 
 def main(argv=None) -> int:

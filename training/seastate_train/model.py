@@ -176,14 +176,20 @@ class SeaStateModel(nn.Module):
         return self.net(self.normalise(acceleration))
 
     def forward(self, acceleration: torch.Tensor):
-        z_hs, s_hs, z_tp, s_tp, logits, sincos = self.raw(acceleration)
-        hs = torch.exp(self.target_mean[0] + self.target_std[0] * z_hs)
-        tp = torch.exp(self.target_mean[1] + self.target_std[1] * z_tp)
-        probabilities = torch.softmax(logits / self.temperature, dim=-1)
-        direction = F.normalize(sincos, dim=-1, eps=1e-12)
-        hs_log_std = self.sigma_scale[0] * self.target_std[0] * torch.exp(s_hs)
-        tp_log_std = self.sigma_scale[1] * self.target_std[1] * torch.exp(s_tp)
-        return hs, tp, probabilities, direction, hs_log_std, tp_log_std
+        return physical_outputs(self, self.raw(acceleration))
+
+
+def physical_outputs(model: nn.Module, raw):
+    """The exported outputs from the standardised ones, with `model`'s target scale and
+    calibration buffers (target_mean, target_std, sigma_scale, temperature)."""
+    z_hs, s_hs, z_tp, s_tp, logits, sincos = raw
+    hs = torch.exp(model.target_mean[0] + model.target_std[0] * z_hs)
+    tp = torch.exp(model.target_mean[1] + model.target_std[1] * z_tp)
+    probabilities = torch.softmax(logits / model.temperature, dim=-1)
+    direction = F.normalize(sincos, dim=-1, eps=1e-12)
+    hs_log_std = model.sigma_scale[0] * model.target_std[0] * torch.exp(s_hs)
+    tp_log_std = model.sigma_scale[1] * model.target_std[1] * torch.exp(s_tp)
+    return hs, tp, probabilities, direction, hs_log_std, tp_log_std
 
 
 def parameter_count(model: nn.Module) -> int:
