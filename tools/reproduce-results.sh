@@ -9,7 +9,7 @@
 # six channels, calibrated on campaigns/robust-calibration.json), then the held-out test sets
 # of campaigns/ (robust-heldout, robust-outside, realistic-heldout, field-heldout, robust-long),
 # annotated and evaluated with the floor. regular: the regular-wave model on basin-regular (seed
-# 1), tested on campaigns/basin-regular-heldout.json and thesis-regular (seed 7). finetune: the
+# 1; an ensemble of two seeds, calibrated on campaigns/basin-regular-calibration.json), tested on campaigns/basin-regular-heldout.json and thesis-regular (seed 7). finetune: the
 # shipped model (models/default.onnx.pt) fine-tuned on 20 recordings of campaigns/one-vessel.json
 # and tested on its other 200, against a model trained from scratch on the same 20. vessel: the
 # recipe for a vessel of one's own, on a hull the built-in model never saw (default
@@ -81,8 +81,14 @@ case "$protocol" in
     "$BIN" simulate --campaign basin-regular --seed 1 "${count[@]}" -o "$work/sim"
     # As the built-in irregular model: six channels every 10 s, both cores, cosine, mirror.
     "$BIN" dataset build "$work/sim" --fuse --stride 10 -o "$work/data.parquet"
-    "$PY" training/train.py --data "$work/data.parquet" --out "$work/model.onnx" --kind regular --threads 2 \
-      --epochs 24 --schedule cosine --mirror
+    for seed in 0 2; do
+      "$PY" training/train.py --data "$work/data.parquet" --out "$work/member-$seed.onnx" --kind regular \
+        --threads 2 --epochs 24 --schedule cosine --mirror --seed "$seed"
+    done
+    "$BIN" simulate --campaign campaigns/basin-regular-calibration.json -o "$work/calibration"
+    "$BIN" dataset build "$work/calibration" --fuse --stride 20 --split 0,0.5,0.5 -o "$work/calibration.parquet"
+    "$PY" training/train.py --data "$work/calibration.parquet" --out "$work/model.onnx" \
+      --members "$work"/member-{0,2}.onnx.pt
     "$BIN" simulate --campaign campaigns/basin-regular-heldout.json -o "$work/heldout"
     "$BIN" dataset build "$work/heldout" --fuse --stride 20 --split 0,0,1 -o "$work/heldout.parquet"
     "$BIN" evaluate --dataset "$work/heldout.parquet" --model "$work/model.onnx" -o "$work/eval-heldout"
