@@ -70,7 +70,15 @@ fn the_built_in_models_give_the_frameworks_outputs_within_1e_4() {
     }
     assert_eq!(BUILT_IN[1].0, "regular");
     let o = seastate(&["model", "show", "regular"]);
-    assert!(String::from_utf8_lossy(&o.stdout).contains("seas       regular"));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("seas       regular"), "{out}");
+    assert!(
+        out.contains("networks   2 (an ensemble: their mean and spread), separate trunks"),
+        "{out}"
+    );
+    let o = seastate(&["model", "show"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("networks   3 (an ensemble"), "{out}");
 }
 
 #[test]

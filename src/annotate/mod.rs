@@ -103,6 +103,41 @@ pub struct ModelCard {
     pub uncertainty: Option<UncertaintyCard>,
     /// What its training windows looked like (`seastate.domain`), when it says.
     pub domain: Option<Domain>,
+    /// Its networks (`seastate.architecture`), when it says in the recipe's form.
+    pub architecture: Option<Architecture>,
+}
+
+/// What a model is made of, as the training recipe records it (`seastate.architecture`): one
+/// network's configuration, or `{"ensemble": [configuration, ...]}`, with the weights in all.
+/// Descriptive only: inference does not need it, so a model without it still runs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Architecture {
+    /// Networks whose outputs the model combines (1 for a single network).
+    pub networks: usize,
+    /// `separate` (a trunk per head) or `shared`, of the first network.
+    pub trunk: Option<String>,
+    /// Filters per convolution, of the first network.
+    pub filters: Option<u64>,
+    /// Weights in all the networks.
+    pub parameters: Option<u64>,
+}
+
+impl Architecture {
+    /// Reads the recipe's `seastate.architecture` JSON; `None` when it is not that form.
+    pub fn parse(text: &str) -> Option<Self> {
+        let v: serde_json::Value = serde_json::from_str(text).ok()?;
+        let (networks, first) = match v.get("ensemble") {
+            Some(serde_json::Value::Array(members)) => (members.len(), members.first()?),
+            Some(_) => return None,
+            None => (1, &v),
+        };
+        (networks > 0).then(|| Self {
+            networks,
+            trunk: first.get("trunk").and_then(|t| t.as_str()).map(str::to_string),
+            filters: first.get("filters").and_then(serde_json::Value::as_u64),
+            parameters: v.get("parameters").and_then(serde_json::Value::as_u64),
+        })
+    }
 }
 
 /// The part of a model's `seastate.uncertainty` metadata that smoothing needs.
@@ -205,6 +240,9 @@ impl ModelCard {
             kind,
             uncertainty,
             domain,
+            architecture: meta
+                .get("seastate.architecture")
+                .and_then(|a| Architecture::parse(a)),
             name: name.to_string(),
             sha256: sha256.to_string(),
             window_s,
@@ -483,6 +521,21 @@ pub fn smooth(estimates: &[Estimate], horizon_s: f64, persistent: Option<[f64; 2
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_architecture_counts_an_ensembles_networks_and_tolerates_other_forms() {
+        let one = r#"{"channels": 6, "filters": 16, "trunk": "separate", "parameters": 72546}"#;
+        let a = Architecture::parse(one).unwrap();
+        assert_eq!((a.networks, a.filters, a.parameters), (1, Some(16), Some(72546)));
+        assert_eq!(a.trunk.as_deref(), Some("separate"));
+        let three = r#"{"ensemble": [{"filters": 8, "trunk": "shared"}, {}, {}], "parameters": 9}"#;
+        let e = Architecture::parse(three).unwrap();
+        assert_eq!((e.networks, e.filters, e.parameters), (3, Some(8), Some(9)));
+        // Descriptive only: anything else is no architecture, not an error.
+        for bad in ["not json", r#"{"ensemble": []}"#, r#"{"ensemble": 3}"#] {
+            assert_eq!(Architecture::parse(bad), None, "{bad}");
+        }
+    }
 
     fn meta(pairs: &[(&str, &str)]) -> BTreeMap<String, String> {
         pairs

@@ -4,6 +4,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use seastate::annotate::model::{check_parity, model_bytes, ParityFile};
 use seastate::annotate::onnx::{sha256_hex, OnnxModel};
+use seastate::annotate::Architecture;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -65,6 +66,9 @@ fn show(path: Option<&PathBuf>, json: bool) -> anyhow::Result<ExitCode> {
     println!("dataset    {}", or_none(&c.dataset_sha256));
     println!("code       {}", or_none(&c.code_version));
     println!("seas       {}", c.kind);
+    if let Some(a) = &c.architecture {
+        println!("networks   {}", describe(a));
+    }
     match &c.uncertainty {
         Some(u) => println!(
             "uncertainty per-window standard deviations of ln Hs and ln Tp; shares that do not average out: Hs {:.2}, Tp {:.2}",
@@ -90,6 +94,25 @@ fn show(path: Option<&PathBuf>, json: bool) -> anyhow::Result<ExitCode> {
         println!("test       {m}");
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `3 (an ensemble: their mean and spread), separate trunks, 16 filters; 217638 weights`.
+fn describe(a: &Architecture) -> String {
+    let mut out = if a.networks == 1 {
+        "1".to_string()
+    } else {
+        format!("{} (an ensemble: their mean and spread)", a.networks)
+    };
+    if let Some(t) = &a.trunk {
+        out += &format!(", {t} trunks");
+    }
+    if let Some(f) = a.filters {
+        out += &format!(", {f} filters");
+    }
+    if let Some(p) = a.parameters {
+        out += &format!("; {p} weights");
+    }
+    out
 }
 
 fn check(path: Option<&PathBuf>, parity: Option<&PathBuf>) -> anyhow::Result<ExitCode> {
