@@ -9,8 +9,8 @@ Fine-tuning (`--init CHECKPOINT --adapt heads|last|all`) trains, of the network:
   all    every weight
 the normalisation and the target scale are kept from the checkpoint (they are constants of
 the input and output units, not something 20 recordings should move). An ensemble's checkpoint
-(ensemble.py) holds its members; fine-tuning adapts the same layers of every member, trained
-together through the ensemble's combined output.
+(ensemble.py) holds its members; fine-tuning adapts the same layers of every member, each
+member trained on its own as it would be alone (cli.run), then combined again.
 """
 
 from __future__ import annotations

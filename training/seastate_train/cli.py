@@ -98,13 +98,13 @@ def parser() -> argparse.ArgumentParser:
                    help="start from a model's checkpoint (MODEL.onnx.pt, e.g. models/default.onnx.pt): its architecture, "
                         "normalisation and target scale are kept (and its domain, unless --data has at least "
                         f"{MIN_DOMAIN_WINDOWS} training windows to refit it on), its weights trained further on --data")
+    f.add_argument("--adapt", choices=("heads", "last", "all"), default="all",
+                   help="with --init: train only the linear heads, the heads and each trunk's last block, or everything (default all)")
     e = p.add_argument_group("ensemble")
     e.add_argument("--members", type=Path, nargs="+", default=None, metavar="CHECKPOINT",
                    help="combine these trained models' checkpoints (MODEL.onnx.pt) into one ensemble instead of "
                         "training: their mean ln Hs and ln Tp, the spread of the mixture, their mean sector "
                         "probabilities; calibrated on DATA's validation split, which none of them may have trained on")
-    f.add_argument("--adapt", choices=("heads", "last", "all"), default="all",
-                   help="with --init: train only the linear heads, the heads and each trunk's last block, or everything (default all)")
     m = p.add_argument_group("model")
     m.add_argument("--filters", type=int, default=16, help="filters per convolution (default 16; the thesis used 254)")
     m.add_argument("--kernel", type=int, default=9, help="kernel size, odd (default 9)")
@@ -157,10 +157,9 @@ def run(args: argparse.Namespace):
     # torch is imported here so that `--help` and argument errors are instant.
     from .export import (OUTPUTS, FORMAT_VERSION, INPUT, OPSET, ParityError, check_parity, code_version,
                          parity_inputs, save, set_metadata, to_onnx, write_parity)
-    from .fit import FitConfig, fit, pick_device, seed_everything
+    from .fit import FitConfig, FitResult, fit, pick_device, seed_everything
     from .checkpoint import build, check_compatible, freeze, load_checkpoint, save_checkpoint
     from .ensemble import SeaStateEnsemble, members_of
-    from .fit import FitResult
     from .domain import features as domain_features
     from .domain import fit as fit_domain
     from .fit import calibrate
