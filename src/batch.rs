@@ -4,7 +4,7 @@
 use std::any::Any;
 use std::cell::{Cell, RefCell};
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 /// Runs `work(state, k)` for every k in 0..`n` on up to `jobs` threads and returns the results
@@ -19,18 +19,37 @@ pub fn pool<S, T: Send>(
     work: impl Fn(&mut S, usize) -> T + Sync,
     panicked: impl Fn(usize, String) -> T + Sync,
 ) -> Vec<Option<T>> {
+    pool_until(n, jobs, init, work, panicked, |_| false)
+}
+
+/// [`pool`] that hands out no new item once a result `halts` the batch: a failure that every
+/// later item would meet the same way (a full disk), so the batch ends with one such failure
+/// per worker instead of one per input. Items already started finish; those not started come
+/// back `None`.
+pub fn pool_until<S, T: Send>(
+    n: usize,
+    jobs: usize,
+    init: impl Fn() -> Option<S> + Sync,
+    work: impl Fn(&mut S, usize) -> T + Sync,
+    panicked: impl Fn(usize, String) -> T + Sync,
+    halts: impl Fn(&T) -> bool + Sync,
+) -> Vec<Option<T>> {
     let next = AtomicUsize::new(0);
+    let halted = AtomicBool::new(false);
     let results: Mutex<Vec<Option<T>>> = Mutex::new((0..n).map(|_| None).collect());
     std::thread::scope(|scope| {
         for _ in 0..jobs.clamp(1, n.max(1)) {
             scope.spawn(|| {
                 let Some(mut state) = init() else { return };
-                loop {
+                while !halted.load(Ordering::Relaxed) {
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     if k >= n {
                         break;
                     }
                     let r = isolated(|| work(&mut state, k)).unwrap_or_else(|p| panicked(k, p));
+                    if halts(&r) {
+                        halted.store(true, Ordering::Relaxed);
+                    }
                     // Every critical section is one store: a poisoned lock is still consistent.
                     results.lock().unwrap_or_else(|p| p.into_inner())[k] = Some(r);
                 }
@@ -158,5 +177,30 @@ mod tests {
         assert_eq!(e, "bad input 3");
         let e = isolated(|| -> u8 { std::panic::panic_any(5u32) }).unwrap_err();
         assert_eq!(e, "a panic without a message");
+    }
+
+    #[test]
+    fn a_halting_result_stops_the_batch_and_leaves_the_rest_unstarted() {
+        // One worker: items run in order, so exactly those after the halting one are left.
+        let out = pool_until(10, 1, || Some(()), |_, k| k, |_, _| usize::MAX, |&r| r == 3);
+        assert_eq!(out[..4], [Some(0), Some(1), Some(2), Some(3)]);
+        assert!(out[4..].iter().all(Option::is_none), "{out:?}");
+        // Several workers: every item handed out before the halting one is done, and the
+        // others stop after the item each holds. Items take 2 ms, so without the halt 200 of
+        // them on 4 workers run for 100 ms; only a worker held off the CPU for tens of
+        // milliseconds between item 20's start and its result could reach item 100.
+        let slow = |_: &mut (), k: usize| {
+            if k != 20 {
+                std::thread::sleep(std::time::Duration::from_millis(2));
+            }
+            k
+        };
+        let out = pool_until(200, 4, || Some(()), slow, |_, _| usize::MAX, |&r| r == 20);
+        assert_eq!(out[20], Some(20));
+        assert!(out.iter().flatten().count() < 100, "{out:?}");
+        assert!(
+            out[..20].iter().all(Option::is_some),
+            "items before the halt were all taken"
+        );
     }
 }

@@ -82,6 +82,14 @@ impl OutputError {
             source,
         }
     }
+
+    /// Whether every later output to the same file system would fail the same way (the disk
+    /// is full, the quota spent), so a batch should stop at it rather than fail each input.
+    /// A file-size limit is not: a smaller output may still fit.
+    pub fn exhausts_storage(&self) -> bool {
+        matches!(self, Self::Write { source, .. }
+            if matches!(source.kind(), io::ErrorKind::StorageFull | io::ErrorKind::QuotaExceeded))
+    }
 }
 
 /// What a failed write means for the person reading it: a full disk and a file-size limit are
@@ -536,8 +544,17 @@ mod tests {
         assert!(describe_write_error(&full).contains("disk is full"));
         let big = io::Error::from(io::ErrorKind::FileTooLarge);
         assert!(describe_write_error(&big).contains("file-size limit"));
-        let e = OutputError::write(Path::new("x/y.mcap"), full).to_string();
+        let e = OutputError::write(Path::new("x/y.mcap"), full);
+        assert!(e.exhausts_storage());
+        let e = e.to_string();
         assert!(e.starts_with("x/y.mcap: cannot write: the disk is full"), "{e}");
+        let quota = io::Error::from(io::ErrorKind::QuotaExceeded);
+        assert!(OutputError::write(Path::new("q"), quota).exhausts_storage());
+        // A size limit or a permission stops one file, not the batch.
+        for kind in [io::ErrorKind::FileTooLarge, io::ErrorKind::PermissionDenied] {
+            let e = OutputError::write(Path::new("q"), io::Error::from(kind));
+            assert!(!e.exhausts_storage(), "{kind:?}");
+        }
     }
 
     #[test]

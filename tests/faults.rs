@@ -1,7 +1,7 @@
 //! Faults as they happen to a person running the tool: a kill in the middle of a campaign,
-//! Ctrl-C and SIGTERM in a batch, a file-size limit, outputs that would replace an input or
-//! each other, a recording cut short. Nothing is lost, nothing half-written stays behind, and
-//! each failure is one line with a non-zero exit code.
+//! Ctrl-C and SIGTERM in a batch, a file-size limit, a disk that fills up, outputs that would
+//! replace an input or each other, a recording cut short. Nothing is lost, nothing
+//! half-written stays behind, and each failure is one line with a non-zero exit code.
 
 use crate::common;
 
@@ -286,6 +286,68 @@ fn a_file_size_limit_is_one_line_per_file_and_leaves_nothing() {
     assert!(
         std::fs::read_dir(&out).unwrap().next().is_none(),
         "nothing left in the output folder"
+    );
+}
+
+/// A campaign on a disk that fills up stops at the first case that does not fit: one error
+/// line per worker, not one per case; the cases it finished are whole and in the manifest, and
+/// it says how many are left. The small disk is an 8-MiB tmpfs in a user and mount namespace
+/// of the test's own (`unshare -rm`); where the kernel refuses those the test says so and
+/// checks nothing else.
+#[test]
+fn a_full_disk_stops_a_campaign_at_the_first_case_that_does_not_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    let disk = dir.path().join("disk");
+    let copy = dir.path().join("copy");
+    std::fs::create_dir(&disk).unwrap();
+    let probe = Command::new("unshare").args(["-rm", "true"]).output();
+    if !probe.is_ok_and(|o| o.status.success()) {
+        eprintln!("no user and mount namespaces here (unshare -rm): the full-disk campaign is not run");
+        return;
+    }
+    // 40 cases of about 1.1 MB: six or seven fit.
+    let script = format!(
+        "mount -t tmpfs -o size=8m tmpfs '{d}' || exit 99; \
+         '{bin}' simulate --campaign thesis-irregular --count 40 --jobs 2 -o '{d}/c'; rc=$?; \
+         cp -r '{d}/c' '{c}'; exit $rc",
+        d = s(&disk),
+        c = s(&copy),
+        bin = seastate_bin()
+    );
+    let o = Command::new("unshare")
+        .args(["-rm", "sh", "-c", &script])
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert_ne!(o.status.code(), Some(99), "tmpfs not mounted: {err}");
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let case_errors: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("seastate: error: case"))
+        .collect();
+    assert!(!case_errors.is_empty() && case_errors.len() <= 2, "{err}");
+    for e in &case_errors {
+        assert!(e.contains("the disk is full"), "{e}");
+    }
+    let files = mcap_files(&copy);
+    assert!((4..=8).contains(&files.len()), "{} files: {err}", files.len());
+    for f in &files {
+        common::read_everything(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+    }
+    let manifest = std::fs::read_to_string(copy.join("manifest.csv")).unwrap();
+    let rows: Vec<&str> = manifest.lines().skip(1).collect();
+    assert_eq!(rows.len(), 40);
+    assert_eq!(rows.iter().filter(|r| r.contains(",ok,")).count(), files.len());
+    let left = rows
+        .iter()
+        .filter(|r| r.contains("not simulated: the campaign stopped"))
+        .count();
+    assert_eq!(left + files.len() + case_errors.len(), 40, "{manifest}");
+    assert!(
+        err.contains(&format!(
+            "the disk is full: the campaign stopped with {left} cases not simulated"
+        )),
+        "{err}"
     );
 }
 

@@ -160,6 +160,12 @@ pub enum RecordingError {
 pub type Result<T, E = RecordingError> = std::result::Result<T, E>;
 
 impl RecordingError {
+    /// Whether this is a write that every later output to the same disk would fail too
+    /// ([`OutputError::exhausts_storage`](crate::output::OutputError::exhausts_storage)).
+    pub fn exhausts_storage(&self) -> bool {
+        matches!(self, Self::Output(e) if e.exhausts_storage())
+    }
+
     /// Maps an error of the `mcap` crate met while decoding the record at `offset`.
     pub(crate) fn from_mcap(path: &std::path::Path, offset: u64, e: mcap::McapError) -> Self {
         use mcap::McapError as M;

@@ -20,6 +20,14 @@ pub enum SimulateError {
     Recording(#[from] RecordingError),
 }
 
+impl SimulateError {
+    /// Whether the recording could not be written because the disk is full (or the quota
+    /// spent): every later case would fail the same way.
+    pub fn exhausts_storage(&self) -> bool {
+        matches!(self, Self::Recording(e) if e.exhausts_storage())
+    }
+}
+
 /// What the file says about the vessel model it was simulated with.
 #[derive(Debug, Serialize)]
 struct VesselAttachment<'a> {

@@ -72,6 +72,9 @@ pub enum CampaignRunError {
 pub struct CampaignRun {
     /// One row per case of the run, in case order (failed cases say why).
     pub rows: Vec<ManifestRow>,
+    /// Whether the run stopped because the disk was full: the cases not started then are
+    /// failed rows that say so ([`NOT_STARTED`]).
+    pub disk_full: bool,
     /// Cases whose files were already complete and were kept.
     pub kept: usize,
     /// The manifest written.
@@ -137,13 +140,14 @@ pub fn run_campaign(
         ..WriterOptions::stage("simulate").force(opts.force)
     };
     let kept = AtomicUsize::new(0);
-    let rows = crate::batch::for_each(
+    let outcomes = crate::batch::pool_until(
         indices.len(),
         opts.jobs,
-        |k| {
-            let row = campaign_case(spec, indices[k], opts.epoch_ns, dir, model, &writer, &kept);
-            on_case(&row);
-            row
+        || Some(()),
+        |_, k| {
+            let outcome = campaign_case(spec, indices[k], opts.epoch_ns, dir, model, &writer, &kept);
+            on_case(&outcome.row);
+            outcome
         },
         |k, p| {
             let row = ManifestRow::failed(
@@ -154,9 +158,19 @@ pub fn run_campaign(
                 &format!("case {}: internal error: {p}", indices[k]),
             );
             on_case(&row);
-            row
+            CaseOutcome {
+                row,
+                disk_full: false,
+            }
         },
+        |o| o.disk_full,
     );
+    let disk_full = outcomes.iter().flatten().any(|o| o.disk_full);
+    let rows: Vec<ManifestRow> = outcomes
+        .into_iter()
+        .zip(&indices)
+        .map(|(o, &index)| o.map_or_else(|| not_started(index), |o| o.row))
+        .collect();
     let mut text = String::from(ManifestRow::HEADER);
     text.push('\n');
     for r in &rows {
@@ -166,10 +180,25 @@ pub fn run_campaign(
     crate::output::write_file(&manifest, text.as_bytes(), opts.force)?;
     Ok(CampaignRun {
         rows,
+        disk_full,
         kept: kept.into_inner(),
         manifest,
         removed,
     })
+}
+
+/// The error of a case a campaign did not start because an earlier one found the disk full.
+pub const NOT_STARTED: &str = "not simulated: the campaign stopped when the disk was full";
+
+/// The manifest row of case `index`, not started ([`NOT_STARTED`]).
+fn not_started(index: usize) -> ManifestRow {
+    ManifestRow::failed(index, "", "", 0, NOT_STARTED)
+}
+
+/// A case's manifest row, and whether its file could not be written for a full disk.
+struct CaseOutcome {
+    row: ManifestRow,
+    disk_full: bool,
 }
 
 /// One case of a campaign: kept when its file is already there, whole and of this case (a run
@@ -182,10 +211,14 @@ fn campaign_case(
     model: &VesselModel,
     writer: &WriterOptions,
     kept: &AtomicUsize,
-) -> ManifestRow {
+) -> CaseOutcome {
+    let row = |row| CaseOutcome {
+        row,
+        disk_full: false,
+    };
     let mut case = match spec.case(index) {
         Ok(c) => c,
-        Err(e) => return ManifestRow::failed(index, "", "", 0, &e.to_string()),
+        Err(e) => return row(ManifestRow::failed(index, "", "", 0, &e.to_string())),
     };
     if let Some(e) = epoch_ns {
         case.epoch_ns = e;
@@ -193,7 +226,7 @@ fn campaign_case(
     let file = format!("{}.mcap", case.id);
     let path = dir.join(&file);
     if path.exists() && !writer.force {
-        return match recorded_summary(&path, &case) {
+        return row(match recorded_summary(&path, &case) {
             Ok(summary) => {
                 kept.fetch_add(1, Ordering::Relaxed);
                 ManifestRow::ok(index, &file, &case, &summary)
@@ -205,10 +238,13 @@ fn campaign_case(
                 case.seed,
                 &format!("{}: already exists and {why}; not replaced", path.display()),
             ),
-        };
+        });
     }
     match simulate_to_file(model, &case, &path, writer) {
-        Ok(summary) => ManifestRow::ok(index, &file, &case, &summary),
-        Err(e) => ManifestRow::failed(index, &file, &case.id, case.seed, &e.to_string()),
+        Ok(summary) => row(ManifestRow::ok(index, &file, &case, &summary)),
+        Err(e) => CaseOutcome {
+            row: ManifestRow::failed(index, &file, &case.id, case.seed, &e.to_string()),
+            disk_full: e.exhausts_storage(),
+        },
     }
 }
