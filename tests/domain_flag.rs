@@ -96,7 +96,7 @@ fn a_training_like_sea_is_in_the_domain_with_an_interval_around_its_estimate() {
 }
 
 #[test]
-fn calm_water_is_flagged_as_calm() {
+fn calm_water_is_outside_the_domain_below_any_table_3_sea() {
     let dir = tempfile::tempdir().unwrap();
     // The same case as a sea's, in calm water: its case.json with the sea replaced.
     let sea = simulate(dir.path(), "sea.mcap", &["--hs", "0.05", "--tp", "1.1"]);
@@ -112,8 +112,18 @@ fn calm_water_is_flagged_as_calm() {
     let o = seastate(&["simulate", "--case", s(&file), "-o", s(&rec)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let (e, line) = annotate(dir.path(), &rec, "default");
-    assert!(share_with(&e, "calm-water") == 1.0, "{line}");
-    assert!(e.iter().all(|x| x.in_domain == Some(false)));
+    // Every window is outside the domain. The built-in model was trained down to Hs 0.0063 m at
+    // sea state 1's periods, where the motion of some channels is at the IMUs' noise, so calm
+    // water is not always below every channel's training energy ("calm-water"); its in-band
+    // spectrum is the noise's, not a sea's ("spectrum-shape"). The estimate then sits at the
+    // bottom of the training range, below any Table 3 sea.
+    assert!(e.iter().all(|x| x.in_domain == Some(false)), "{line}");
+    assert!(
+        e.iter()
+            .all(|x| x.flags.iter().any(|f| f == "calm-water" || f == "spectrum-shape")),
+        "{line}"
+    );
+    assert!(e.iter().all(|x| x.hs < 0.0125), "{line}");
     assert!(line.contains("outside the model's domain"), "{line}");
 }
 
@@ -145,15 +155,16 @@ fn a_regular_wave_is_flagged_and_the_regular_model_takes_it() {
 #[test]
 fn a_sea_twice_the_largest_training_height_is_flagged() {
     let dir = tempfile::tempdir().unwrap();
-    // Training Hs reaches 0.09 m (Table 3's sea state 4): 0.18 m at a mid-range period.
+    // Training Hs reaches 0.15 m (at sea state 4's periods, twice the top of its Table 3 box):
+    // 0.30 m at 1.44 s, a sea the DP cannot hold either (the vessel drifts tens of metres).
     let rec = simulate(
         dir.path(),
         "high.mcap",
-        &["--hs", "0.18", "--tp", "1.3", "--spectrum", "jonswap"],
+        &["--hs", "0.30", "--tp", "1.44", "--spectrum", "jonswap"],
     );
     let (e, line) = annotate(dir.path(), &rec, "default");
-    // The network itself saturates near the top of its training range (it says 0.097 m for
-    // 0.18 m): the flag is what tells. A 40-s window of a sea at the edge may fall inside by
+    // Beyond its training the network's estimate is an extrapolation, right or wrong by
+    // chance: the flag is what tells. A 40-s window of a sea at the edge may fall inside by
     // chance: most, not all, windows.
     let flagged = e.iter().filter(|x| x.in_domain == Some(false)).count();
     assert!(flagged as f64 >= 0.75 * e.len() as f64, "{line}");
