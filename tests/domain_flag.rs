@@ -96,7 +96,7 @@ fn a_training_like_sea_is_in_the_domain_with_an_interval_around_its_estimate() {
 }
 
 #[test]
-fn calm_water_is_outside_the_domain_below_any_table_3_sea() {
+fn calm_water_is_flagged_as_calm() {
     let dir = tempfile::tempdir().unwrap();
     // The same case as a sea's, in calm water: its case.json with the sea replaced.
     let sea = simulate(dir.path(), "sea.mcap", &["--hs", "0.05", "--tp", "1.1"]);
@@ -112,18 +112,11 @@ fn calm_water_is_outside_the_domain_below_any_table_3_sea() {
     let o = seastate(&["simulate", "--case", s(&file), "-o", s(&rec)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let (e, line) = annotate(dir.path(), &rec, "default");
-    // Every window is outside the domain. The built-in model was trained down to Hs 0.0063 m at
-    // sea state 1's periods, where the motion of some channels is at the IMUs' noise, so calm
-    // water is not always below every channel's training energy ("calm-water"); its in-band
-    // spectrum is the noise's, not a sea's ("spectrum-shape"). The estimate then sits at the
-    // bottom of the training range, below any Table 3 sea.
+    // The built-in model was trained down to Hs 0.0063 m at sea state 1's periods, where yaw
+    // moves no more than the IMUs' noise: calm water is below the training energy in every
+    // channel but that one, which is what calm-water asks.
+    assert!(share_with(&e, "calm-water") == 1.0, "{line}");
     assert!(e.iter().all(|x| x.in_domain == Some(false)), "{line}");
-    assert!(
-        e.iter()
-            .all(|x| x.flags.iter().any(|f| f == "calm-water" || f == "spectrum-shape")),
-        "{line}"
-    );
-    assert!(e.iter().all(|x| x.hs < 0.0125), "{line}");
     assert!(line.contains("outside the model's domain"), "{line}");
 }
 

@@ -78,7 +78,7 @@ fn the_built_in_models_give_the_frameworks_outputs_within_1e_4() {
     );
     let o = seastate(&["model", "show"]);
     let out = String::from_utf8_lossy(&o.stdout);
-    assert!(out.contains("networks   3 (an ensemble"), "{out}");
+    assert!(out.contains("networks   6 (an ensemble"), "{out}");
 }
 
 #[test]

@@ -6,8 +6,8 @@
 #   bash tools/reproduce-results.sh realistic|thesis-irregular|robust|regular|finetune|vessel WORKDIR [COUNT]
 #
 # robust: the built-in model's recipe (an ensemble of three trained on the robust campaign, seed 1,
-# six channels, calibrated on campaigns/robust-calibration.json, then fine-tuned on
-# campaigns/robust-spread.json, Hs independent of Tp), then the held-out test sets
+# six channels, calibrated on campaigns/robust-calibration.json; then a copy of it fine-tuned
+# on campaigns/robust-spread.json, Hs independent of Tp, and the six combined), then the held-out test sets
 # of campaigns/ (robust-heldout, robust-outside, realistic-heldout, field-heldout, robust-long),
 # annotated and evaluated with the floor. regular: the regular-wave model on basin-regular (seed
 # 1; an ensemble of two seeds, calibrated on campaigns/basin-regular-calibration.json), tested on campaigns/basin-regular-heldout.json and thesis-regular (seed 7). finetune: the
@@ -72,15 +72,18 @@ case "$protocol" in
     "$BIN" dataset build "$work/calibration" --fuse --stride 20 --split 0,0.5,0.5 -o "$work/calibration.parquet"
     "$PY" training/train.py --data "$work/calibration.parquet" --out "$work/model.onnx" \
       --members "$work"/member-{0,2,wide}.onnx.pt
-    # Then each member fine-tuned on seas whose Hs is drawn independently of Tp
-    # (campaigns/robust-spread.json), recalibrated on that table's validation split.
+    # Then a copy of the three fine-tuned on seas whose Hs is drawn independently of Tp
+    # (campaigns/robust-spread.json), and the six combined and calibrated again.
     mv "$work/model.onnx" "$work/coupled.onnx" && mv "$work/model.onnx.pt" "$work/coupled.onnx.pt"
     "$BIN" simulate --campaign campaigns/robust-spread.json -o "$work/spread"
     "$BIN" dataset build "$work/spread" --fuse --stride 10 -o "$work/spread.parquet"
-    "$PY" training/train.py --data "$work/spread.parquet" --out "$work/model.onnx" --init "$work/coupled.onnx.pt" \
+    "$PY" training/train.py --data "$work/spread.parquet" --out "$work/fine-tuned.onnx" --init "$work/coupled.onnx.pt" \
       --adapt all --epochs 8 --schedule cosine --lr 5e-4 --mirror --threads 2
-    "$BIN" evaluate --dataset "$work/spread.parquet" --model "$work/coupled.onnx" -o "$work/eval-spread-coupled"
-    "$BIN" evaluate --dataset "$work/spread.parquet" --model "$work/model.onnx" -o "$work/eval-spread"
+    "$PY" training/train.py --data "$work/calibration.parquet" --out "$work/model.onnx" \
+      --members "$work/fine-tuned.onnx.pt" "$work/coupled.onnx.pt"
+    for m in coupled fine-tuned model; do
+      "$BIN" evaluate --dataset "$work/spread.parquet" --model "$work/$m.onnx" -o "$work/eval-spread-$m"
+    done
     for set in robust-heldout robust-outside realistic-heldout field-heldout; do heldout "$set" "$work/model.onnx"; done
     "$BIN" simulate --campaign campaigns/robust-long.json -o "$work/robust-long"
     "$BIN" annotate --fuse --model "$work/model.onnx" "$work/robust-long"/*.mcap -o "$work/annotated-robust-long" >/dev/null

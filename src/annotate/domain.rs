@@ -142,7 +142,7 @@ impl Domain {
         let below = |i: usize| features[i] < self.lo[i];
         let above = |i: usize| features[i] > self.hi[i];
         let mut flags = Vec::new();
-        if (0..c).all(below) {
+        if (0..c).filter(|&i| below(i)).count() >= calm_channels(c) {
             flags.push(Flag::CalmWater);
         }
         if (0..c).any(above) {
@@ -222,6 +222,16 @@ pub fn features(x: &[&[f64]], rate_hz: f64, band_hz: [f64; 2]) -> Vec<f64> {
     energy.extend(centroid);
     energy.push(regularity);
     energy
+}
+
+/// How many of `c` channels must be below their training energy for a window to be calm water:
+/// all but one. A model trained on seas small enough that one channel moves no more than the
+/// IMUs' noise (yaw in the smallest head seas) has that channel's range reach down to the noise,
+/// where calm water sits too; no training window of the built-in model has more than two of
+/// six channels below their 0.1 % quantile, so all but one is far from any sea it was
+/// trained on.
+fn calm_channels(c: usize) -> usize {
+    c.saturating_sub(1).max(1)
 }
 
 #[cfg(test)]
@@ -308,6 +318,35 @@ mod tests {
             d.check(&[-1.5, 0.0, 0.3], 0.05, 2.0),
             vec![Flag::TpBeyondTraining]
         );
+    }
+
+    #[test]
+    fn calm_water_is_every_channel_but_one_below_its_training_energy() {
+        // Three channels: energies, centroids, regularity; the energies' range is [-3, 0].
+        let mut d = domain("irregular");
+        d.features = ["e1", "e2", "e3", "c1", "c2", "c3", "r"]
+            .map(String::from)
+            .to_vec();
+        d.lo = vec![-3.0, -3.0, -3.0, -0.5, -0.5, -0.5, 0.1];
+        d.hi = vec![0.0, 0.0, 0.0, 0.5, 0.5, 0.5, 0.6];
+        d.mean = vec![-1.5, -1.5, -1.5, 0.0, 0.0, 0.0, 0.3];
+        d.inverse_covariance = (0..7)
+            .map(|i| (0..7).map(|j| f64::from(u8::from(i == j))).collect())
+            .collect();
+        let calm = |e: [f64; 3]| {
+            d.check(&[e[0], e[1], e[2], 0.0, 0.0, 0.0, 0.3], 0.0, 0.0)
+                .contains(&Flag::CalmWater)
+        };
+        assert!(calm([-5.0, -5.0, -5.0]));
+        assert!(
+            calm([-5.0, -5.0, -2.9]),
+            "one channel at the noise of the training's smallest seas"
+        );
+        assert!(
+            !calm([-5.0, -2.0, -2.0]),
+            "one channel below is a direction, not calm water"
+        );
+        assert_eq!(calm_channels(1), 1);
     }
 
     #[test]

@@ -104,7 +104,8 @@ def parser() -> argparse.ArgumentParser:
     e.add_argument("--members", type=Path, nargs="+", default=None, metavar="CHECKPOINT",
                    help="combine these trained models' checkpoints (MODEL.onnx.pt) into one ensemble instead of "
                         "training: their mean ln Hs and ln Tp, the spread of the mixture, their mean sector "
-                        "probabilities; calibrated on DATA's validation split, which none of them may have trained on")
+                        "probabilities; an ensemble's checkpoint gives each of its networks; calibrated on DATA's "
+                        "validation split, which none of them may have trained on")
     m = p.add_argument_group("model")
     m.add_argument("--filters", type=int, default=16, help="filters per convolution (default 16; the thesis used 254)")
     m.add_argument("--kernel", type=int, default=9, help="kernel size, odd (default 9)")
@@ -192,16 +193,17 @@ def run(args: argparse.Namespace):
         members = [load_checkpoint(path, "--members") for path in args.members]
         for ckpt, path in zip(members, args.members):
             check_compatible(ckpt, ds, path, "--members")
-            if ckpt.get("members"):
-                raise ValueError(f"--members {path}: already an ensemble; give its members' checkpoints")
         kinds = {ckpt["kind"] for ckpt in members}
         if len(kinds) > 1:
             raise ValueError(f"--members: the models estimate different seas ({', '.join(sorted(kinds))})")
         kind = args.kind or kinds.pop()
         cfg, norm, scale = members[0]["model"], members[0]["normalisation"], members[0]["target_scale"]
         std = [norm[c]["std"] for c in ds.channels]
-        model = SeaStateEnsemble([build(ckpt) for ckpt in members])
-        log(f"ensemble of {len(members)} trained models: " + ", ".join(str(p) for p in args.members))
+        # An ensemble's checkpoint gives its members: the new ensemble is flat, every network
+        # weighted alike.
+        model = SeaStateEnsemble([m for ckpt in members for m in members_of(build(ckpt))])
+        log(f"ensemble of {len(model.members)} networks from {len(members)} trained models: "
+            + ", ".join(str(p) for p in args.members))
     elif args.init is not None:
         init = load_checkpoint(args.init)
         check_compatible(init, ds, args.init)

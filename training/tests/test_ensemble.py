@@ -129,12 +129,26 @@ def test_fine_tuning_an_ensemble_fine_tunes_each_member_as_it_would_be_alone(ens
             assert torch.equal(after[f"members.1.{k}"], v), k
 
 
-def test_members_that_are_not_models_or_already_ensembles_are_refused(ensemble, capsys):
+def test_an_ensemble_among_the_members_gives_each_of_its_networks(ensemble):
     tmp, _, held, paths, out, _, _ = ensemble
-    code = cli.main(["--data", str(held), "--out", str(tmp / "x.onnx"), "--members", str(out) + ".pt", str(paths[0]),
-                     "--quiet"])
-    err = capsys.readouterr().err.strip()
-    assert code == 1 and len(err.splitlines()) == 1 and "--members" in err and "already an ensemble" in err
+    before = checkpoint.load_checkpoint(Path(str(out) + ".pt"))["state_dict"]
+    _, model = cli.run(cli.parser().parse_args(["--data", str(held), "--out", str(tmp / "flat.onnx"), "--quiet",
+                                                "--members", str(out) + ".pt", str(paths[0])]))
+    assert isinstance(model, SeaStateEnsemble) and len(model.members) == 3
+    after = model.state_dict()
+    # The ensemble's two networks come first, weight for weight; then the single model.
+    for i in range(2):
+        for k, v in before.items():
+            if k.startswith(f"members.{i}.net."):
+                assert torch.equal(after[k], v), k
+    single = checkpoint.load_checkpoint(paths[0])["state_dict"]
+    for k, v in single.items():
+        if k.startswith("net."):
+            assert torch.equal(after[f"members.2.{k}"], v), k
+
+
+def test_members_that_are_not_models_are_refused(ensemble, capsys):
+    tmp, _, held, paths, out, _, _ = ensemble
     code = cli.main(["--data", str(held), "--out", str(tmp / "x.onnx"), "--members", str(tmp / "none.pt"), "--quiet"])
     err = capsys.readouterr().err.strip()
     assert code == 1 and "--members" in err and "no such file" in err
