@@ -289,51 +289,68 @@ fn a_file_size_limit_is_one_line_per_file_and_leaves_nothing() {
     );
 }
 
-/// A campaign on a disk that fills up stops at the first case that does not fit: one error
-/// line per worker, not one per case; the cases it finished are whole and in the manifest, and
-/// it says how many are left. The small disk is an 8-MiB tmpfs in a user and mount namespace
-/// of the test's own (`unshare -rm`); where the kernel refuses those the test says so and
-/// checks nothing else.
-#[test]
-fn a_full_disk_stops_a_campaign_at_the_first_case_that_does_not_fit() {
-    let dir = tempfile::tempdir().unwrap();
-    let disk = dir.path().join("disk");
-    let copy = dir.path().join("copy");
-    std::fs::create_dir(&disk).unwrap();
+/// Runs seastate with `args` (shell words; the output folder written `OUT`) with `OUT` on an
+/// 8-MiB tmpfs in a user and mount namespace of the test's own (`unshare -rm`), and copies what
+/// it left to `copy`. `None` where the kernel refuses those namespaces (the test then checks
+/// nothing).
+fn on_a_small_disk(dir: &Path, args: &str, copy: &Path) -> Option<std::process::Output> {
     let probe = Command::new("unshare").args(["-rm", "true"]).output();
     if !probe.is_ok_and(|o| o.status.success()) {
-        eprintln!("no user and mount namespaces here (unshare -rm): the full-disk campaign is not run");
-        return;
+        eprintln!("no user and mount namespaces here (unshare -rm): the full-disk test is not run");
+        return None;
     }
-    // 40 cases of about 1.1 MB: six or seven fit.
+    let disk = dir.join("disk");
+    std::fs::create_dir(&disk).unwrap();
+    let out = format!("'{}/out'", s(&disk));
     let script = format!(
-        "mount -t tmpfs -o size=8m tmpfs '{d}' || exit 99; \
-         '{bin}' simulate --campaign thesis-irregular --count 40 --jobs 2 -o '{d}/c'; rc=$?; \
-         cp -r '{d}/c' '{c}'; exit $rc",
+        "mount -t tmpfs -o size=8m tmpfs '{d}' || exit 99; '{bin}' {a}; rc=$?; cp -r {out} '{c}'; exit $rc",
         d = s(&disk),
-        c = s(&copy),
-        bin = seastate_bin()
+        c = s(copy),
+        bin = seastate_bin(),
+        a = args.replace("OUT", &out),
     );
     let o = Command::new("unshare")
         .args(["-rm", "sh", "-c", &script])
         .output()
         .unwrap();
-    let err = stderr(&o);
-    assert_ne!(o.status.code(), Some(99), "tmpfs not mounted: {err}");
+    assert_ne!(o.status.code(), Some(99), "tmpfs not mounted: {}", stderr(&o));
+    Some(o)
+}
+
+/// What a batch that met a full disk (two workers) must show: exit 1, one error line per
+/// worker at most, each naming the full disk, and every output it finished whole. Its stderr,
+/// the number of error lines and the finished outputs (in `copy`).
+fn stopped_by_a_full_disk(o: &std::process::Output, copy: &Path) -> (String, usize, Vec<PathBuf>) {
+    let err = stderr(o);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    let case_errors: Vec<&str> = err
+    let errors: Vec<&str> = err
         .lines()
-        .filter(|l| l.starts_with("seastate: error: case"))
+        .filter(|l| l.starts_with("seastate: error:"))
         .collect();
-    assert!(!case_errors.is_empty() && case_errors.len() <= 2, "{err}");
-    for e in &case_errors {
-        assert!(e.contains("the disk is full"), "{e}");
-    }
-    let files = mcap_files(&copy);
-    assert!((4..=8).contains(&files.len()), "{} files: {err}", files.len());
+    assert!(!errors.is_empty() && errors.len() <= 2, "{err}");
+    assert!(errors.iter().all(|e| e.contains("the disk is full")), "{err}");
+    let files = mcap_files(copy);
     for f in &files {
         common::read_everything(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
     }
+    let n = errors.len();
+    (err, n, files)
+}
+
+/// A campaign on a disk that fills up stops at the first case that does not fit: one error
+/// line per worker, not one per case; the cases it finished are whole and in the manifest, and
+/// it says how many are left (the small disk: [`on_a_small_disk`]).
+#[test]
+fn a_full_disk_stops_a_campaign_at_the_first_case_that_does_not_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("copy");
+    // 40 cases of about 1.1 MB: six or seven fit.
+    let args = "simulate --campaign thesis-irregular --count 40 --jobs 2 -o OUT";
+    let Some(o) = on_a_small_disk(dir.path(), args, &copy) else {
+        return;
+    };
+    let (err, errors, files) = stopped_by_a_full_disk(&o, &copy);
+    assert!((4..=8).contains(&files.len()), "{} files: {err}", files.len());
     let manifest = std::fs::read_to_string(copy.join("manifest.csv")).unwrap();
     let rows: Vec<&str> = manifest.lines().skip(1).collect();
     assert_eq!(rows.len(), 40);
@@ -342,11 +359,45 @@ fn a_full_disk_stops_a_campaign_at_the_first_case_that_does_not_fit() {
         .iter()
         .filter(|r| r.contains("not simulated: the campaign stopped"))
         .count();
-    assert_eq!(left + files.len() + case_errors.len(), 40, "{manifest}");
+    assert_eq!(left + files.len() + errors, 40, "{manifest}");
     assert!(
         err.contains(&format!(
             "the disk is full: the campaign stopped with {left} cases not simulated"
         )),
+        "{err}"
+    );
+}
+
+/// A fuse batch into a disk that fills up stops the same way: at most one error per worker,
+/// the finished outputs whole, and a line saying how many recordings were not fused.
+#[test]
+fn a_full_disk_stops_a_fuse_batch() {
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("copy");
+    let sim = dir.path().join("sim");
+    let o = seastate(&[
+        "simulate",
+        "--campaign",
+        "thesis-irregular",
+        "--count",
+        "20",
+        "-o",
+        s(&sim),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let inputs = mcap_files(&sim);
+    assert_eq!(inputs.len(), 20);
+    // 20 fused copies of about 1.2 MB each into 8 MiB: a handful fit.
+    let list: Vec<String> = inputs.iter().map(|p| format!("'{}'", s(p))).collect();
+    let args = format!("fuse --jobs 2 {} -o OUT", list.join(" "));
+    let Some(o) = on_a_small_disk(dir.path(), &args, &copy) else {
+        return;
+    };
+    let (err, errors, files) = stopped_by_a_full_disk(&o, &copy);
+    assert!((2..=8).contains(&files.len()), "{} files: {err}", files.len());
+    let left = 20 - files.len() - errors;
+    assert!(
+        err.contains(&format!("the disk is full: {left} of 20 recordings not fused")),
         "{err}"
     );
 }

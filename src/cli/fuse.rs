@@ -132,23 +132,42 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     if work.len() < 2 {
         bar.finish_and_clear();
     }
-    let results = seastate::batch::for_each(
+    // A full disk stops the batch: every later output would fail the same way.
+    let results = seastate::batch::pool_until(
         work.len(),
         jobs,
-        |k| {
+        || Some(()),
+        |_, k| {
             let (input, output) = &work[k];
-            let r = fuse_file(input, output, &opts).map_err(|e| super::remedy::describe(&e));
+            let r = fuse_file(input, output, &opts);
+            let full = matches!(&r, Err(e) if e.exhausts_storage());
+            let r = r.map_err(|e| super::remedy::describe(&e));
             bar.suspend(|| super::tell(input, &r, args.json, |s| report(input, s), json_fields));
             bar.inc(1);
-            r
+            (r, full)
         },
         |k, p| {
             bar.inc(1);
-            Err(format!("{}: internal error: {p}", work[k].0.display()))
+            (
+                Err(format!("{}: internal error: {p}", work[k].0.display())),
+                false,
+            )
         },
+        |(_, full)| *full,
     );
     bar.finish_and_clear();
-    let failed: Vec<String> = results.into_iter().filter_map(Result::err).collect();
+    let left = results.iter().filter(|r| r.is_none()).count();
+    let failed: Vec<String> = results
+        .into_iter()
+        .flatten()
+        .filter_map(|(r, _)| r.err())
+        .collect();
+    if left > 0 {
+        eprintln!(
+            "seastate: the disk is full: {left} of {} recordings not fused; free space and fuse those (the finished outputs are kept)",
+            work.len()
+        );
+    }
     Ok(super::batch_exit(&failed, work.len(), "files"))
 }
 

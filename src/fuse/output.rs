@@ -81,6 +81,12 @@ pub enum FuseFileError {
 }
 
 impl FuseFileError {
+    /// Whether the output could not be written because the disk is full (or the quota spent):
+    /// every later recording of a batch would fail the same way.
+    pub fn exhausts_storage(&self) -> bool {
+        matches!(self, Self::Recording(e) if e.exhausts_storage())
+    }
+
     /// `self`, naming the damaged chunks of `rec` when it has any.
     pub fn with_damage(self, rec: &Recording) -> Self {
         match rec.damage_note() {
