@@ -374,18 +374,7 @@ fn a_full_disk_stops_a_campaign_at_the_first_case_that_does_not_fit() {
 fn a_full_disk_stops_a_fuse_batch() {
     let dir = tempfile::tempdir().unwrap();
     let copy = dir.path().join("copy");
-    let sim = dir.path().join("sim");
-    let o = seastate(&[
-        "simulate",
-        "--campaign",
-        "thesis-irregular",
-        "--count",
-        "20",
-        "-o",
-        s(&sim),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let inputs = mcap_files(&sim);
+    let inputs = inputs(dir.path(), 20);
     assert_eq!(inputs.len(), 20);
     // 20 fused copies of about 1.2 MB each into 8 MiB: a handful fit.
     let list: Vec<String> = inputs.iter().map(|p| format!("'{}'", s(p))).collect();

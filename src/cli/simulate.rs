@@ -414,13 +414,9 @@ fn run_campaign(a: &Args, spec_arg: &str) -> anyhow::Result<ExitCode> {
     );
     Ok(if failed > 0 {
         if run.disk_full {
-            let left = run
-                .rows
-                .iter()
-                .filter(|r| r.error == seastate::simulate::campaign::NOT_STARTED)
-                .count();
             eprintln!(
-                "seastate: the disk is full: the campaign stopped with {left} cases not simulated; free space and run the same command again (finished cases are kept)"
+                "seastate: the disk is full: the campaign stopped with {} cases not simulated; free space and run the same command again (finished cases are kept)",
+                run.not_started
             );
         }
         eprintln!(

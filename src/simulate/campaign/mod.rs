@@ -12,7 +12,7 @@ use super::seas::field_sea;
 use super::uncertainty::UncertaintySpec;
 use super::waves::{Realisation, Spectrum, THESIS_SEA_STATES};
 use crate::text::one_line;
-pub use run::{manifest_path, run_campaign, CampaignRun, CampaignRunError, RunOptions, NOT_STARTED};
+pub use run::{manifest_path, run_campaign, CampaignRun, CampaignRunError, RunOptions};
 
 /// The campaigns the project knows by name.
 pub const PRESETS: [&str; 7] = [

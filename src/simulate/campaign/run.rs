@@ -72,9 +72,11 @@ pub enum CampaignRunError {
 pub struct CampaignRun {
     /// One row per case of the run, in case order (failed cases say why).
     pub rows: Vec<ManifestRow>,
-    /// Whether the run stopped because the disk was full: the cases not started then are
-    /// failed rows that say so ([`NOT_STARTED`]).
+    /// Whether the run stopped because the disk was full.
     pub disk_full: bool,
+    /// Cases it did not start because the disk was full: failed rows that say so
+    /// ([`NOT_STARTED`]).
+    pub not_started: usize,
     /// Cases whose files were already complete and were kept.
     pub kept: usize,
     /// The manifest written.
@@ -158,14 +160,12 @@ pub fn run_campaign(
                 &format!("case {}: internal error: {p}", indices[k]),
             );
             on_case(&row);
-            CaseOutcome {
-                row,
-                disk_full: false,
-            }
+            row.into()
         },
         |o| o.disk_full,
     );
     let disk_full = outcomes.iter().flatten().any(|o| o.disk_full);
+    let left = outcomes.iter().filter(|o| o.is_none()).count();
     let rows: Vec<ManifestRow> = outcomes
         .into_iter()
         .zip(&indices)
@@ -181,6 +181,7 @@ pub fn run_campaign(
     Ok(CampaignRun {
         rows,
         disk_full,
+        not_started: left,
         kept: kept.into_inner(),
         manifest,
         removed,
@@ -188,7 +189,7 @@ pub fn run_campaign(
 }
 
 /// The error of a case a campaign did not start because an earlier one found the disk full.
-pub const NOT_STARTED: &str = "not simulated: the campaign stopped when the disk was full";
+const NOT_STARTED: &str = "not simulated: the campaign stopped when the disk was full";
 
 /// The manifest row of case `index`, not started ([`NOT_STARTED`]).
 fn not_started(index: usize) -> ManifestRow {
@@ -199,6 +200,16 @@ fn not_started(index: usize) -> ManifestRow {
 struct CaseOutcome {
     row: ManifestRow,
     disk_full: bool,
+}
+
+impl From<ManifestRow> for CaseOutcome {
+    /// A row that says nothing of the disk.
+    fn from(row: ManifestRow) -> Self {
+        Self {
+            row,
+            disk_full: false,
+        }
+    }
 }
 
 /// One case of a campaign: kept when its file is already there, whole and of this case (a run
@@ -212,13 +223,9 @@ fn campaign_case(
     writer: &WriterOptions,
     kept: &AtomicUsize,
 ) -> CaseOutcome {
-    let row = |row| CaseOutcome {
-        row,
-        disk_full: false,
-    };
     let mut case = match spec.case(index) {
         Ok(c) => c,
-        Err(e) => return row(ManifestRow::failed(index, "", "", 0, &e.to_string())),
+        Err(e) => return ManifestRow::failed(index, "", "", 0, &e.to_string()).into(),
     };
     if let Some(e) = epoch_ns {
         case.epoch_ns = e;
@@ -226,7 +233,7 @@ fn campaign_case(
     let file = format!("{}.mcap", case.id);
     let path = dir.join(&file);
     if path.exists() && !writer.force {
-        return row(match recorded_summary(&path, &case) {
+        let row = match recorded_summary(&path, &case) {
             Ok(summary) => {
                 kept.fetch_add(1, Ordering::Relaxed);
                 ManifestRow::ok(index, &file, &case, &summary)
@@ -238,10 +245,11 @@ fn campaign_case(
                 case.seed,
                 &format!("{}: already exists and {why}; not replaced", path.display()),
             ),
-        });
+        };
+        return row.into();
     }
     match simulate_to_file(model, &case, &path, writer) {
-        Ok(summary) => row(ManifestRow::ok(index, &file, &case, &summary)),
+        Ok(summary) => ManifestRow::ok(index, &file, &case, &summary).into(),
         Err(e) => CaseOutcome {
             row: ManifestRow::failed(index, &file, &case.id, case.seed, &e.to_string()),
             disk_full: e.exhausts_storage(),
