@@ -79,7 +79,7 @@ impl OutputError {
     pub fn write(path: &Path, source: io::Error) -> Self {
         Self::Write {
             path: path.to_path_buf(),
-            source,
+            source: os_error(source),
         }
     }
 
@@ -90,6 +90,26 @@ impl OutputError {
         matches!(self, Self::Write { source, .. }
             if matches!(source.kind(), io::ErrorKind::StorageFull | io::ErrorKind::QuotaExceeded))
     }
+}
+
+/// The operating system's error inside `e`, where a writer wrapped it in its own: the `mcap`
+/// writer hands a failed message header on as an `Other` error holding binrw's, which holds the
+/// OS error (a full disk would otherwise not be known as one).
+fn os_error(mut e: io::Error) -> io::Error {
+    while e.kind() == io::ErrorKind::Other && e.get_ref().is_some() {
+        let inner = e.into_inner().expect("checked: the error wraps another");
+        e = match inner.downcast::<io::Error>() {
+            Ok(io) => *io,
+            Err(inner) => match inner.downcast::<binrw::Error>() {
+                Ok(b) => match *b {
+                    binrw::Error::Io(io) => io,
+                    other => return io::Error::other(other),
+                },
+                Err(inner) => return io::Error::other(inner),
+            },
+        };
+    }
+    e
 }
 
 /// What a failed write means for the person reading it: a full disk and a file-size limit are

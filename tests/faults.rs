@@ -318,16 +318,21 @@ fn on_a_small_disk(dir: &Path, args: &str, copy: &Path) -> Option<std::process::
 }
 
 /// What a batch that met a full disk (two workers) must show: exit 1, one error line per
-/// worker at most, each naming the full disk, and every output it finished whole. Its stderr,
-/// the number of error lines and the finished outputs (in `copy`).
-fn stopped_by_a_full_disk(o: &std::process::Output, copy: &Path) -> (String, usize, Vec<PathBuf>) {
+/// worker at most (and `others` more, for outputs written after the batch), each naming the
+/// full disk, and every output it finished whole. Its stderr, the number of error lines and the
+/// finished outputs (in `copy`).
+fn stopped_by_a_full_disk(
+    o: &std::process::Output,
+    copy: &Path,
+    others: usize,
+) -> (String, usize, Vec<PathBuf>) {
     let err = stderr(o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     let errors: Vec<&str> = err
         .lines()
         .filter(|l| l.starts_with("seastate: error:"))
         .collect();
-    assert!(!errors.is_empty() && errors.len() <= 2, "{err}");
+    assert!(!errors.is_empty() && errors.len() <= 2 + others, "{err}");
     assert!(errors.iter().all(|e| e.contains("the disk is full")), "{err}");
     let files = mcap_files(copy);
     for f in &files {
@@ -349,7 +354,7 @@ fn a_full_disk_stops_a_campaign_at_the_first_case_that_does_not_fit() {
     let Some(o) = on_a_small_disk(dir.path(), args, &copy) else {
         return;
     };
-    let (err, errors, files) = stopped_by_a_full_disk(&o, &copy);
+    let (err, errors, files) = stopped_by_a_full_disk(&o, &copy, 0);
     assert!((4..=8).contains(&files.len()), "{} files: {err}", files.len());
     let manifest = std::fs::read_to_string(copy.join("manifest.csv")).unwrap();
     let rows: Vec<&str> = manifest.lines().skip(1).collect();
@@ -368,25 +373,78 @@ fn a_full_disk_stops_a_campaign_at_the_first_case_that_does_not_fit() {
     );
 }
 
-/// A fuse batch into a disk that fills up stops the same way: at most one error per worker,
-/// the finished outputs whole, and a line saying how many recordings were not fused.
-#[test]
-fn a_full_disk_stops_a_fuse_batch() {
+/// A batch of `stage` (its options before the inputs) over `count` campaign files into a disk
+/// that fills up: what [`stopped_by_a_full_disk`] checks, `fit` outputs finished, and a line
+/// saying how many recordings were not `done`.
+fn a_batch_stops_on_a_full_disk(stage: &str, count: usize, fit: std::ops::RangeInclusive<usize>, done: &str) {
     let dir = tempfile::tempdir().unwrap();
     let copy = dir.path().join("copy");
-    let inputs = inputs(dir.path(), 20);
-    assert_eq!(inputs.len(), 20);
-    // 20 fused copies of about 1.2 MB each into 8 MiB: a handful fit.
+    let inputs = inputs(dir.path(), count);
+    assert_eq!(inputs.len(), count);
     let list: Vec<String> = inputs.iter().map(|p| format!("'{}'", s(p))).collect();
-    let args = format!("fuse --jobs 2 {} -o OUT", list.join(" "));
+    let args = format!("{stage} --jobs 2 {} -o OUT", list.join(" "));
     let Some(o) = on_a_small_disk(dir.path(), &args, &copy) else {
         return;
     };
-    let (err, errors, files) = stopped_by_a_full_disk(&o, &copy);
-    assert!((2..=8).contains(&files.len()), "{} files: {err}", files.len());
-    let left = 20 - files.len() - errors;
+    let (err, errors, files) = stopped_by_a_full_disk(&o, &copy, 0);
+    assert!(fit.contains(&files.len()), "{} files: {err}", files.len());
+    let left = count - files.len() - errors;
+    assert!(left > 0, "{err}");
     assert!(
-        err.contains(&format!("the disk is full: {left} of 20 recordings not fused")),
+        err.contains(&format!(
+            "the disk is full: {left} of {count} recordings not {done}"
+        )),
+        "{err}"
+    );
+}
+
+/// A fuse batch stops the same way: 20 fused copies of about 1.2 MB each into 8 MiB, a
+/// handful fit.
+#[test]
+fn a_full_disk_stops_a_fuse_batch() {
+    a_batch_stops_on_a_full_disk("fuse", 20, 2..=8, "fused");
+}
+
+/// So does an annotate batch: each annotated copy holds the IMUs, the fused acceleration and
+/// the estimates, about 2.2 MB, so two or three fit.
+#[test]
+fn a_full_disk_stops_an_annotate_batch() {
+    a_batch_stops_on_a_full_disk("annotate --fuse", 12, 1..=4, "annotated");
+}
+
+/// A convert batch stops the same way, and its table lists the runs it did not start (each
+/// converted run is about 0.8 MB: eight to ten of the twenty fit).
+#[test]
+fn a_full_disk_stops_a_convert_batch_and_lists_the_runs_not_started() {
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("copy");
+    let input = &inputs(dir.path(), 1)[0];
+    let log = dir.path().join("run.txt");
+    common::export_veristand(input, &log);
+    let mut sheet = String::from("run,imu_file,waves,hs_m,tp_s,direction_deg\n");
+    for k in 1..=20 {
+        sheet.push_str(&format!("run-{k:02},{},irregular,0.05,1.2,150\n", s(&log)));
+    }
+    let sheet_path = dir.path().join("runs.csv");
+    std::fs::write(&sheet_path, sheet).unwrap();
+    let args = format!(
+        "convert --run-sheet '{}' --rig csad --jobs 2 -o OUT",
+        s(&sheet_path)
+    );
+    let Some(o) = on_a_small_disk(dir.path(), &args, &copy) else {
+        return;
+    };
+    // Perhaps summary.csv too, written last.
+    let (err, _, files) = stopped_by_a_full_disk(&o, &copy, 1);
+    assert!((4..=12).contains(&files.len()), "{} files: {err}", files.len());
+    let table = String::from_utf8_lossy(&o.stdout);
+    let status = |word: &str| table.lines().filter(|l| l.contains(word)).count();
+    assert_eq!(status(" converted "), files.len(), "{table}");
+    let left = status(" not started ");
+    assert_eq!(left + files.len() + status(" failed "), 20, "{table}");
+    assert!(left > 0, "{table}");
+    assert!(
+        err.contains(&format!("the disk is full: {left} of 20 runs not converted")),
         "{err}"
     );
 }

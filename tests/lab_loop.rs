@@ -49,19 +49,7 @@ fn a_run_sheet_becomes_a_fine_tuned_model_that_annotates_the_runs_again() {
             "simulate",
         );
         let log = d.join(format!("{run}.txt"));
-        ok(
-            &seastate(&[
-                "export",
-                s(&sim),
-                "--rig",
-                "csad",
-                "--format",
-                "veristand",
-                "-o",
-                s(&log),
-            ]),
-            "export",
-        );
+        common::export_veristand(&sim, &log);
         sheet.push_str(&format!("{run},{run}.txt,irregular,{hs},{tp},{dir_deg}\n"));
     }
     let runs = d.join("runs.csv");

@@ -54,6 +54,17 @@ pub enum AnnotateFileError {
 }
 
 impl AnnotateFileError {
+    /// Whether the output (or the fused copy made on the way) could not be written because the
+    /// disk is full or the quota spent: every later recording of a batch would fail the same way.
+    pub fn exhausts_storage(&self) -> bool {
+        match self {
+            Self::Recording(e) => e.exhausts_storage(),
+            Self::Fuse(e) => e.exhausts_storage(),
+            Self::Damaged { source, .. } => source.exhausts_storage(),
+            Self::Annotate { .. } => false,
+        }
+    }
+
     /// `self`, naming the damaged chunks of `rec` when it has any.
     fn with_damage(self, rec: &Recording) -> Self {
         match rec.damage_note() {

@@ -74,31 +74,44 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     let results = super::with_models(
         work.len(),
         jobs,
-        first,
-        (&bytes, &name),
+        (first, &bytes, &name),
         |model, k| {
             let (input, output) = &work[k];
-            let r = annotate_file(input, output, model, &opts).map_err(|e| super::remedy::describe(&e));
+            let r = annotate_file(input, output, model, &opts);
+            let full = matches!(&r, Err(e) if e.exhausts_storage());
+            let r = r.map_err(|e| super::remedy::describe(&e));
             bar.suspend(|| super::tell(input, &r, a.json, |s| report(input, s, &kind), json_fields));
             bar.inc(1);
-            r
+            (r, full)
         },
         |k, p| {
             bar.inc(1);
-            Err(format!("{}: internal error: {p}", work[k].0.display()))
+            (
+                Err(format!("{}: internal error: {p}", work[k].0.display())),
+                false,
+            )
         },
         |e| bar.suspend(|| eprintln!("seastate: error: {e}")),
+        // A full disk stops the batch: every later output would fail the same way.
+        |(_, full)| *full,
     );
     bar.finish_and_clear();
+    let disk_full = results.iter().flatten().any(|(_, full)| *full);
+    let left = results.iter().filter(|r| r.is_none()).count();
     let failed: Vec<String> = results
         .into_iter()
         .enumerate()
         .filter_map(|(k, r)| match r {
-            Some(Ok(_)) => None,
-            Some(Err(e)) => Some(e),
+            Some((Ok(_), _)) => None,
+            Some((Err(e), _)) => Some(e),
+            // Not started: the disk filled up, or no worker could load the model.
+            None if disk_full => None,
             None => Some(format!("{}: not annotated", work[k].0.display())),
         })
         .collect();
+    if disk_full && left > 0 {
+        super::tell_disk_full(left, work.len(), "recordings", ("annotate", "annotated"));
+    }
     Ok(super::batch_exit(&failed, work.len(), "files"))
 }
 

@@ -203,14 +203,19 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     if let Some(p) = &summary {
         seastate::output::check_target(p, a.force)?;
     }
-    let results: Vec<Result<(PathBuf, RunReport), String>> = seastate::batch::for_each(
+    // A full disk stops the batch: every later recording would fail the same way.
+    let results = seastate::batch::pool_until(
         runs.len(),
         jobs,
-        |k| {
+        || Some(()),
+        |_, k| {
             let r = match &runs[k] {
-                Ok(run) => convert_run(run, &rig, &rig_value, &target(run), &writer, a.strict)
-                    .map_err(|e| e.to_string()),
-                Err(e) => Err(e.clone()),
+                Ok(run) => {
+                    let r = convert_run(run, &rig, &rig_value, &target(run), &writer, a.strict);
+                    let full = matches!(&r, Err(e) if e.exhausts_storage());
+                    (r.map_err(|e| super::remedy::describe(&e)), full)
+                }
+                Err(e) => (Err(e.clone()), false),
             };
             bar.inc(1);
             r
@@ -220,10 +225,13 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
             let what = runs[k]
                 .as_ref()
                 .map_or("a run".to_string(), |r| format!("run {}", r.id));
-            Err(format!("{what}: internal error: {p}"))
+            (Err(format!("{what}: internal error: {p}")), false)
         },
+        |(_, full)| *full,
     );
     bar.finish_and_clear();
+    let results: Vec<Option<Result<(PathBuf, RunReport), String>>> =
+        results.into_iter().map(|r| r.map(|(r, _)| r)).collect();
     let rows = summary_rows(&names, &runs, &results);
     if a.json {
         for r in &rows {
@@ -232,11 +240,8 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     } else {
         print_summary(&rows);
     }
-    if let Some(p) = &summary {
-        write_summary(p, &rows, a.force)?;
-    }
-    let failed = rows.iter().filter(|r| r.status == "failed").count();
-    for r in rows.iter().filter(|r| r.status == "failed") {
+    let failed = rows.iter().filter(|r| r.status == FAILED).count();
+    for r in rows.iter().filter(|r| r.status == FAILED) {
         eprintln!("seastate: error: {}", r.reason);
     }
     for r in &rows {
@@ -244,13 +249,27 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
             super::warn(&format!("{}: {w}", r.run));
         }
     }
+    let left = rows.iter().filter(|r| r.status == NOT_STARTED).count();
+    if left > 0 {
+        super::tell_disk_full(left, rows.len(), "runs", ("convert", "converted"));
+    }
+    // Written last, and its own failure (the same full disk) told after the batch's count.
+    let written = summary.as_ref().map(|p| write_summary(p, &rows, a.force));
     if failed > 0 {
         eprintln!("seastate: {failed} of {} runs failed", rows.len());
-        Ok(ExitCode::from(1))
-    } else {
-        Ok(ExitCode::SUCCESS)
     }
+    written.transpose()?;
+    Ok(if failed > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
+
+/// The status of a run that could not be converted.
+const FAILED: &str = "failed";
+/// The status of a run the batch did not start because the disk filled up before it.
+const NOT_STARTED: &str = "not started";
 
 /// One run of the batch, as the summary, summary.csv and `--json` give it.
 #[derive(serde::Serialize)]
@@ -265,7 +284,7 @@ struct Row {
 fn summary_rows(
     names: &[Option<String>],
     runs: &[Result<Run, String>],
-    results: &[Result<(PathBuf, RunReport), String>],
+    results: &[Option<Result<(PathBuf, RunReport), String>>],
 ) -> Vec<Row> {
     runs.iter()
         .zip(results)
@@ -277,7 +296,7 @@ fn summary_rows(
                 (Err(_), None) => format!("row {}", k + 1),
             };
             match res {
-                Ok((path, report)) => Row {
+                Some(Ok((path, report))) => Row {
                     run: name,
                     status: if report.warnings.is_empty() {
                         "converted"
@@ -288,12 +307,19 @@ fn summary_rows(
                     warnings: report.warnings.clone(),
                     reason: String::new(),
                 },
-                Err(e) => Row {
+                Some(Err(e)) => Row {
                     run: name,
-                    status: "failed",
+                    status: FAILED,
                     output: String::new(),
                     warnings: Vec::new(),
                     reason: e.clone(),
+                },
+                None => Row {
+                    run: name,
+                    status: NOT_STARTED,
+                    output: String::new(),
+                    warnings: Vec::new(),
+                    reason: "the disk filled up before this run was started".into(),
                 },
             }
         })
@@ -302,7 +328,7 @@ fn summary_rows(
 
 fn print_summary(rows: &[Row]) {
     for r in rows {
-        let detail = if r.status == "failed" {
+        let detail = if r.status == FAILED || r.status == NOT_STARTED {
             r.reason.clone()
         } else {
             r.output.clone()

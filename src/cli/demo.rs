@@ -89,11 +89,11 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
     let results = super::with_models(
         SEAS.len(),
         super::jobs(None, SEAS.len(), "sea states"),
-        first,
-        (&bytes, &name),
+        (first, &bytes, &name),
         |model, k| one_case(a, k, &dirs, model, &model_vessel, &writer, &|| bar.inc(1)),
         |_, p| Err(anyhow::anyhow!("internal error: {p}")),
         |e| bar.suspend(|| eprintln!("seastate: error: {e}")),
+        |_| false,
     );
     bar.finish_and_clear();
     println!(

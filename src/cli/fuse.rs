@@ -163,10 +163,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         .filter_map(|(r, _)| r.err())
         .collect();
     if left > 0 {
-        eprintln!(
-            "seastate: the disk is full: {left} of {} recordings not fused; free space and fuse those (the finished outputs are kept)",
-            work.len()
-        );
+        super::tell_disk_full(left, work.len(), "recordings", ("fuse", "fused"));
     }
     Ok(super::batch_exit(&failed, work.len(), "files"))
 }

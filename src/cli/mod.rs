@@ -344,22 +344,31 @@ pub fn batch_exit(failed: &[String], total: usize, what: &str) -> std::process::
     }
 }
 
+/// The line a batch ends with when a full disk stopped it: `left` of its `total` inputs (`what`)
+/// were not started, and what to do about them (`redo`: the command, `done`: its participle).
+pub fn tell_disk_full(left: usize, total: usize, what: &str, (redo, done): (&str, &str)) {
+    eprintln!(
+        "seastate: the disk is full: {left} of {total} {what} not {done}; free space and {redo} those (the finished outputs are kept)"
+    );
+}
+
 /// Runs `work(model, k)` for every k in 0..`n` on `jobs` workers, each with its own ONNX Runtime
-/// session: `first` (loaded up front, so a bad model is one line before any work) goes to one
-/// worker, the others load `bytes`. A worker whose model does not load reports it through
+/// session: of `(first, bytes, name)`, `first` (loaded up front, so a bad model is one line
+/// before any work) goes to one worker, the others load `bytes`. A worker whose model does not load reports it through
 /// `load_failed` and leaves its items to the others; items no worker reached stay `None`.
-/// An item whose work panics gets `panicked(k, message)` as its result and the worker goes on.
+/// An item whose work panics gets `panicked(k, message)` as its result and the worker goes on;
+/// once a result `halts` the batch (a full disk), no new item is started.
 pub fn with_models<T: Send>(
     n: usize,
     jobs: usize,
-    first: seastate::annotate::onnx::OnnxModel,
-    (bytes, name): (&[u8], &str),
+    (first, bytes, name): (seastate::annotate::onnx::OnnxModel, &[u8], &str),
     work: impl Fn(&mut seastate::annotate::onnx::OnnxModel, usize) -> T + Sync,
     panicked: impl Fn(usize, String) -> T + Sync,
     load_failed: impl Fn(&seastate::annotate::AnnotateError) + Sync,
+    halts: impl Fn(&T) -> bool + Sync,
 ) -> Vec<Option<T>> {
     let spare = std::sync::Mutex::new(Some(first));
-    seastate::batch::pool(
+    seastate::batch::pool_until(
         n,
         jobs,
         || {
@@ -377,5 +386,6 @@ pub fn with_models<T: Send>(
         },
         work,
         panicked,
+        halts,
     )
 }

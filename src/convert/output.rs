@@ -38,6 +38,18 @@ pub enum ConvertRunError {
     Output(#[from] crate::output::OutputError),
 }
 
+impl ConvertRunError {
+    /// Whether the recording could not be written because the disk is full or the quota spent:
+    /// every later run of a batch would fail the same way.
+    pub fn exhausts_storage(&self) -> bool {
+        match self {
+            Self::Recording(e) => e.exhausts_storage(),
+            Self::Output(e) => e.exhausts_storage(),
+            Self::Read(_) => false,
+        }
+    }
+}
+
 /// The kind of an IMU log, from its name and first bytes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]

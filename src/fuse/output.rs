@@ -84,7 +84,11 @@ impl FuseFileError {
     /// Whether the output could not be written because the disk is full (or the quota spent):
     /// every later recording of a batch would fail the same way.
     pub fn exhausts_storage(&self) -> bool {
-        matches!(self, Self::Recording(e) if e.exhausts_storage())
+        match self {
+            Self::Recording(e) => e.exhausts_storage(),
+            Self::Damaged { source, .. } => source.exhausts_storage(),
+            _ => false,
+        }
     }
 
     /// `self`, naming the damaged chunks of `rec` when it has any.

@@ -163,7 +163,11 @@ impl RecordingError {
     /// Whether this is a write that every later output to the same disk would fail too
     /// ([`OutputError::exhausts_storage`](crate::output::OutputError::exhausts_storage)).
     pub fn exhausts_storage(&self) -> bool {
-        matches!(self, Self::Output(e) if e.exhausts_storage())
+        match self {
+            Self::Output(e) => e.exhausts_storage(),
+            Self::Damaged { source, .. } => source.exhausts_storage(),
+            _ => false,
+        }
     }
 
     /// Maps an error of the `mcap` crate met while decoding the record at `offset`.

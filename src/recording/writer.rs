@@ -362,4 +362,78 @@ mod tests {
             .into();
         assert_eq!(quote_command(&args), r#"seastate inspect 'a b.mcap' 'it'\''s'"#);
     }
+
+    /// A file that holds `room` bytes, then fails as a full disk does (ENOSPC).
+    struct SmallDisk {
+        file: std::io::Cursor<Vec<u8>>,
+        room: usize,
+    }
+
+    impl std::io::Write for SmallDisk {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            let free = self.room.saturating_sub(self.file.position() as usize);
+            if free == 0 {
+                return Err(std::io::Error::from_raw_os_error(libc::ENOSPC));
+            }
+            self.file.write(&buf[..buf.len().min(free)])
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl std::io::Seek for SmallDisk {
+        fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+            self.file.seek(pos)
+        }
+    }
+
+    /// However deep in the `mcap` writer a full disk is met (a message header, a chunk, the
+    /// summary), it comes out as the full disk that stops a batch.
+    #[test]
+    fn a_full_disk_anywhere_in_the_mcap_writer_is_a_full_disk() {
+        for (room, chunk) in [
+            (0, None),
+            (40, None),
+            (3000, None),
+            (3000, Some(512)),
+            (20_000, Some(4096)),
+        ] {
+            let disk = SmallDisk {
+                file: Default::default(),
+                room,
+            };
+            let sink = std::io::BufWriter::with_capacity(16, disk);
+            let mut w = match mcap::WriteOptions::new()
+                .chunk_size(chunk)
+                .use_chunks(chunk.is_some())
+                .compression(None)
+                .create(sink)
+            {
+                Ok(w) => w,
+                Err(e) => {
+                    assert!(mcap_error(Path::new("o"), e).exhausts_storage(), "{room}");
+                    continue;
+                }
+            };
+            let failed = (|| {
+                let schema = w.add_schema("s", "jsonschema", b"{}")?;
+                let channel = w.add_channel(schema, "/t", "json", &BTreeMap::new())?;
+                for k in 0..1000u64 {
+                    let header = mcap::records::MessageHeader {
+                        channel_id: channel,
+                        sequence: k as u32,
+                        log_time: k,
+                        publish_time: k,
+                    };
+                    w.write_to_known_channel(&header, b"{\"x\": 0.123456789}")?;
+                }
+                w.finish()
+            })()
+            .expect_err("the sink fills up");
+            let e = mcap_error(Path::new("o"), failed);
+            assert!(e.exhausts_storage(), "room {room}, chunk {chunk:?}: {e}");
+            assert!(e.to_string().contains("the disk is full"), "{e}");
+        }
+    }
 }

@@ -492,3 +492,21 @@ pub fn hash_case(
     .unwrap()
     .unwrap()
 }
+
+/// `seastate export` of `sim` as the VeriStand text log `log` (CSAD's rig), as a lab's logger
+/// would have written it.
+pub fn export_veristand(sim: &Path, log: &Path) {
+    ok(
+        &seastate(&[
+            "export",
+            s(sim),
+            "--rig",
+            "csad",
+            "--format",
+            "veristand",
+            "-o",
+            s(log),
+        ]),
+        "export",
+    );
+}
