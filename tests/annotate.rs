@@ -387,12 +387,24 @@ fn annotating_with_fuse_is_fusing_then_annotating() {
     annotate_file(&fused, &two_steps, &mut m, &opts).unwrap();
     let s = annotate_file(&raw, &one_step, &mut m, &AnnotateOptions { fuse: true, ..opts }).unwrap();
     assert!(s.estimates.len() >= 5);
+    // The fused file holds each channel as f32 text, fusion in memory keeps f64: the model's
+    // f32 input can differ by one rounding step (6e-8 relative) in a few samples, which moves
+    // its outputs by a few f32 steps at most. The windows and everything else agree exactly.
     for topic in ["/sea_state/estimate", "/sea_state/estimate_smoothed"] {
-        assert_eq!(
-            estimates(&two_steps, topic),
-            estimates(&one_step, topic),
-            "{topic}"
-        );
+        let (x, y) = (estimates(&two_steps, topic), estimates(&one_step, topic));
+        assert_eq!(x.len(), y.len(), "{topic}");
+        let near = |a: f64, b: f64| (a - b).abs() <= 1e-6 * a.abs().max(b.abs()).max(1e-3);
+        for (p, q) in x.iter().zip(&y) {
+            assert_eq!(
+                (p.window_start, p.window_end, p.sector),
+                (q.window_start, q.window_end, q.sector)
+            );
+            assert!(near(p.hs, q.hs) && near(p.tp, q.tp), "{topic}: {p:?} {q:?}");
+            for (a, b) in p.sector_probabilities.iter().zip(&q.sector_probabilities) {
+                assert!(near(*a, *b), "{topic}: {p:?} {q:?}");
+            }
+            assert_eq!((&p.flags, &p.model), (&q.flags, &q.model));
+        }
     }
     let co = |p: &Path| {
         Recording::open(p)

@@ -265,13 +265,12 @@ impl ModelCard {
     }
 }
 
-/// A uniformly sampled stretch of the model's channels at the model's rate.
+/// A stretch of the model's channels at the model's rate: kept or picked samples at their own
+/// times, or interpolated onto the model's clock.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Segment {
-    /// Time of the first sample \[ns\].
-    pub t0_ns: i64,
-    /// Sample interval \[ns\]: 10⁹ over the model's rate.
-    pub dt_ns: f64,
+    /// Sample times \[ns\].
+    pub t_ns: Vec<i64>,
     /// \[channel\]\[sample\]
     pub x: Vec<Vec<f64>>,
 }
@@ -287,17 +286,17 @@ impl Segment {
         self.len() == 0
     }
 
-    /// Time of sample `k` \[ns\], rounded to the nanosecond.
+    /// Time of sample `k` \[ns\].
     pub fn time(&self, k: usize) -> i64 {
-        self.t0_ns + (k as f64 * self.dt_ns).round() as i64
+        self.t_ns[k]
     }
 }
 
-/// Splits samples at gaps (more than 1.5 median intervals) and resamples each stretch to `rate`:
-/// a zero-phase Butterworth anti-alias low-pass at 0.4 × `rate` when the source is faster (order
-/// 6: about −12 dB at the new Nyquist frequency one pass, twice that zero phase), then linear
-/// interpolation onto the new clock. `x` is \[channel\]\[sample\]. The whole record in memory, as
-/// [`stream::WindowStream`] gives it in windows.
+/// Splits samples at gaps (more than 1.5 median intervals) and resamples each stretch to `rate`
+/// as the dataset does (`crate::dataset::window::resample`: kept, every M-th sample or
+/// Catmull–Rom interpolation, behind its zero-phase anti-alias filter). `x` is
+/// \[channel\]\[sample\]. The whole record in memory, as [`stream::WindowStream`] gives it in
+/// windows.
 pub fn resample(t_ns: &[i64], x: &[Vec<f64>], rate: f64) -> Result<Vec<Segment>, AnnotateError> {
     let mut clock = stream::SampleClock::default();
     for &t in t_ns {
@@ -311,12 +310,13 @@ pub fn resample(t_ns: &[i64], x: &[Vec<f64>], rate: f64) -> Result<Vec<Segment>,
     let mut sample = |w: stream::Window<'_>| {
         if segments.len() == w.stretch {
             segments.push(Segment {
-                t0_ns: w.start_ns,
-                dt_ns: 1e9 / rate,
+                t_ns: Vec::new(),
                 x: vec![Vec::new(); x.len()],
             });
         }
-        for (c, v) in segments[w.stretch].x.iter_mut().zip(&w.x) {
+        let seg = &mut segments[w.stretch];
+        seg.t_ns.push(w.start_ns);
+        for (c, v) in seg.x.iter_mut().zip(&w.x) {
             c.push(v[0]);
         }
     };
@@ -581,10 +581,42 @@ mod tests {
             .contains("\"heave\""));
     }
 
+    /// The model reads at annotation the windows it was trained on: annotate's streaming
+    /// resampler gives the dataset's samples (src/dataset/window.rs) for a 100-Hz record of
+    /// white noise, the input whose band near and above the new Nyquist frequency any other
+    /// filter would change most. Both run the same zero-phase Butterworth; the stream's blocks
+    /// overlap by 40 time constants (e⁻⁴⁰ of a transient is left), so the samples agree to
+    /// rounding.
+    #[test]
+    fn annotate_resamples_as_the_dataset_does() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let t: Vec<i64> = (0..30_000).map(|k| 1_000_000 + k * 10_000_000).collect();
+        let x: Vec<Vec<f64>> = (0..2)
+            .map(|_| t.iter().map(|_| rng.random_range(-1.0..1.0)).collect())
+            .collect();
+        let ours = resample(&t, &x, 20.0).unwrap();
+        let series = crate::dataset::window::Series {
+            t_ns: t.clone(),
+            values: x.clone(),
+        };
+        let (theirs, _, _) = crate::dataset::window::resampled_segments(&series, 20.0).unwrap();
+        assert_eq!((ours.len(), theirs.len()), (1, 1));
+        let (a, b) = (&ours[0], &theirs[0]);
+        assert_eq!(a.len(), b.len());
+        for (k, &t) in b.t_ns.iter().enumerate() {
+            assert_eq!(a.time(k), t);
+        }
+        let worst = (0..2)
+            .flat_map(|c| a.x[c].iter().zip(&b.values[c]).map(|(p, q)| (p - q).abs()))
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-9, "{worst}");
+    }
+
     #[test]
     fn resampling_keeps_a_wave_band_sine_and_splits_at_gaps() {
         // 100 Hz → 20 Hz: a 1 Hz sine keeps amplitude and phase within the anti-alias filter's
-        // pass-band error (|H|² at 1 Hz of an order-6 Butterworth at 8 Hz: 1 − 4·10⁻¹¹).
+        // pass-band error (|H|² at 1 Hz of an order-8 Butterworth at 8 Hz: 1 − 4·10⁻¹⁵).
         let w = 2.0 * std::f64::consts::PI;
         let mut t: Vec<i64> = (0..6000).map(|k| k * 10_000_000).collect();
         t.extend((7000..9000).map(|k| k * 10_000_000)); // a 10-s gap

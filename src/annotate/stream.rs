@@ -2,13 +2,20 @@
 //! ([`SampleClock`]: the median sample interval) and once for its values ([`WindowStream`]),
 //! in memory that does not grow with the record's length.
 //!
-//! The result is [`super::resample`]'s and [`super::window_starts`]' over the whole record:
-//! the zero-phase anti-alias filter runs over blocks with margins of 40 time constants of its
-//! slowest pole pair, so what the margin leaves of a block edge's start-up transient (e⁻⁴⁰ of
-//! the signal) is below double-precision rounding; interpolation and window positions are the
-//! same arithmetic on the same indices.
+//! The resampling is the dataset's (`crate::dataset::window`: the same rule, filter and
+//! interpolation), so that a model reads at annotation the windows it was trained on: samples
+//! kept as they are at the model's rate (to 0.1 %), every M-th sample at a whole multiple of
+//! it, Catmull–Rom interpolation onto the model's clock otherwise, behind the same zero-phase
+//! anti-alias filter. The result is the dataset's over the whole record: the filter runs over
+//! blocks with margins of 40 time constants of its slowest pole pair, so what the margin leaves
+//! of a block edge's start-up transient (e⁻⁴⁰ of the signal) is below double-precision
+//! rounding; picking, interpolation and window positions are the same arithmetic on the same
+//! indices.
 
 use super::AnnotateError;
+use crate::dataset::window::{
+    catmull_rom_at, resampling_for, Resampling, ANTI_ALIAS_FRACTION, ANTI_ALIAS_ORDER,
+};
 use crate::fuse::filter::Butterworth;
 
 /// Two samples further apart than this many median intervals are the two sides of a gap.
@@ -36,6 +43,8 @@ pub struct WindowStream {
     source_dt_ns: f64,
     /// Output sample interval [ns].
     dt_ns: f64,
+    /// The dataset's rule for this source rate.
+    how: Resampling,
     filter: Option<Butterworth>,
     /// Samples either side of a block that its filter run also reads.
     margin: usize,
@@ -61,12 +70,14 @@ struct Stretch {
     x: Vec<Vec<f64>>,
     /// First sample not yet in a block.
     next_core: usize,
-    /// Interpolation index: t[j] ≤ t_k < t[j + 1].
+    /// Interpolation index, t[j] ≤ t_k < t[j + 1]; kept and picked samples: the next one's.
     j: usize,
     /// Next output sample.
     k: usize,
     /// Resampled values from output index `out_offset` on, [channel][sample].
     out: Vec<Vec<f64>>,
+    /// Their times [ns].
+    out_t: Vec<i64>,
     out_offset: usize,
     /// Output index of the next window's first sample.
     next_window: usize,
@@ -91,22 +102,21 @@ impl WindowStream {
         stride: usize,
     ) -> Result<Self, AnnotateError> {
         let source_rate = 1e9 / source_dt_ns as f64;
-        if source_rate < rate * 0.999 {
-            return Err(AnnotateError::Input(format!(
+        let how = resampling_for(source_rate, rate).map_err(|_| {
+            AnnotateError::Input(format!(
                 "the recording's rate {source_rate:.2} Hz is below the model's {rate} Hz: it cannot be upsampled honestly"
-            )));
-        }
-        // Order 6 at 0.4 × rate: |H| = (1 + 1.25¹²)^(−1/2), about −12 dB at the new Nyquist
-        // frequency one pass, twice that zero phase. What is left there folds to just below
-        // Nyquist, far above the wave band (below 3 Hz at model scale); what would fold into the
-        // band (above 17 Hz at 20 Hz) is down by about 78 dB zero phase.
-        let filter = if source_rate > rate * 1.001 {
+            ))
+        })?;
+        // The dataset's anti-alias filter (order 8 at 0.4 × rate, zero phase): |H|² = (1 +
+        // 1.25¹⁶)^(−1), about −31 dB at the new Nyquist frequency; what would fold into the wave
+        // band (below 3 Hz at model scale, from above 17 Hz at 20 Hz) is down by about 104 dB.
+        let filter = if how == Resampling::Keep {
+            None
+        } else {
             Some(
-                Butterworth::low_pass(6, 0.4 * rate, source_rate)
+                Butterworth::low_pass(ANTI_ALIAS_ORDER, ANTI_ALIAS_FRACTION * rate, source_rate)
                     .map_err(|e| AnnotateError::Input(e.to_string()))?,
             )
-        } else {
-            None
         };
         // settling_samples is 8 time constants of the slowest pole pair: five of it, 40.
         let margin = filter
@@ -116,6 +126,7 @@ impl WindowStream {
             channels,
             source_dt_ns: source_dt_ns as f64,
             dt_ns: 1e9 / rate,
+            how,
             filter,
             margin,
             block: margin.saturating_mul(4).max(4096),
@@ -192,32 +203,58 @@ impl WindowStream {
                 .collect();
         let t = |i: usize| s.t[i - s.offset];
         let t_first = s.t_first;
-        let n_out = if last {
-            (t(len - 1).saturating_sub(t_first) as f64 / self.dt_ns).floor() as usize + 1
-        } else {
-            usize::MAX
-        };
-        while s.k < n_out {
-            let tk = t_first as f64 + s.k as f64 * self.dt_ns;
-            while s.j < c1 && s.j + 2 < len && (t(s.j + 1) as f64) <= tk {
-                s.j += 1;
-            }
-            if s.j >= c1 {
-                break; // its interval starts in the next block
-            }
-            let (j0, j1) = (s.j, s.j + 1);
-            let w = ((tk - t(j0) as f64) / t(j1).saturating_sub(t(j0)) as f64).clamp(0.0, 1.0);
-            for (o, fc) in s.out.iter_mut().zip(&f) {
-                o.push(fc[j0 - a] * (1.0 - w) + fc[j1 - a] * w);
-            }
+        let step = self.dt_ns;
+        loop {
+            // The next output sample's time and the source samples it is made of.
+            let tk = match self.how {
+                Resampling::Keep | Resampling::Decimate(_) => {
+                    let m = match self.how {
+                        Resampling::Decimate(m) => m,
+                        _ => 1,
+                    };
+                    let i = s.k.saturating_mul(m);
+                    s.j = i;
+                    if i >= c1 {
+                        break; // in the next block, or past the stretch's end
+                    }
+                    for (o, fc) in s.out.iter_mut().zip(&f) {
+                        o.push(fc[i - a]);
+                    }
+                    t(i)
+                }
+                Resampling::Interpolate => {
+                    let tk = t_first.saturating_add((s.k as f64 * step).round() as i64);
+                    if tk > t(len - 1) {
+                        break; // past the stretch's end (or its next sample is not read yet)
+                    }
+                    while s.j < c1 && s.j + 2 < len && t(s.j + 1) <= tk {
+                        s.j += 1;
+                    }
+                    if s.j >= c1 {
+                        break; // its interval starts in the next block
+                    }
+                    // Catmull–Rom through four samples, those beyond the stretch's ends
+                    // repeated (as the dataset does): all within the block's margins.
+                    let j0 = s.j;
+                    let at = |k: isize| (j0 as isize + k).clamp(0, len as isize - 1) as usize - a;
+                    let frac = (tk - t(j0)) as f64 / t(j0 + 1).saturating_sub(t(j0)) as f64;
+                    for (o, fc) in s.out.iter_mut().zip(&f) {
+                        o.push(catmull_rom_at(
+                            [fc[at(-1)], fc[at(0)], fc[at(1)], fc[at(2)]],
+                            frac,
+                        ));
+                    }
+                    tk
+                }
+            };
+            s.out_t.push(tk);
             s.k += 1;
             while s.next_window + self.n <= s.k {
                 let from = s.next_window - s.out_offset;
                 window(Window {
                     stretch: self.stretches,
-                    start_ns: t_first.saturating_add((s.next_window as f64 * self.dt_ns).round() as i64),
-                    end_ns: t_first
-                        .saturating_add(((s.next_window + self.n - 1) as f64 * self.dt_ns).round() as i64),
+                    start_ns: s.out_t[from],
+                    end_ns: s.out_t[from + self.n - 1],
                     x: s.out.iter().map(|o| &o[from..from + self.n]).collect(),
                 });
                 s.next_window += self.stride;
@@ -239,6 +276,7 @@ impl WindowStream {
             for o in &mut s.out {
                 o.drain(..out_drop);
             }
+            s.out_t.drain(..out_drop);
             s.out_offset += out_drop;
         }
     }
@@ -248,47 +286,18 @@ impl WindowStream {
 mod tests {
     use super::*;
 
-    /// The record resampled whole: the filter over each stretch at once, then interpolation.
-    fn whole(t: &[i64], x: &[f64], rate: f64) -> Vec<Vec<f64>> {
-        let mut d: Vec<i64> = t.windows(2).map(|w| w[1] - w[0]).collect();
-        d.sort_unstable();
-        let dt = d[d.len() / 2] as f64;
-        let source_rate = 1e9 / dt;
-        let mut out = Vec::new();
-        let mut start = 0;
-        for k in 1..=t.len() {
-            if k < t.len() && ((t[k] - t[k - 1]) as f64) <= GAP_INTERVALS * dt {
-                continue;
-            }
-            let (ts, xs) = (&t[start..k], &x[start..k]);
-            start = k;
-            if ts.len() < 2 {
-                continue;
-            }
-            let f = if source_rate > rate * 1.001 {
-                Butterworth::low_pass(6, 0.4 * rate, source_rate)
-                    .unwrap()
-                    .zero_phase(xs)
-            } else {
-                xs.to_vec()
-            };
-            let dt_out = 1e9 / rate;
-            let n = ((ts[ts.len() - 1] - ts[0]) as f64 / dt_out).floor() as usize + 1;
-            let mut j = 0;
-            out.push(
-                (0..n)
-                    .map(|k| {
-                        let tk = ts[0] as f64 + k as f64 * dt_out;
-                        while j + 2 < ts.len() && (ts[j + 1] as f64) <= tk {
-                            j += 1;
-                        }
-                        let w = ((tk - ts[j] as f64) / (ts[j + 1] - ts[j]) as f64).clamp(0.0, 1.0);
-                        f[j] * (1.0 - w) + f[j + 1] * w
-                    })
-                    .collect(),
-            );
-        }
-        out
+    /// The record resampled whole by the dataset (each stretch filtered at once): per stretch
+    /// of two samples or more, the times and values.
+    fn whole(t: &[i64], x: &[f64], rate: f64) -> Vec<(Vec<i64>, Vec<f64>)> {
+        let series = crate::dataset::window::Series {
+            t_ns: t.to_vec(),
+            values: vec![x.to_vec()],
+        };
+        let (segs, _, _) = crate::dataset::window::resampled_segments(&series, rate).unwrap();
+        segs.into_iter()
+            .filter(|s| s.len() >= 2)
+            .map(|s| (s.t_ns, s.values.into_iter().next().unwrap()))
+            .collect()
     }
 
     /// A jittered 100-Hz clock (±2 ms) with a 5-s gap and a lone sample after a second gap.
@@ -337,20 +346,21 @@ mod tests {
     fn blocks_give_the_whole_record_resampled_within_rounding() {
         // Stretches of 20 000 and 10 000 samples: several 4 096-sample blocks each. What the
         // margins leave of a block edge is e^-40 of the signal (amplitude ~1), far below the
-        // 1e-12 allowed for the rounding of different summation orders.
+        // 1e-12 allowed for the rounding of different summation orders. 20 Hz picks every
+        // fifth sample, 100 Hz keeps them, 30 Hz interpolates.
         let (t, x) = record(30_000);
-        for rate in [20.0, 100.0] {
+        for rate in [20.0, 100.0, 30.0] {
             let reference = whole(&t, &x, rate);
             let got = streamed(&t, &x, rate, 1, 1);
             assert_eq!(
                 got.len(),
-                reference.iter().map(Vec::len).sum::<usize>(),
+                reference.iter().map(|r| r.1.len()).sum::<usize>(),
                 "rate {rate}"
             );
             let mut k = 0;
-            for (s, r) in reference.iter().enumerate() {
-                for v in r {
-                    assert_eq!(got[k].0, s);
+            for (s, (times, values)) in reference.iter().enumerate() {
+                for (t, v) in times.iter().zip(values) {
+                    assert_eq!((got[k].0, got[k].1), (s, *t), "rate {rate}, sample {k}");
                     assert!((got[k].3[0] - v).abs() < 1e-12, "rate {rate}, sample {k}");
                     k += 1;
                 }
@@ -368,22 +378,19 @@ mod tests {
             .iter()
             .enumerate()
             .flat_map(|(s, r)| {
-                super::super::window_starts(r.len(), n, stride)
+                super::super::window_starts(r.1.len(), n, stride)
                     .into_iter()
                     .map(move |k| (s, k))
             })
             .collect();
         assert_eq!(got.len(), expected.len());
         for ((s, k), w) in expected.iter().zip(&got) {
+            let (times, values) = &reference[*s];
             assert_eq!(w.0, *s);
-            for (a, b) in w.3.iter().zip(&reference[*s][*k..*k + n]) {
+            for (a, b) in w.3.iter().zip(&values[*k..*k + n]) {
                 assert!((a - b).abs() < 1e-12);
             }
-            let dt = 50_000_000.0;
-            assert_eq!(
-                w.2 - w.1,
-                ((*k + n - 1) as f64 * dt).round() as i64 - (*k as f64 * dt).round() as i64
-            );
+            assert_eq!((w.1, w.2), (times[*k], times[*k + n - 1]));
         }
     }
 

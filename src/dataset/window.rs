@@ -269,7 +269,12 @@ fn catmull_rom(t: &[i64], x: &[f64], at: i64) -> f64 {
     let i = t.partition_point(|&v| v <= at).saturating_sub(1).min(n - 2);
     let s = (at - t[i]) as f64 / (t[i + 1] - t[i]) as f64;
     let p = |k: isize| x[(i as isize + k).clamp(0, n as isize - 1) as usize];
-    let (p0, p1, p2, p3) = (p(-1), p(0), p(1), p(2));
+    catmull_rom_at([p(-1), p(0), p(1), p(2)], s)
+}
+
+/// The Catmull–Rom spline through `p[1]` (at `s` = 0) and `p[2]` (at 1), its tangents from
+/// the neighbours `p[0]` and `p[3]`.
+pub fn catmull_rom_at([p0, p1, p2, p3]: [f64; 4], s: f64) -> f64 {
     0.5 * (2.0 * p1
         + (p2 - p0) * s
         + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * s * s
