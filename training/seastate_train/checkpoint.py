@@ -100,8 +100,17 @@ def build(ckpt: dict) -> SeaStateModel | SeaStateEnsemble:
         model = SeaStateEnsemble([single(m["model"], m["normalisation"], m["target_scale"]) for m in ckpt["members"]])
     else:
         model = single(ckpt["model"], ckpt["normalisation"], ckpt["target_scale"])
-    model.load_state_dict(ckpt["state_dict"])
+    state = dict(ckpt["state_dict"])
+    # Checkpoints from before the mean's affine calibration: the map at identity.
+    for name, buf in model.state_dict().items():
+        if name.rsplit(".", 1)[-1] in IDENTITY_BUFFERS and name not in state:
+            state[name] = buf
+    model.load_state_dict(state)
     return model
+
+
+# Calibration buffers added since format 1's first checkpoints, read as identity when absent.
+IDENTITY_BUFFERS = ("log_slope", "log_offset")
 
 
 def check_compatible(ckpt: dict, ds: Dataset, path: Path, flag: str = "--init") -> None:

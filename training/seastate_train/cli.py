@@ -262,15 +262,22 @@ def run(args: argparse.Namespace):
 
     model.cpu().eval()
     if init is not None and len(validation_split) < MIN_CALIBRATION_WINDOWS:
-        # The checkpoint's sigma_scale and temperature came in with its state_dict.
-        calibration = {**init["uncertainty"], "note": f"kept from {args.init.name}: {len(validation_split)} validation windows "
-                       f"are too few to calibrate on (< {MIN_CALIBRATION_WINDOWS})"}
+        # The checkpoint's sigma_scale and temperature came in with its state_dict; its mean's map
+        # was fitted to the network before this training, so it goes back to identity.
+        model.log_slope.fill_(1.0)
+        model.log_offset.fill_(0.0)
+        calibration = {**init["uncertainty"], "hs_log_slope": 1.0, "hs_log_offset": 0.0, "tp_log_slope": 1.0, "tp_log_offset": 0.0,
+                       "note": f"kept from {args.init.name}: {len(validation_split)} validation windows "
+                       f"are too few to calibrate on (< {MIN_CALIBRATION_WINDOWS}); the mean's map reset to identity"}
     else:
         calibration = calibrate(model, validation_split, ds.window_s)
-    log(f"calibration on {len(validation_split)} validation windows: sigma x {calibration['hs_sigma_scale']:.3f} (Hs), "
+    log(f"calibration on {len(validation_split)} validation windows: ln Hs x {calibration['hs_log_slope']:.4f} "
+        f"{calibration['hs_log_offset']:+.4f}, ln Tp x {calibration['tp_log_slope']:.4f} {calibration['tp_log_offset']:+.4f}; "
+        f"sigma x {calibration['hs_sigma_scale']:.3f} (Hs), "
         f"x {calibration['tp_sigma_scale']:.3f} (Tp); sector temperature {calibration['temperature']:.3f}")
-    calibration["method"] = ("heteroscedastic Gaussian on ln Hs and ln Tp (beta-NLL), standard deviations scaled to cover 90 % "
-                             "of the validation windows; sector softmax temperature-scaled on the validation windows")
+    calibration["method"] = ("heteroscedastic Gaussian on ln Hs and ln Tp (beta-NLL); the means mapped by the affine map of least "
+                             "absolute error on the validation windows (when they hold enough cases), standard deviations scaled "
+                             "to cover 90 % of them; sector softmax temperature-scaled on the validation windows")
     if isinstance(model, SeaStateEnsemble):
         calibration["method"] = (f"ensemble of {len(model.members)}: mean of the members' ln Hs and ln Tp, standard deviation of "
                                  "the mixture of their Gaussians, mean of their sector probabilities; then " + calibration["method"])

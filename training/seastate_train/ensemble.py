@@ -11,8 +11,8 @@ the equal-weight mixture of the members' Gaussians (deep ensembles, Lakshminaray
 the second term being the members' disagreement, which grows where the training data said
 little. Sector probabilities are the members' mean; the direction is the mean of their unit
 vectors, normalised. After combination the ensemble is calibrated like one model
-(fit.calibrate): a factor on each standard deviation and a softmax temperature, fitted on
-windows none of the members trained on.
+(fit.calibrate): an affine map of ln Hs and ln Tp, a factor on each standard deviation and a
+softmax temperature, fitted on windows none of the members trained on.
 
 `raw` gives the combination in the standardised units of the ensemble's own target scale (that
 of its first member), so training, calibration and export treat an ensemble as one model.
@@ -23,7 +23,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from .model import SeaStateModel, physical_outputs
+from .model import SeaStateModel, physical_outputs, register_calibration
 
 PROBABILITY_FLOOR = 1e-12  # ln of a mean probability: never -inf
 
@@ -37,8 +37,7 @@ class SeaStateEnsemble(nn.Module):
         first = members[0]
         self.register_buffer("target_mean", first.target_mean.detach().clone())
         self.register_buffer("target_std", first.target_std.detach().clone())
-        self.register_buffer("sigma_scale", torch.ones(2, dtype=torch.float32))
-        self.register_buffer("temperature", torch.ones((), dtype=torch.float32))
+        register_calibration(self)
 
     @property
     def net(self):

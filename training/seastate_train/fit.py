@@ -328,26 +328,70 @@ def fit_temperature(logits: np.ndarray, sector: np.ndarray) -> float:
     return math.exp(0.5 * (a + b))
 
 
+# The affine map of the mean is fitted only on windows of this many independent cases (vessel
+# and sea draws) at least: on fewer it would learn their own biases, not the estimator's.
+MIN_MAP_CASES = 100
+# A fitted slope outside this range means the fit went wrong; the map is then left at identity.
+MAP_SLOPE_RANGE = (0.5, 2.0)
+
+
+def least_absolute_affine(x: np.ndarray, y: np.ndarray, iterations: int = 100) -> tuple[float, float]:
+    """The slope and offset of y = offset + slope x that minimise the mean absolute deviation
+    (least absolute deviations, by iteratively reweighted least squares)."""
+    design = np.stack([x, np.ones_like(x)], axis=1)
+    coef = np.linalg.lstsq(design, y, rcond=None)[0]
+    for _ in range(iterations):
+        w = np.sqrt(1.0 / np.maximum(np.abs(y - design @ coef), 1e-6))
+        coef = np.linalg.lstsq(design * w[:, None], y * w, rcond=None)[0]
+    return float(coef[0]), float(coef[1])
+
+
+def mean_map(log_estimate: np.ndarray, log_truth: np.ndarray, cases: int) -> tuple[float, float, str | None]:
+    """The affine map of a log estimate that minimises its mean absolute error on the
+    calibration windows (slope, offset), or identity with the reason. A network trained on a
+    prior of sea states pulls its estimates toward that prior's middle, and members trained on
+    different priors pull differently; the map undoes what of that the calibration draws show,
+    as the temperature does for the sector probabilities."""
+    if cases < MIN_MAP_CASES:
+        return 1.0, 0.0, f"{cases} cases are too few to fit the mean's map on (< {MIN_MAP_CASES}): identity"
+    slope, offset = least_absolute_affine(log_estimate, log_truth)
+    if not MAP_SLOPE_RANGE[0] <= slope <= MAP_SLOPE_RANGE[1]:
+        return 1.0, 0.0, f"fitted slope {slope:.3f} outside {MAP_SLOPE_RANGE}: identity"
+    return slope, offset, None
+
+
 def calibrate(model: SeaStateModel, validation: Split, window_s: float) -> dict:
-    """Sets the model's sigma_scale and temperature from the validation split; returns them with
-    the persistent shares of the Hs and Tp errors (see persistent_share; 0, every window
-    independent, where they cannot be measured)."""
+    """Sets the model's calibration from the validation split: the affine map of ln Hs and ln Tp
+    (mean_map), then the factors on their standard deviations (on the mapped residuals) and the
+    sector temperature; returns them with the persistent shares of the Hs and Tp errors (see
+    persistent_share; 0, every window independent, where they cannot be measured)."""
     raw = raw_outputs(model.cpu(), validation.x)
     mean = model.target_mean.double().numpy()
     std = model.target_std.double().numpy()
-    r_hs = np.log(validation.hs) - (mean[0] + std[0] * raw["z_hs"])
-    r_tp = np.log(validation.tp) - (mean[1] + std[1] * raw["z_tp"])
-    c_hs = interval_scale(r_hs, std[0] * np.exp(raw["s_hs"]))
-    c_tp = interval_scale(r_tp, std[1] * np.exp(raw["s_tp"]))
+    cases = len(set(validation.case_id))
+    out = {}
+    scales, residuals = [], []
+    for k, (q, truth) in enumerate((("hs", validation.hs), ("tp", validation.tp))):
+        log_estimate = mean[k] + std[k] * raw[f"z_{q}"]
+        slope, offset, note = mean_map(log_estimate, np.log(truth), cases)
+        model.log_slope[k] = slope
+        model.log_offset[k] = offset
+        r = np.log(truth) - (offset + slope * log_estimate)
+        scales.append(interval_scale(r, slope * std[k] * np.exp(raw[f"s_{q}"])))
+        residuals.append(r)
+        out.update({f"{q}_log_slope": slope, f"{q}_log_offset": offset})
+        if note is not None:
+            out["mean_map_note"] = note
     t = fit_temperature(raw["logits"], validation.sector)
-    model.sigma_scale.copy_(torch.tensor([c_hs, c_tp], dtype=torch.float32))
+    model.sigma_scale.copy_(torch.tensor(scales, dtype=torch.float32))
     model.temperature.copy_(torch.tensor(t, dtype=torch.float32))
-    out = {"hs_sigma_scale": c_hs, "tp_sigma_scale": c_tp, "temperature": t, "windows": len(validation)}
+    out.update({"hs_sigma_scale": scales[0], "tp_sigma_scale": scales[1], "temperature": t,
+                "windows": len(validation), "cases": cases})
     if validation.start_s is None:
         out.update(hs_persistent_share=0.0, tp_persistent_share=0.0,
                    persistence_note="no window_start_s column: windows taken as independent")
     else:
-        for q, r in (("hs", r_hs), ("tp", r_tp)):
+        for q, r in zip(("hs", "tp"), residuals):
             share = persistent_share(r, validation.case_id, validation.start_s, window_s)
             out[f"{q}_persistent_share"] = 0.0 if share is None else share
     return out

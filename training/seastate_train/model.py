@@ -167,10 +167,9 @@ class SeaStateModel(nn.Module):
         self.net = SeaStateNet(cfg)
         self.register_buffer("target_mean", torch.tensor([scale.log_hs_mean, scale.log_tp_mean], dtype=torch.float32))
         self.register_buffer("target_std", torch.tensor([scale.log_hs_std, scale.log_tp_std], dtype=torch.float32))
-        # Calibration (fit.calibrate): factors on the Hs and Tp standard deviations, and the
-        # temperature of the sector softmax.
-        self.register_buffer("sigma_scale", torch.ones(2, dtype=torch.float32))
-        self.register_buffer("temperature", torch.ones((), dtype=torch.float32))
+        # Calibration (fit.calibrate): an affine map of ln Hs and ln Tp (slope, offset), factors
+        # on their standard deviations, and the temperature of the sector softmax.
+        register_calibration(self)
 
     def raw(self, acceleration: torch.Tensor):
         return self.net(self.normalise(acceleration))
@@ -179,16 +178,27 @@ class SeaStateModel(nn.Module):
         return physical_outputs(self, self.raw(acceleration))
 
 
+def register_calibration(module: nn.Module) -> None:
+    """The calibration buffers of a model or an ensemble, at identity."""
+    module.register_buffer("log_slope", torch.ones(2, dtype=torch.float32))
+    module.register_buffer("log_offset", torch.zeros(2, dtype=torch.float32))
+    module.register_buffer("sigma_scale", torch.ones(2, dtype=torch.float32))
+    module.register_buffer("temperature", torch.ones((), dtype=torch.float32))
+
+
 def physical_outputs(model: nn.Module, raw):
     """The exported outputs from the standardised ones, with `model`'s target scale and
-    calibration buffers (target_mean, target_std, sigma_scale, temperature)."""
+    calibration buffers (target_mean, target_std, log_slope, log_offset, sigma_scale,
+    temperature): ln x = offset + slope (mean + std z), its standard deviation slope times the
+    scaled one (the same map applied to the Gaussian)."""
     z_hs, s_hs, z_tp, s_tp, logits, sincos = raw
-    hs = torch.exp(model.target_mean[0] + model.target_std[0] * z_hs)
-    tp = torch.exp(model.target_mean[1] + model.target_std[1] * z_tp)
+    a, b = model.log_slope, model.log_offset
+    hs = torch.exp(b[0] + a[0] * (model.target_mean[0] + model.target_std[0] * z_hs))
+    tp = torch.exp(b[1] + a[1] * (model.target_mean[1] + model.target_std[1] * z_tp))
     probabilities = torch.softmax(logits / model.temperature, dim=-1)
     direction = F.normalize(sincos, dim=-1, eps=1e-12)
-    hs_log_std = model.sigma_scale[0] * model.target_std[0] * torch.exp(s_hs)
-    tp_log_std = model.sigma_scale[1] * model.target_std[1] * torch.exp(s_tp)
+    hs_log_std = a[0] * model.sigma_scale[0] * model.target_std[0] * torch.exp(s_hs)
+    tp_log_std = a[1] * model.sigma_scale[1] * model.target_std[1] * torch.exp(s_tp)
     return hs, tp, probabilities, direction, hs_log_std, tp_log_std
 
 

@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from seastate_train import checkpoint, cli, data, domain, synthetic
-from seastate_train.fit import Z90, fit_temperature, gaussian_nll, interval_scale, persistent_share
+from seastate_train.fit import MIN_MAP_CASES, Z90, fit_temperature, gaussian_nll, interval_scale, mean_map, persistent_share
 
 N = 200
 TINY = ["--filters", "8", "--blocks", "3", "--layers", "1", "--batch", "32", "--threads", "1"]
@@ -50,6 +50,26 @@ def test_temperature_scaling_undoes_overconfidence():
     sector = np.array([rng.choice(12, p=row) + 1 for row in p])
     t = fit_temperature(3.0 * logits, sector)
     assert abs(t - 3.0) < 0.15
+
+
+def test_the_mean_map_undoes_a_pull_to_the_middle():
+    # ln x̂ = m + 0.85 (ln x - m) + e. Without e the map is the pull's inverse exactly: slope
+    # 1/0.85 about m. With e (Laplace, scale 0.02) it is the least-absolute-error line of ln x on
+    # ln x̂, which the noise flattens below 1/0.85; it must still beat the raw estimate's error.
+    rng = np.random.default_rng(4)
+    n, m = 20000, math.log(0.04)
+    log_x = m + rng.uniform(-0.3, 0.3, n)
+    exact = m + 0.85 * (log_x - m)
+    slope, offset, note = mean_map(exact, log_x, cases=MIN_MAP_CASES)
+    assert note is None
+    assert abs(slope - 1.0 / 0.85) < 1e-6 and abs(offset - m * (1.0 - slope)) < 1e-6
+    noisy = exact + rng.laplace(0.0, 0.02, n)
+    slope, offset, _ = mean_map(noisy, log_x, cases=MIN_MAP_CASES)
+    assert 1.0 < slope < 1.0 / 0.85
+    assert np.mean(np.abs(offset + slope * noisy - log_x)) < 0.9 * np.mean(np.abs(noisy - log_x))
+    # Few cases: the map stays at identity, and says why.
+    assert mean_map(noisy, log_x, cases=MIN_MAP_CASES - 1)[:2] == (1.0, 0.0)
+    assert "too few" in mean_map(noisy, log_x, cases=3)[2]
 
 
 def test_persistent_share_is_the_common_part_of_the_variance():
