@@ -206,12 +206,8 @@ impl WindowStream {
         let step = self.dt_ns;
         loop {
             // The next output sample's time and the source samples it is made of.
-            let tk = match self.how {
-                Resampling::Keep | Resampling::Decimate(_) => {
-                    let m = match self.how {
-                        Resampling::Decimate(m) => m,
-                        _ => 1,
-                    };
+            let tk = match picked_every(self.how) {
+                Some(m) => {
                     let i = s.k.saturating_mul(m);
                     s.j = i;
                     if i >= c1 {
@@ -222,7 +218,7 @@ impl WindowStream {
                     }
                     t(i)
                 }
-                Resampling::Interpolate => {
+                None => {
                     let tk = t_first.saturating_add((s.k as f64 * step).round() as i64);
                     if tk > t(len - 1) {
                         break; // past the stretch's end (or its next sample is not read yet)
@@ -279,6 +275,16 @@ impl WindowStream {
             s.out_t.drain(..out_drop);
             s.out_offset += out_drop;
         }
+    }
+}
+
+/// Every how many source samples the output takes one, where it takes source samples as they
+/// are (1: all, M: every M-th); `None` where it interpolates.
+fn picked_every(how: Resampling) -> Option<usize> {
+    match how {
+        Resampling::Keep => Some(1),
+        Resampling::Decimate(m) => Some(m),
+        Resampling::Interpolate => None,
     }
 }
 
