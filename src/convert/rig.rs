@@ -34,6 +34,36 @@ use crate::text::{one_line, FieldError};
 /// Standard gravity, the g of accelerometer data sheets [m/s²] (CGPM 1901).
 pub const STANDARD_GRAVITY: f64 = 9.806_65;
 
+/// The most IMUs a rig file may list. A hull carries a handful (the lab's four); the bound keeps
+/// a damaged or generated file of thousands from being read into memory, and every stage's
+/// per-IMU state with it, before it is refused.
+pub const MAX_IMUS: usize = 64;
+
+/// The rig file's `imus`, refused at the first item past [`MAX_IMUS`] (serde would otherwise
+/// grow the list to whatever the file holds before any check runs).
+fn at_most_max_imus<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<RigImu>, D::Error> {
+    struct Bounded;
+    impl<'de> serde::de::Visitor<'de> for Bounded {
+        type Value = Vec<RigImu>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            write!(f, "a list of at most {MAX_IMUS} IMUs")
+        }
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+            let mut imus = Vec::new();
+            while let Some(imu) = seq.next_element()? {
+                if imus.len() == MAX_IMUS {
+                    return Err(serde::de::Error::custom(format!(
+                        "more than {MAX_IMUS} IMUs: a rig lists the IMUs on one hull"
+                    )));
+                }
+                imus.push(imu);
+            }
+            Ok(imus)
+        }
+    }
+    d.deserialize_seq(Bounded)
+}
+
 /// A rig file.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -41,8 +71,8 @@ pub struct RigFile {
     /// Name of the vessel (informative; the hydrodynamic data is the simulator's business).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vessel: Option<String>,
-    /// The IMUs of the rig (default none).
-    #[serde(default)]
+    /// The IMUs of the rig (default none; at most [`MAX_IMUS`]).
+    #[serde(default, deserialize_with = "at_most_max_imus")]
     pub imus: Vec<RigImu>,
     /// The vessel's Qualisys body and its frames, for QTM 6DOF exports (default none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -598,6 +628,26 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("colour"));
+    }
+
+    #[test]
+    fn a_rig_lists_at_most_max_imus() {
+        let mut rig = csad_rig();
+        let imu = rig.imus[0].clone();
+        rig.imus = (0..MAX_IMUS)
+            .map(|k| RigImu {
+                id: format!("imu{k}"),
+                ..imu.clone()
+            })
+            .collect();
+        let text = serde_json::to_string(&rig).unwrap();
+        assert_eq!(RigFile::from_json(&text).unwrap().imus.len(), MAX_IMUS);
+        rig.imus.push(RigImu {
+            id: "one-too-many".into(),
+            ..imu
+        });
+        let e = RigFile::from_json(&serde_json::to_string(&rig).unwrap()).unwrap_err();
+        assert!(e.contains(&format!("more than {MAX_IMUS} IMUs")), "{e}");
     }
 
     #[test]
