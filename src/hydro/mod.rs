@@ -62,13 +62,16 @@ pub enum HydroError {
 }
 
 impl HydroError {
+    /// The problem's text is put on one line: a damaged file's names and a reading crate's
+    /// messages that quote them may hold control characters (escaped here).
     pub(crate) fn read(file: impl Into<String>, problem: impl std::fmt::Display) -> Self {
         Self::Read {
             file: file.into(),
-            problem: problem.to_string(),
+            problem: crate::text::one_line(&problem.to_string()),
         }
     }
 
+    /// As [`read`](Self::read), with the field; both on one line.
     pub(crate) fn field(
         file: impl Into<String>,
         field: impl Into<String>,
@@ -76,8 +79,8 @@ impl HydroError {
     ) -> Self {
         Self::Field {
             file: file.into(),
-            field: field.into(),
-            problem: problem.to_string(),
+            field: crate::text::one_line(&field.into()),
+            problem: crate::text::one_line(&problem.to_string()),
         }
     }
 }
@@ -290,6 +293,16 @@ pub(crate) fn check_grid(file: &str, h: &Hydrodynamics) -> Result<(), HydroError
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_problem_quoting_a_damaged_name_is_one_line() {
+        let e = HydroError::read("b.nc", "variable 'x\n_FillValue\0' references dimension 9");
+        let text = e.to_string();
+        assert_eq!(text.lines().count(), 1, "{text}");
+        assert!(text.contains("x\\n_FillValue\\u{0}"), "{text}");
+        let e = HydroError::field("b.nc", "wave\nlength", "bad\rvalue");
+        assert_eq!(e.to_string(), "b.nc: wave\\nlength: bad\\rvalue");
+    }
     use std::f64::consts::PI;
 
     #[test]
