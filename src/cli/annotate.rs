@@ -3,7 +3,8 @@ use std::process::ExitCode;
 
 use anyhow::bail;
 use seastate::annotate::output::{
-    annotate_file, AnnotateOptions, AnnotateSummary, DEFAULT_BATCH, DEFAULT_HORIZON_S, DEFAULT_STRIDE_S,
+    annotate_file, AnnotateFileError, AnnotateOptions, AnnotateSummary, DEFAULT_BATCH, DEFAULT_HORIZON_S,
+    DEFAULT_STRIDE_S,
 };
 use seastate::recording::WriterOptions;
 
@@ -77,9 +78,10 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         (first, &bytes, &name),
         |model, k| {
             let (input, output) = &work[k];
-            let r = annotate_file(input, output, model, &opts);
-            let full = matches!(&r, Err(e) if e.exhausts_storage());
-            let r = r.map_err(|e| super::remedy::describe(&e));
+            let (r, full) = super::batch_item(
+                annotate_file(input, output, model, &opts),
+                AnnotateFileError::exhausts_storage,
+            );
             bar.suspend(|| super::tell(input, &r, a.json, |s| report(input, s, &kind), json_fields));
             bar.inc(1);
             (r, full)

@@ -3,7 +3,7 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use seastate::convert::lab::WaveSettings;
-use seastate::convert::output::{convert_run, RunReport};
+use seastate::convert::output::{convert_run, ConvertRunError, RunReport};
 use seastate::convert::rig::{csad_rig, RigFile};
 use seastate::convert::runsheet::{parse_run_sheet, run_names, QualisysClock, Run};
 use seastate::recording::WriterOptions;
@@ -210,11 +210,10 @@ pub fn run(a: &Args) -> anyhow::Result<ExitCode> {
         || Some(()),
         |_, k| {
             let r = match &runs[k] {
-                Ok(run) => {
-                    let r = convert_run(run, &rig, &rig_value, &target(run), &writer, a.strict);
-                    let full = matches!(&r, Err(e) if e.exhausts_storage());
-                    (r.map_err(|e| super::remedy::describe(&e)), full)
-                }
+                Ok(run) => super::batch_item(
+                    convert_run(run, &rig, &rig_value, &target(run), &writer, a.strict),
+                    ConvertRunError::exhausts_storage,
+                ),
                 Err(e) => (Err(e.clone()), false),
             };
             bar.inc(1);

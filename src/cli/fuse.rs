@@ -139,9 +139,10 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         || Some(()),
         |_, k| {
             let (input, output) = &work[k];
-            let r = fuse_file(input, output, &opts);
-            let full = matches!(&r, Err(e) if e.exhausts_storage());
-            let r = r.map_err(|e| super::remedy::describe(&e));
+            let (r, full) = super::batch_item(
+                fuse_file(input, output, &opts),
+                seastate::fuse::output::FuseFileError::exhausts_storage,
+            );
             bar.suspend(|| super::tell(input, &r, args.json, |s| report(input, s), json_fields));
             bar.inc(1);
             (r, full)

@@ -344,6 +344,16 @@ pub fn batch_exit(failed: &[String], total: usize, what: &str) -> std::process::
     }
 }
 
+/// One input's result in a batch: the error on one line with its remedy, and whether it was
+/// a full disk (`full`), which stops the batch.
+pub fn batch_item<T, E: std::error::Error + 'static>(
+    r: Result<T, E>,
+    full: fn(&E) -> bool,
+) -> (Result<T, String>, bool) {
+    let stops = matches!(&r, Err(e) if full(e));
+    (r.map_err(|e| remedy::describe(&e)), stops)
+}
+
 /// The line a batch ends with when a full disk stopped it: `left` of its `total` inputs (`what`)
 /// were not started, and what to do about them (`redo`: the command, `done`: its participle).
 pub fn tell_disk_full(left: usize, total: usize, what: &str, (redo, done): (&str, &str)) {

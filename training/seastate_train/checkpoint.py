@@ -89,6 +89,10 @@ def model_config(d: dict) -> ModelConfig:
     return ModelConfig(**m)
 
 
+# Calibration buffers added since format 1's first checkpoints, read as identity when absent.
+IDENTITY_BUFFERS = ("log_slope", "log_offset")
+
+
 def build(ckpt: dict) -> SeaStateModel | SeaStateEnsemble:
     """The checkpoint's model (one network, or an ensemble of them) with its weights."""
     channels = list(ckpt["channels"])
@@ -108,9 +112,6 @@ def build(ckpt: dict) -> SeaStateModel | SeaStateEnsemble:
     model.load_state_dict(state)
     return model
 
-
-# Calibration buffers added since format 1's first checkpoints, read as identity when absent.
-IDENTITY_BUFFERS = ("log_slope", "log_offset")
 
 
 def check_compatible(ckpt: dict, ds: Dataset, path: Path, flag: str = "--init") -> None:
