@@ -106,6 +106,12 @@ def parser() -> argparse.ArgumentParser:
                         "training: their mean ln Hs and ln Tp, the spread of the mixture, their mean sector "
                         "probabilities; an ensemble's checkpoint gives each of its networks; calibrated on DATA's "
                         "validation split, which none of them may have trained on")
+    c = p.add_argument_group("calibration")
+    c.add_argument("--persistence", type=Path, default=None, metavar="TABLE",
+                   help="measure the persistent shares of the errors (what averaging a record's windows does not "
+                        "remove) on every window of TABLE, a `seastate dataset build` table of recordings as long as "
+                        "the smoothing horizon (e.g. campaigns/robust-long-calibration.json at a 10-s stride), "
+                        "instead of on DATA's validation cases")
     m = p.add_argument_group("model")
     m.add_argument("--filters", type=int, default=16, help="filters per convolution (default 16; the thesis used 254)")
     m.add_argument("--kernel", type=int, default=9, help="kernel size, odd (default 9)")
@@ -151,6 +157,19 @@ def versions() -> dict:
         "numpy": np.__version__,
         "pyarrow": pyarrow.__version__,
     }
+
+
+def persistence_of(model, path: Path, ds) -> dict:
+    """The persistent shares measured on the windows of the table at `path`, which must hold the
+    windows the model reads (DATA's channels, samples and rate)."""
+    from .fit import measured_persistence
+
+    table = load(path)
+    if (table.channels, table.window_samples, table.sample_rate_hz) != (ds.channels, ds.window_samples, ds.sample_rate_hz):
+        raise DatasetError(f"{path}: --persistence needs windows of {ds.window_samples} samples of {', '.join(ds.channels)} "
+                           f"at {ds.sample_rate_hz:g} Hz, as --data; it holds {table.window_samples} of "
+                           f"{', '.join(table.channels)} at {table.sample_rate_hz:g} Hz")
+    return measured_persistence(model, list(table.splits.values()), ds.window_s, f"{path.name} (sha256 {table.sha256})")
 
 
 def run(args: argparse.Namespace):
@@ -271,6 +290,11 @@ def run(args: argparse.Namespace):
                        f"are too few to calibrate on (< {MIN_CALIBRATION_WINDOWS}); the mean's map reset to identity"}
     else:
         calibration = calibrate(model, validation_split, ds.window_s)
+    if args.persistence is not None:
+        calibration.update(persistence_of(model, args.persistence, ds))
+        log(f"persistent shares on {calibration['persistence_windows']} windows of {calibration['persistence_cases']} "
+            f"recordings in {args.persistence}: Hs {calibration['hs_persistent_share']:.2f}, "
+            f"Tp {calibration['tp_persistent_share']:.2f}")
     log(f"calibration on {len(validation_split)} validation windows: ln Hs x {calibration['hs_log_slope']:.4f} "
         f"{calibration['hs_log_offset']:+.4f}, ln Tp x {calibration['tp_log_slope']:.4f} {calibration['tp_log_offset']:+.4f}; "
         f"sigma x {calibration['hs_sigma_scale']:.3f} (Hs), "

@@ -32,7 +32,7 @@ import torch
 from torch.nn import functional as F
 
 from . import mirror
-from .data import Split
+from .data import DatasetError, Split
 from .metrics import Z90
 from .model import SeaStateModel
 
@@ -395,6 +395,52 @@ def calibrate(model: SeaStateModel, validation: Split, window_s: float) -> dict:
             share = persistent_share(r, validation.case_id, validation.start_s, window_s)
             out[f"{q}_persistent_share"] = 0.0 if share is None else share
     return out
+
+
+# Recordings as long as the smoothing horizon give fewer independent draws per window than short
+# cases do, so the persistence they set is measured on at least this many of them: the share's
+# standard error is then about a seventh of its value (one draw of the vessel and sea per record).
+MIN_PERSISTENCE_CASES = 30
+
+
+def measured_persistence(model: SeaStateModel, splits: list[Split], window_s: float, source: str) -> dict:
+    """The persistent shares of the (calibrated) model's ln Hs and ln Tp errors on the windows of
+    `splits` (every split of a table of long recordings, e.g. `campaigns/robust-long-calibration.json`
+    at the annotate stride), with where they were measured. The windows of a short validation case
+    share little time, and the errors that grow over a record (gyro-bias walk in the fused
+    attitude, a vessel's bias in one sea over many wave groups) do not show in them: these shares
+    are what `annotate` needs to combine the windows of a 20-minute horizon (docs/annotate.md).
+    Raises DatasetError when the windows cannot give them."""
+    rows = [sp for sp in splits if len(sp)]
+    cases = len({c for sp in rows for c in sp.case_id})
+    if not rows or any(sp.start_s is None for sp in rows):
+        raise DatasetError(f"{source}: the persistence table needs its window_start_s column")
+    if cases < MIN_PERSISTENCE_CASES:
+        raise DatasetError(f"{source}: {cases} recordings are too few to measure the persistent shares on "
+                           f"(at least {MIN_PERSISTENCE_CASES})")
+    out = {"persistence_source": source, "persistence_windows": sum(len(sp) for sp in rows), "persistence_cases": cases}
+    model.cpu().eval()
+    case_id = [c for sp in rows for c in sp.case_id]
+    starts = np.concatenate([sp.start_s for sp in rows])
+    estimates = [physical_estimates(model, sp.x) for sp in rows]
+    for q in ("hs", "tp"):
+        residual = np.concatenate([np.log(getattr(sp, q)) - np.log(est[q]) for sp, est in zip(rows, estimates)])
+        share = persistent_share(residual, case_id, starts, window_s)
+        if share is None:
+            raise DatasetError(f"{source}: no recording has two windows {window_s:g} s apart to measure the persistent shares on")
+        out[f"{q}_persistent_share"] = share
+    return out
+
+
+@torch.no_grad()
+def physical_estimates(model: SeaStateModel, x: np.ndarray, batch: int = 512) -> dict[str, np.ndarray]:
+    """The model's calibrated Hs and Tp [m, s] for [rows, C, N] inputs."""
+    hs, tp = [], []
+    for start in range(0, x.shape[0], batch):
+        out = model(torch.from_numpy(np.ascontiguousarray(x[start : start + batch])))
+        hs.append(out[0].double().numpy().ravel())
+        tp.append(out[1].double().numpy().ravel())
+    return {"hs": np.concatenate(hs), "tp": np.concatenate(tp)}
 
 
 def persistent_share(residual: np.ndarray, case_id: list[str], starts_s: np.ndarray, window_s: float) -> float | None:

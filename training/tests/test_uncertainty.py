@@ -12,7 +12,8 @@ import pytest
 import torch
 
 from seastate_train import checkpoint, cli, data, domain, synthetic
-from seastate_train.fit import MIN_MAP_CASES, Z90, fit_temperature, gaussian_nll, interval_scale, mean_map, persistent_share
+from seastate_train.fit import (MIN_MAP_CASES, Z90, fit_temperature, gaussian_nll, interval_scale, mean_map, measured_persistence,
+                                persistent_share)
 
 N = 200
 TINY = ["--filters", "8", "--blocks", "3", "--layers", "1", "--batch", "32", "--threads", "1"]
@@ -185,6 +186,71 @@ def test_fine_tuning_on_a_campaign_refits_the_domain(base, monkeypatch):
     d = json.loads(report["metadata"]["seastate.domain"])
     start = checkpoint.load_checkpoint(Path(str(out) + ".pt"))["domain"]
     assert d != start and d["windows"] == report["dataset"]["rows"]["train"]
+
+
+class Echo(torch.nn.Module):
+    """A stand-in model whose estimates are written in its input: Hs in x[:, 0, 0], Tp in x[:, 0, 1]."""
+
+    def forward(self, x):
+        return x[:, 0, 0].double(), x[:, 0, 1].double()
+
+
+def test_the_measured_persistence_is_the_share_records_have_in_common():
+    # ln error = b (one per recording) + e (one per window), both of variance s²: windows of a
+    # record share half the variance, whatever the recording's truth. 400 records of 4 windows
+    # give the share to about ±0.04 (sampling of b over 400 draws); the Tp errors have no b.
+    rng = np.random.default_rng(8)
+    cases, per, s = 400, 4, 0.1
+    hs = np.repeat(rng.uniform(0.01, 0.1, cases), per)
+    tp = np.repeat(rng.uniform(0.8, 1.5, cases), per)
+    x = np.zeros((cases * per, 1, 2), np.float32)
+    x[:, 0, 0] = hs * np.exp(s * np.repeat(rng.normal(size=cases), per) + s * rng.normal(size=cases * per))
+    x[:, 0, 1] = tp * np.exp(s * rng.normal(size=cases * per))
+    sp = data.Split(x=x, hs=hs, tp=tp, direction_deg=np.zeros(cases * per), sector=np.ones(cases * per, np.int64),
+                    onehot=np.zeros((cases * per, 12), np.float32), window_id=[str(i) for i in range(cases * per)], case_id=[str(c) for c in np.repeat(np.arange(cases), per)],
+                    start_s=np.tile(np.arange(per) * 40.0, cases))
+    half = len(sp) // 2
+    got = measured_persistence(Echo(), [sp.take(np.arange(half)), sp.take(np.arange(half, len(sp)))], 40.0, "t")
+    assert abs(got["hs_persistent_share"] - 0.5) < 0.1 and got["tp_persistent_share"] < 0.1, got
+    assert got["persistence_cases"] == cases and got["persistence_windows"] == cases * per
+    # Windows overlapping within each record only: nothing to measure, said in one line.
+    with pytest.raises(data.DatasetError, match="two windows"):
+        measured_persistence(Echo(), [sp], 200.0, "t")
+
+
+def test_the_persistence_of_long_records_goes_into_the_model(base):
+    tmp, _, out, _ = base
+    calibration = tmp / "calibration.parquet"
+    synthetic.write(calibration, cases=200, windows_per_case=2, window_samples=N, seed=21, split_fractions=(0.0, 0.6, 0.4))
+    long = tmp / "long.parquet"
+    synthetic.write(long, cases=40, windows_per_case=6, window_samples=N, seed=22, sea="irregular")
+    model_path = tmp / "persistent.onnx"
+    args = cli.parser().parse_args(["--data", str(calibration), "--out", str(model_path), "--quiet",
+                                    "--members", str(out) + ".pt", "--persistence", str(long), "--threads", "1"])
+    report, _ = cli.run(args)
+    u = json.loads(report["metadata"]["seastate.uncertainty"])
+    assert u["persistence_cases"] == 40 and u["persistence_windows"] == 240 and long.name in u["persistence_source"]
+    # the shares are those of the exported model on the long records, not of the validation cases
+    model = checkpoint.build(checkpoint.load_checkpoint(Path(str(model_path) + ".pt")))
+    want = measured_persistence(model, list(data.load(long).splits.values()), N / FS, "again")
+    assert u["hs_persistent_share"] == pytest.approx(want["hs_persistent_share"], abs=1e-6)
+    assert u["tp_persistent_share"] == pytest.approx(want["tp_persistent_share"], abs=1e-6)
+
+
+def test_persistence_needs_enough_long_records_and_the_models_windows(base, capsys):
+    tmp, _, out, _ = base
+    calibration = tmp / "calibration-few.parquet"
+    synthetic.write(calibration, cases=200, windows_per_case=2, window_samples=N, seed=21, split_fractions=(0.0, 0.6, 0.4))
+    few = tmp / "few.parquet"
+    synthetic.write(few, cases=10, windows_per_case=6, window_samples=N, seed=23)
+    other = tmp / "other-length.parquet"
+    synthetic.write(other, cases=40, windows_per_case=3, window_samples=N * 2, seed=24)
+    for table, words in ((few, "too few"), (other, "--persistence needs windows of")):
+        code = cli.main(["--data", str(calibration), "--out", str(tmp / "no.onnx"), "--quiet", "--members", str(out) + ".pt",
+                         "--persistence", str(table), "--threads", "1"])
+        err = capsys.readouterr().err.strip()
+        assert code == 1 and len(err.splitlines()) == 1 and table.name in err and words in err, err
+        assert not (tmp / "no.onnx").exists()
 
 
 def test_a_checkpoint_for_other_channels_is_one_line(base, capsys):
