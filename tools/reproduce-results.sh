@@ -79,8 +79,12 @@ case "$protocol" in
     "$BIN" dataset build "$work/spread" --fuse --stride 10 -o "$work/spread.parquet"
     "$PY" training/train.py --data "$work/spread.parquet" --out "$work/fine-tuned.onnx" --init "$work/coupled.onnx.pt" \
       --adapt all --epochs 8 --schedule cosine --lr 5e-4 --mirror --threads 2
+    # The share of the error that averaging a record's windows does not remove, measured on
+    # records as long as annotate's 20-minute horizon (vessel draws of their own).
+    "$BIN" simulate --campaign campaigns/robust-long-calibration.json -o "$work/long-calibration"
+    "$BIN" dataset build "$work/long-calibration" --fuse --stride 10 -o "$work/long-calibration.parquet"
     "$PY" training/train.py --data "$work/calibration.parquet" --out "$work/model.onnx" \
-      --members "$work/fine-tuned.onnx.pt" "$work/coupled.onnx.pt"
+      --members "$work/fine-tuned.onnx.pt" "$work/coupled.onnx.pt" --persistence "$work/long-calibration.parquet"
     for m in coupled fine-tuned model; do
       "$BIN" evaluate --dataset "$work/spread.parquet" --model "$work/$m.onnx" -o "$work/eval-spread-$m"
     done
