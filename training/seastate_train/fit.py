@@ -397,9 +397,9 @@ def calibrate(model: SeaStateModel, validation: Split, window_s: float) -> dict:
     return out
 
 
-# Recordings as long as the smoothing horizon give fewer independent draws per window than short
-# cases do, so the persistence they set is measured on at least this many of them: the share's
-# standard error is then about a seventh of its value (one draw of the vessel and sea per record).
+# Each recording is one draw of the vessel and the sea, so the persistent shares are known only as
+# well as the number of recordings allows (their bootstrap standard error is reported beside
+# them): below this many the error would be of the order of the share itself.
 MIN_PERSISTENCE_CASES = 30
 
 
@@ -429,6 +429,7 @@ def measured_persistence(model: SeaStateModel, splits: list[Split], window_s: fl
         if share is None:
             raise DatasetError(f"{source}: no recording has two windows {window_s:g} s apart to measure the persistent shares on")
         out[f"{q}_persistent_share"] = share
+        out[f"{q}_persistent_share_se"] = persistent_share_se(residual, case_id, starts, window_s)
     return out
 
 
@@ -448,21 +449,45 @@ def persistent_share(residual: np.ndarray, case_id: list[str], starts_s: np.ndar
     vessel's and the sea state's bias, which averaging windows does not remove): the
     correlation of the residuals of non-overlapping windows of the same case, clipped to
     [0, 1]. None when no case has two non-overlapping windows."""
+    sums = case_sums(residual, case_id, starts_s, window_s)
+    return None if sums is None or sums[:, 2].sum() <= 0 else share_of(sums)
+
+
+def persistent_share_se(residual: np.ndarray, case_id: list[str], starts_s: np.ndarray, window_s: float,
+                        resamples: int = 400, seed: int = 0) -> float | None:
+    """The standard error of persistent_share: the spread of the share over bootstrap resamples
+    of the cases (each case is one draw of the vessel and the sea, and what its windows share
+    is known only as well as the number of cases allows; Efron & Tibshirani 1993, ch. 6)."""
+    sums = case_sums(residual, case_id, starts_s, window_s)
+    if sums is None:
+        return None
+    rng = np.random.default_rng(seed)
+    draws = [share_of(sums[rng.integers(0, len(sums), len(sums))]) for _ in range(resamples)]
+    return float(np.std(draws))
+
+
+def case_sums(residual: np.ndarray, case_id: list[str], starts_s: np.ndarray, window_s: float) -> np.ndarray | None:
+    """Per case: the sum of the products of the (centred) residuals of its pairs of windows at
+    least `window_s` apart, the number of such pairs, the sum of its squared residuals and its
+    number of windows ([cases, 4]); None when no case has such a pair."""
     by_case: dict[str, list[int]] = {}
     for i, c in enumerate(case_id):
         by_case.setdefault(c, []).append(i)
     r = residual - residual.mean()
-    var = float((r ** 2).mean())
-    if var <= 0:
-        return None
-    prods = []
+    out = []
     for rows in by_case.values():
-        for a in range(len(rows)):
-            for b in range(a + 1, len(rows)):
-                i, j = rows[a], rows[b]
-                if abs(starts_s[i] - starts_s[j]) >= window_s:
-                    prods.append(r[i] * r[j])
-    if not prods:
-        return None
-    return float(min(1.0, max(0.0, np.mean(prods) / var)))
+        idx = np.array(rows)
+        x, t = r[idx], starts_s[idx]
+        apart = np.triu(np.abs(t[:, None] - t[None, :]) >= window_s, 1)
+        out.append((float(x @ apart @ x), float(apart.sum()), float(x @ x), float(len(idx))))
+    sums = np.array(out)
+    return sums if sums[:, 1].sum() > 0 else None
 
+
+def share_of(sums: np.ndarray) -> float:
+    """The persistent share from case_sums' rows: the mean product of non-overlapping pairs over
+    the variance, clipped to [0, 1]."""
+    pairs, var = sums[:, 1].sum(), sums[:, 2].sum() / sums[:, 3].sum()
+    if pairs == 0 or var <= 0:
+        return 0.0
+    return float(min(1.0, max(0.0, sums[:, 0].sum() / pairs / var)))

@@ -13,7 +13,7 @@ import torch
 
 from seastate_train import checkpoint, cli, data, domain, synthetic
 from seastate_train.fit import (MIN_MAP_CASES, Z90, fit_temperature, gaussian_nll, interval_scale, mean_map, measured_persistence,
-                                persistent_share)
+                                persistent_share, persistent_share_se)
 
 N = 200
 TINY = ["--filters", "8", "--blocks", "3", "--layers", "1", "--batch", "32", "--threads", "1"]
@@ -85,6 +85,27 @@ def test_persistent_share_is_the_common_part_of_the_variance():
     assert abs(share - 0.5) < 0.04
     # Overlapping windows only: nothing to measure.
     assert persistent_share(r, case_id, np.tile(np.arange(per) * 20.0, cases) * 0, 40.0) is None
+
+
+def test_the_share_s_standard_error_is_its_spread_over_independent_draws():
+    # Twenty independent sets of 200 cases (share 0.5 each): the bootstrap standard error of one
+    # set must match the spread of the twenty shares. The spread of twenty is itself known to
+    # about ±16 % (1/√(2·19)), so a factor 0.6–1.6 between them leaves room for both.
+    rng = np.random.default_rng(5)
+    cases, per = 200, 4
+    case_id = [str(i) for i in np.repeat(np.arange(cases), per)]
+    starts = np.tile(np.arange(per) * 40.0, cases)
+    shares, ses = [], []
+    for _ in range(20):
+        r = np.repeat(rng.normal(size=cases), per) + rng.normal(size=cases * per)
+        shares.append(persistent_share(r, case_id, starts, 40.0))
+        ses.append(persistent_share_se(r, case_id, starts, 40.0, resamples=200))
+    assert 0.6 < np.mean(ses) / np.std(shares) < 1.6, (np.mean(ses), np.std(shares))
+    # four times the cases, half the error
+    big = [str(i) for i in np.repeat(np.arange(4 * cases), per)]
+    r = np.repeat(rng.normal(size=4 * cases), per) + rng.normal(size=4 * cases * per)
+    se4 = persistent_share_se(r, big, np.tile(np.arange(per) * 40.0, 4 * cases), 40.0, resamples=200)
+    assert 0.35 < se4 / np.mean(ses) < 0.7
 
 
 def irregular(rng, rows, hs_lo=0.5, hs_hi=2.0):
