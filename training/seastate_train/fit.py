@@ -406,11 +406,13 @@ MIN_PERSISTENCE_CASES = 30
 def measured_persistence(model: SeaStateModel, splits: list[Split], window_s: float, source: str) -> dict:
     """The persistent shares of the (calibrated) model's ln Hs and ln Tp errors on the windows of
     `splits` (every split of a table of long recordings, e.g. `campaigns/robust-long-calibration.json`
-    at the annotate stride), with where they were measured. The windows of a short validation case
-    share little time, and the errors that grow over a record (gyro-bias walk in the fused
-    attitude, a vessel's bias in one sea over many wave groups) do not show in them: these shares
-    are what `annotate` needs to combine the windows of a 20-minute horizon (docs/annotate.md).
-    Raises DatasetError when the windows cannot give them."""
+    at the annotate stride), with where they were measured: what `annotate` needs to combine the
+    windows of a 20-minute horizon (docs/annotate.md). Each share is the larger of two measures:
+    the correlation of the errors of a recording's non-overlapping windows (persistent_share: what
+    the windows have in common on average), and the share that makes the 90 % interval of each
+    recording's smoothed estimate cover 90 % of the recordings (coverage_share: the tails, a few
+    vessels and seas far off, which an average does not see). Raises DatasetError when the
+    windows cannot give them."""
     rows = [sp for sp in splits if len(sp)]
     cases = len({c for sp in rows for c in sp.case_id})
     if not rows or any(sp.start_s is None for sp in rows):
@@ -424,24 +426,66 @@ def measured_persistence(model: SeaStateModel, splits: list[Split], window_s: fl
     starts = np.concatenate([sp.start_s for sp in rows])
     estimates = [physical_estimates(model, sp.x) for sp in rows]
     for q in ("hs", "tp"):
-        residual = np.concatenate([np.log(getattr(sp, q)) - np.log(est[q]) for sp, est in zip(rows, estimates)])
+        truth = np.concatenate([getattr(sp, q) for sp in rows])
+        estimate = np.concatenate([est[q] for est in estimates])
+        log_std = np.concatenate([est[f"{q}_log_std"] for est in estimates])
+        residual = np.log(truth) - np.log(estimate)
         share = persistent_share(residual, case_id, starts, window_s)
         if share is None:
             raise DatasetError(f"{source}: no recording has two windows {window_s:g} s apart to measure the persistent shares on")
-        out[f"{q}_persistent_share"] = share
+        covering = coverage_share(truth, estimate, log_std, case_id, starts, window_s)
+        out[f"{q}_persistent_share"] = share if covering is None else max(share, covering)
+        out[f"{q}_persistent_share_correlation"] = share
         out[f"{q}_persistent_share_se"] = persistent_share_se(residual, case_id, starts, window_s)
+        out[f"{q}_persistent_share_coverage"] = covering
     return out
+
+
+def coverage_share(truth: np.ndarray, estimate: np.ndarray, log_std: np.ndarray, case_id: list[str],
+                   starts_s: np.ndarray, window_s: float) -> float | None:
+    """The least persistent share ρ for which the 90 % interval of each recording's smoothed
+    estimate (the mean of its windows' estimates, with annotate's standard deviation
+    σ² = mean σᵢ² · (ρ + (1 − ρ) / n_ind)) covers 90 % of the recordings' truths (split-conformal:
+    the ⌈0.9 (m + 1)⌉-th smallest of the m recordings' own least ρ). None when no recording
+    covers more than one window's length."""
+    by_case: dict[str, list[int]] = {}
+    for i, c in enumerate(case_id):
+        by_case.setdefault(c, []).append(i)
+    need = []
+    for rows in by_case.values():
+        idx = np.array(rows)
+        independent = min(covered_s(starts_s[idx], window_s) / window_s, float(len(idx)))
+        if independent <= 1.0:
+            continue
+        error = math.log(truth[idx][0] / estimate[idx].mean())
+        mean_var = float(np.mean(log_std[idx] ** 2))
+        need.append((error ** 2 / (Z90 ** 2 * mean_var) - 1.0 / independent) / (1.0 - 1.0 / independent))
+    if not need:
+        return None
+    rank = min(len(need), math.ceil(0.9 * (len(need) + 1)))
+    return float(min(1.0, max(0.0, np.sort(need)[rank - 1])))
+
+
+def covered_s(starts_s: np.ndarray, window_s: float) -> float:
+    """The time covered by windows of `window_s` starting at `starts_s`: their union's length [s]."""
+    total, end = 0.0, -math.inf
+    for start in np.sort(starts_s):
+        total += max(0.0, start + window_s - max(start, end))
+        end = max(end, start + window_s)
+    return total
 
 
 @torch.no_grad()
 def physical_estimates(model: SeaStateModel, x: np.ndarray, batch: int = 512) -> dict[str, np.ndarray]:
-    """The model's calibrated Hs and Tp [m, s] for [rows, C, N] inputs."""
-    hs, tp = [], []
+    """The model's calibrated Hs and Tp [m, s] and the standard deviations of their logs for
+    [rows, C, N] inputs."""
+    keys = {"hs": 0, "tp": 1, "hs_log_std": 4, "tp_log_std": 5}
+    out = {k: [] for k in keys}
     for start in range(0, x.shape[0], batch):
-        out = model(torch.from_numpy(np.ascontiguousarray(x[start : start + batch])))
-        hs.append(out[0].double().numpy().ravel())
-        tp.append(out[1].double().numpy().ravel())
-    return {"hs": np.concatenate(hs), "tp": np.concatenate(tp)}
+        got = model(torch.from_numpy(np.ascontiguousarray(x[start : start + batch])))
+        for k, i in keys.items():
+            out[k].append(got[i].double().numpy().ravel())
+    return {k: np.concatenate(v) for k, v in out.items()}
 
 
 def persistent_share(residual: np.ndarray, case_id: list[str], starts_s: np.ndarray, window_s: float) -> float | None:

@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from seastate_train import checkpoint, cli, data, domain, synthetic
-from seastate_train.fit import (MIN_MAP_CASES, Z90, fit_temperature, gaussian_nll, interval_scale, mean_map, measured_persistence,
+from seastate_train.fit import (MIN_MAP_CASES, Z90, coverage_share, fit_temperature, gaussian_nll, interval_scale, mean_map, measured_persistence,
                                 persistent_share, persistent_share_se)
 
 N = 200
@@ -210,10 +210,32 @@ def test_fine_tuning_on_a_campaign_refits_the_domain(base, monkeypatch):
 
 
 class Echo(torch.nn.Module):
-    """A stand-in model whose estimates are written in its input: Hs in x[:, 0, 0], Tp in x[:, 0, 1]."""
+    """A stand-in model whose estimates are written in its input: Hs in x[:, 0, 0], Tp in
+    x[:, 0, 1], the standard deviations of their logs in x[:, 0, 2] and x[:, 0, 3]."""
 
     def forward(self, x):
-        return x[:, 0, 0].double(), x[:, 0, 1].double()
+        x = x[:, 0].double()
+        return x[:, 0], x[:, 1], None, None, x[:, 2], x[:, 3]
+
+
+def test_the_coverage_share_is_the_share_that_covers_nine_recordings_in_ten():
+    # Records of 5 non-overlapping windows (few, so that 1/n_ind matters) whose errors are exactly
+    # what annotate assumes: a part ρσ² common to the record, the rest independent. The least ρ
+    # whose smoothed 90 % interval covers 90 % of 3 000 such records is ρ itself, to the spread
+    # of a 90 % quantile of 3 000 draws (its variance to about ±4 %, ρ to about ±0.03).
+    rng = np.random.default_rng(11)
+    cases, per, sigma = 3000, 5, 0.08
+    for rho in (0.2, 0.6):
+        b = np.repeat(rng.normal(size=cases), per) * sigma * math.sqrt(rho)
+        e = rng.normal(size=cases * per) * sigma * math.sqrt(1 - rho)
+        truth = np.repeat(rng.uniform(0.01, 0.1, cases), per)
+        estimate = truth * np.exp(b + e)
+        got = coverage_share(truth, estimate, np.full(cases * per, sigma), [str(c) for c in np.repeat(np.arange(cases), per)],
+                             np.tile(np.arange(per) * 40.0, cases), 40.0)
+        assert abs(got - rho) < 0.06, (rho, got)
+    # windows that all overlap give one independent window: nothing to calibrate
+    assert coverage_share(truth, estimate, np.full(cases * per, sigma), [str(c) for c in np.repeat(np.arange(cases), per)],
+                          np.zeros(cases * per), 40.0) is None
 
 
 def test_the_measured_persistence_is_the_share_records_have_in_common():
@@ -224,15 +246,19 @@ def test_the_measured_persistence_is_the_share_records_have_in_common():
     cases, per, s = 400, 4, 0.1
     hs = np.repeat(rng.uniform(0.01, 0.1, cases), per)
     tp = np.repeat(rng.uniform(0.8, 1.5, cases), per)
-    x = np.zeros((cases * per, 1, 2), np.float32)
+    x = np.zeros((cases * per, 1, 4), np.float32)
     x[:, 0, 0] = hs * np.exp(s * np.repeat(rng.normal(size=cases), per) + s * rng.normal(size=cases * per))
     x[:, 0, 1] = tp * np.exp(s * rng.normal(size=cases * per))
+    x[:, 0, 2:] = s * math.sqrt(2)
     sp = data.Split(x=x, hs=hs, tp=tp, direction_deg=np.zeros(cases * per), sector=np.ones(cases * per, np.int64),
                     onehot=np.zeros((cases * per, 12), np.float32), window_id=[str(i) for i in range(cases * per)], case_id=[str(c) for c in np.repeat(np.arange(cases), per)],
                     start_s=np.tile(np.arange(per) * 40.0, cases))
     half = len(sp) // 2
     got = measured_persistence(Echo(), [sp.take(np.arange(half)), sp.take(np.arange(half, len(sp)))], 40.0, "t")
-    assert abs(got["hs_persistent_share"] - 0.5) < 0.1 and got["tp_persistent_share"] < 0.1, got
+    assert abs(got["hs_persistent_share_correlation"] - 0.5) < 0.1 and got["tp_persistent_share_correlation"] < 0.1, got
+    # the shipped share is the larger of the correlation and the coverage of the records
+    for q in ("hs", "tp"):
+        assert got[f"{q}_persistent_share"] == max(got[f"{q}_persistent_share_correlation"], got[f"{q}_persistent_share_coverage"])
     assert got["persistence_cases"] == cases and got["persistence_windows"] == cases * per
     # Windows overlapping within each record only: nothing to measure, said in one line.
     with pytest.raises(data.DatasetError, match="two windows"):
