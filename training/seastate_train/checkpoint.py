@@ -90,7 +90,7 @@ def model_config(d: dict) -> ModelConfig:
 
 
 # Calibration buffers added since format 1's first checkpoints, read as identity when absent.
-IDENTITY_BUFFERS = ("log_slope", "log_offset")
+IDENTITY_BUFFERS = ("log_slope", "log_offset", "sigma_bins", "sigma_edges")
 
 
 def build(ckpt: dict) -> SeaStateModel | SeaStateEnsemble:

@@ -34,7 +34,7 @@ from torch.nn import functional as F
 from . import mirror
 from .data import DatasetError, Split
 from .metrics import Z90
-from .model import SeaStateModel
+from .model import SIGMA_BINS, SeaStateModel
 
 
 @dataclass
@@ -331,6 +331,8 @@ def fit_temperature(logits: np.ndarray, sector: np.ndarray) -> float:
 # The affine map of the mean is fitted only on windows of this many independent cases (vessel
 # and sea draws) at least: on fewer it would learn their own biases, not the estimator's.
 MIN_MAP_CASES = 100
+# A 90 % quantile of fewer residuals than this is itself uncertain by more than about ±10 %.
+MIN_BIN_WINDOWS = 100
 # A fitted slope outside this range means the fit went wrong; the map is then left at identity.
 MAP_SLOPE_RANGE = (0.5, 2.0)
 
@@ -360,10 +362,28 @@ def mean_map(log_estimate: np.ndarray, log_truth: np.ndarray, cases: int) -> tup
     return slope, offset, None
 
 
+def bin_scales(log_estimate: np.ndarray, residual: np.ndarray, sigma: np.ndarray, cases: int) -> tuple[np.ndarray, np.ndarray]:
+    """The σ factor in each of SIGMA_BINS bins of the estimate (quartiles of `log_estimate`) that
+    makes the 90 % interval cover 90 % of that bin's residuals, over the already scaled `sigma`,
+    and the bins' inner edges (Mondrian split-conformal calibration, Vovk et al. 2005, §4.5: the
+    coverage holds in each bin, not only on average, so that a network whose σ is too narrow for
+    some seas and too wide for others is honest in each). Identity (ones) on fewer than
+    MIN_MAP_CASES cases or fewer than MIN_BIN_WINDOWS windows in a bin."""
+    ones = np.ones(SIGMA_BINS, np.float32), np.zeros(SIGMA_BINS - 1, np.float32)
+    if cases < MIN_MAP_CASES or log_estimate.size < SIGMA_BINS * MIN_BIN_WINDOWS:
+        return ones
+    edges = np.quantile(log_estimate, np.arange(1, SIGMA_BINS) / SIGMA_BINS)
+    bins = np.searchsorted(edges, log_estimate, side="right")
+    if np.bincount(bins, minlength=SIGMA_BINS).min() < MIN_BIN_WINDOWS:
+        return ones
+    factors = [interval_scale(residual[bins == b], sigma[bins == b]) for b in range(SIGMA_BINS)]
+    return np.array(factors, np.float32), edges.astype(np.float32)
+
+
 def calibrate(model: SeaStateModel, validation: Split, window_s: float) -> dict:
     """Sets the model's calibration from the validation split: the affine map of ln Hs and ln Tp
-    (mean_map), then the factors on their standard deviations (on the mapped residuals) and the
-    sector temperature; returns them with the persistent shares of the Hs and Tp errors (see
+    (mean_map), then the factors on their standard deviations (on the mapped residuals; one, then
+    one per bin of the estimate, bin_scales) and the sector temperature; returns them with the persistent shares of the Hs and Tp errors (see
     persistent_share; 0, every window independent, where they cannot be measured)."""
     raw = raw_outputs(model.cpu(), validation.x)
     mean = model.target_mean.double().numpy()
@@ -376,10 +396,16 @@ def calibrate(model: SeaStateModel, validation: Split, window_s: float) -> dict:
         slope, offset, note = mean_map(log_estimate, np.log(truth), cases)
         model.log_slope[k] = slope
         model.log_offset[k] = offset
-        r = np.log(truth) - (offset + slope * log_estimate)
-        scales.append(interval_scale(r, slope * std[k] * np.exp(raw[f"s_{q}"])))
+        mapped = offset + slope * log_estimate
+        r = np.log(truth) - mapped
+        sigma = slope * std[k] * np.exp(raw[f"s_{q}"])
+        scales.append(interval_scale(r, sigma))
+        factors, edges = bin_scales(mapped, r, scales[-1] * sigma, cases)
+        model.sigma_bins[k] = torch.from_numpy(factors)
+        model.sigma_edges[k] = torch.from_numpy(edges)
         residuals.append(r)
-        out.update({f"{q}_log_slope": slope, f"{q}_log_offset": offset})
+        out.update({f"{q}_log_slope": slope, f"{q}_log_offset": offset,
+                    f"{q}_sigma_bins": factors.tolist(), f"{q}_sigma_bin_edges_log": edges.tolist()})
         if note is not None:
             out["mean_map_note"] = note
     t = fit_temperature(raw["logits"], validation.sector)

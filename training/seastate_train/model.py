@@ -178,11 +178,19 @@ class SeaStateModel(nn.Module):
         return physical_outputs(self, self.raw(acceleration))
 
 
+# Bins of the estimate in which the interval's width is calibrated apart (fit.calibrate).
+SIGMA_BINS = 4
+
+
 def register_calibration(module: nn.Module) -> None:
     """The calibration buffers of a model or an ensemble, at identity."""
     module.register_buffer("log_slope", torch.ones(2, dtype=torch.float32))
     module.register_buffer("log_offset", torch.zeros(2, dtype=torch.float32))
     module.register_buffer("sigma_scale", torch.ones(2, dtype=torch.float32))
+    # The factor on σ in each of SIGMA_BINS bins of the (mapped) ln Hs and ln Tp estimate, and
+    # the bins' inner edges: ones, every bin alike, at identity.
+    module.register_buffer("sigma_bins", torch.ones(2, SIGMA_BINS, dtype=torch.float32))
+    module.register_buffer("sigma_edges", torch.zeros(2, SIGMA_BINS - 1, dtype=torch.float32))
     module.register_buffer("temperature", torch.ones((), dtype=torch.float32))
 
 
@@ -193,13 +201,22 @@ def physical_outputs(model: nn.Module, raw):
     scaled one (the same map applied to the Gaussian)."""
     z_hs, s_hs, z_tp, s_tp, logits, sincos = raw
     a, b = model.log_slope, model.log_offset
-    hs = torch.exp(b[0] + a[0] * (model.target_mean[0] + model.target_std[0] * z_hs))
-    tp = torch.exp(b[1] + a[1] * (model.target_mean[1] + model.target_std[1] * z_tp))
+    log_hs = b[0] + a[0] * (model.target_mean[0] + model.target_std[0] * z_hs)
+    log_tp = b[1] + a[1] * (model.target_mean[1] + model.target_std[1] * z_tp)
+    hs, tp = torch.exp(log_hs), torch.exp(log_tp)
     probabilities = torch.softmax(logits / model.temperature, dim=-1)
     direction = F.normalize(sincos, dim=-1, eps=1e-12)
-    hs_log_std = a[0] * model.sigma_scale[0] * model.target_std[0] * torch.exp(s_hs)
-    tp_log_std = a[1] * model.sigma_scale[1] * model.target_std[1] * torch.exp(s_tp)
+    hs_log_std = a[0] * model.sigma_scale[0] * bin_factor(model, 0, log_hs) * model.target_std[0] * torch.exp(s_hs)
+    tp_log_std = a[1] * model.sigma_scale[1] * bin_factor(model, 1, log_tp) * model.target_std[1] * torch.exp(s_tp)
     return hs, tp, probabilities, direction, hs_log_std, tp_log_std
+
+
+def bin_factor(model: nn.Module, k: int, log_estimate: torch.Tensor) -> torch.Tensor:
+    """The σ factor of the bin each estimate falls in (sigma_bins, sigma_edges of quantity k): the
+    first bin's factor plus each step whose edge the estimate reaches; exactly 1 at identity."""
+    factors, edges = model.sigma_bins[k], model.sigma_edges[k]
+    above = (log_estimate.unsqueeze(-1) >= edges).to(log_estimate.dtype)
+    return factors[0] + above @ (factors[1:] - factors[:-1])
 
 
 def parameter_count(model: nn.Module) -> int:

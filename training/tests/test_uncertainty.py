@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from seastate_train import checkpoint, cli, data, domain, synthetic
-from seastate_train.fit import (MIN_MAP_CASES, Z90, coverage_share, fit_temperature, gaussian_nll, interval_scale, mean_map, measured_persistence,
+from seastate_train.fit import (MIN_BIN_WINDOWS, MIN_MAP_CASES, Z90, bin_scales, coverage_share, fit_temperature, gaussian_nll, interval_scale, mean_map, measured_persistence,
                                 persistent_share, persistent_share_se)
 
 N = 200
@@ -85,6 +85,63 @@ def test_persistent_share_is_the_common_part_of_the_variance():
     assert abs(share - 0.5) < 0.04
     # Overlapping windows only: nothing to measure.
     assert persistent_share(r, case_id, np.tile(np.arange(per) * 20.0, cases) * 0, 40.0) is None
+
+
+def test_the_binned_scales_make_each_bin_of_the_estimate_honest():
+    # A σ too narrow by half for high estimates and too wide by 1.4 for low ones: one scale
+    # leaves the high bin under-covered and the low one over-covered; a scale per quarter of the
+    # estimate covers 90 % in each. Fitted on 4 000 residuals, scored on 40 000 fresh ones: a 90 %
+    # quantile of 1 000 per bin is known to about ±1 point of coverage, so each bin within 87–93 %.
+    rng = np.random.default_rng(4)
+
+    def draw(n):
+        x = rng.uniform(-4.0, -2.0, n)
+        truth_sd = 0.1 * np.where(x > -2.5, 2.0, np.where(x < -3.5, 0.7, 1.0))
+        return x, truth_sd * rng.standard_normal(n), np.full(n, 0.1)
+
+    x, r, sigma = draw(4000)
+    c = interval_scale(r, sigma)
+    factors, edges = bin_scales(x, r, c * sigma, cases=1000)
+    assert factors.shape == (4,) and edges.shape == (3,) and np.all(np.diff(edges) > 0)
+    x, r, sigma = draw(40000)
+    bins = np.searchsorted(edges, x, side="right")
+    one = [np.mean(np.abs(r[bins == b]) <= Z90 * c * sigma[bins == b]) for b in range(4)]
+    each = [np.mean(np.abs(r[bins == b]) <= Z90 * c * factors[b] * sigma[bins == b]) for b in range(4)]
+    assert one[0] > 0.95 and one[3] < 0.8, one
+    assert all(0.87 < cov < 0.93 for cov in each), each
+    # too few cases or windows: every bin alike
+    for cases, n in ((MIN_MAP_CASES - 1, 4000), (1000, 4 * MIN_BIN_WINDOWS - 1)):
+        f, e = bin_scales(x[:n], r[:n], sigma[:n], cases)
+        assert np.all(f == 1.0) and np.all(e == 0.0)
+
+
+def test_the_exported_graph_applies_the_binned_scales():
+    # The bins as torch computes them and as ONNX Runtime runs the exported graph, on windows
+    # whose estimates fall in every bin: the same standard deviations to float rounding.
+    import onnxruntime as ort
+
+    from seastate_train.export import to_onnx
+    from seastate_train.model import ModelConfig, SeaStateModel, TargetScale
+
+    torch.manual_seed(0)
+    cfg = ModelConfig(channels=3, filters=8, kernel=9, blocks=(3, 3, 3), layers=(1, 1, 1), dropout=0.1, trunk="separate")
+    model = SeaStateModel(cfg, [0.0] * 3, [1.0] * 3, TargetScale(math.log(0.04), 0.5, math.log(1.1), 0.2)).eval()
+    x = torch.randn(64, 3, N) * torch.logspace(-1, 1, 64)[:, None, None]
+    with torch.no_grad():
+        plain = model(x)
+        log_hs, log_tp = torch.log(plain[0]), torch.log(plain[1])
+        for k, v in enumerate((log_hs, log_tp)):
+            model.sigma_edges[k] = torch.quantile(v, torch.tensor([0.25, 0.5, 0.75]))
+        model.sigma_bins.copy_(torch.tensor([[0.5, 1.0, 2.0, 4.0], [3.0, 1.5, 1.0, 0.25]]))
+        binned = model(x)
+    want = [torch.tensor(f)[torch.bucketize(v, model.sigma_edges[k], right=True)] for k, (f, v) in
+            enumerate((([0.5, 1.0, 2.0, 4.0], log_hs), ([3.0, 1.5, 1.0, 0.25], log_tp)))]
+    assert torch.allclose(binned[4], plain[4] * want[0], rtol=1e-6) and torch.allclose(binned[5], plain[5] * want[1], rtol=1e-6)
+    assert torch.equal(binned[0], plain[0]) and torch.equal(binned[1], plain[1])
+    proto = to_onnx(model, 3, N)
+    sess = ort.InferenceSession(proto.SerializeToString(), providers=["CPUExecutionProvider"])
+    got = sess.run(None, {sess.get_inputs()[0].name: x.numpy()})
+    assert np.allclose(got[4], binned[4].numpy(), rtol=1e-5) and np.allclose(got[5], binned[5].numpy(), rtol=1e-5)
 
 
 def test_the_share_s_standard_error_is_its_spread_over_independent_draws():
