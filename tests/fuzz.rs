@@ -1551,18 +1551,34 @@ fn mcap_recordings() {
 // ---------------------------------------------------------------------------------------------
 // The command line
 
-/// Runs `seastate` with `args`, killing it after `limit`; `None` if it ran past.
+/// Runs `seastate` with `args`, killing it after `limit`; `None` if it ran past. Its output is
+/// read while it runs: a child writing more than a pipe holds would otherwise wait for a reader
+/// that only comes once it has exited.
 fn run_with_limit(args: &[&str], limit: Duration) -> Option<std::process::Output> {
+    use std::io::Read;
     let mut child = std::process::Command::new(common::seastate_bin())
         .args(args)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("the binary runs");
+    let drain = |mut pipe: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut bytes = Vec::new();
+            let _ = pipe.read_to_end(&mut bytes);
+            bytes
+        })
+    };
+    let stdout = drain(Box::new(child.stdout.take().unwrap()));
+    let stderr = drain(Box::new(child.stderr.take().unwrap()));
     let start = Instant::now();
     loop {
-        if child.try_wait().unwrap().is_some() {
-            return Some(child.wait_with_output().unwrap());
+        if let Some(status) = child.try_wait().unwrap() {
+            return Some(std::process::Output {
+                status,
+                stdout: stdout.join().unwrap(),
+                stderr: stderr.join().unwrap(),
+            });
         }
         if start.elapsed() > limit {
             let _ = child.kill();

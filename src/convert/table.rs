@@ -64,6 +64,9 @@ impl Table {
 
 /// Most columns a missing-column error lists.
 const LISTED_COLUMNS: usize = 50;
+/// Most characters of one column name a missing-column error quotes: a header row read with the
+/// wrong separator is one name as long as the row (hundreds of kB in a damaged file).
+const LISTED_NAME_CHARS: usize = 64;
 
 /// The error for a named column the file lacks, listing the columns it has (the first
 /// [`LISTED_COLUMNS`] of a wider file). Names are quoted with escapes (a TDMS channel or a rig's
@@ -75,7 +78,7 @@ pub(crate) fn missing_column(path: &Path, name: &str, columns: &[String]) -> Con
         let mut listed = columns
             .iter()
             .take(LISTED_COLUMNS)
-            .map(|c| format!("{c:?}"))
+            .map(|c| listed_name(c))
             .collect::<Vec<_>>()
             .join(", ");
         if columns.len() > LISTED_COLUMNS {
@@ -87,6 +90,16 @@ pub(crate) fn missing_column(path: &Path, name: &str, columns: &[String]) -> Con
         path: path.to_path_buf(),
         problem: format!("no column {name:?}; the file has: {available}"),
     }
+}
+
+/// A column name quoted with escapes, its first [`LISTED_NAME_CHARS`] characters when longer.
+fn listed_name(name: &str) -> String {
+    let chars = name.chars().count();
+    if chars <= LISTED_NAME_CHARS {
+        return format!("{name:?}");
+    }
+    let head: String = name.chars().take(LISTED_NAME_CHARS).collect();
+    format!("{head:?}… ({chars} characters)")
 }
 
 /// Field separator of a delimited file.
@@ -779,6 +792,21 @@ mod tests {
         assert_eq!(t.require("y_m", path()).unwrap(), &[2.0]);
         let m = t.require("Acc_x", path()).unwrap_err().to_string();
         assert_eq!(m, "lab.csv: no column \"Acc_x\"; the file has: \"x_m\", \"y_m\"");
+        // A header read with the wrong separator is one name as long as the row: quoted in part.
+        let row = (0..40_000).map(|k| format!("c{k}")).collect::<Vec<_>>().join(";");
+        let t = read(
+            &format!("{row}\n1\n"),
+            &TableOptions {
+                delimiter: Delimiter::Comma,
+                ..TableOptions::default()
+            },
+        )
+        .unwrap();
+        let m = t.require("time_ns", path()).unwrap_err().to_string();
+        assert!(
+            m.len() < 200 && m.contains(&format!("({} characters)", row.len())),
+            "{m}"
+        );
     }
 
     #[test]

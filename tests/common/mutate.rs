@@ -854,7 +854,9 @@ pub fn mutate_json(input: &[u8], rng: &mut Rng) -> (Vec<u8>, String) {
     if let Some((depth, array)) = deep {
         let (open, close) = if array { ("[", "]") } else { ("{\"a\":", "}") };
         let nested = format!("{}1{}", open.repeat(depth), close.repeat(depth));
-        text = text.replace(&serde_json::to_string(DEEP).unwrap(), &nested);
+        // One nested value, as the mutation says: an array grown by another mutation may hold
+        // the marker many times, and nesting each copy 100 000 deep asked for tens of GB.
+        text = text.replacen(&serde_json::to_string(DEEP).unwrap(), &nested, 1);
     }
     (text.into_bytes(), what.join("; "))
 }
