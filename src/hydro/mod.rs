@@ -293,6 +293,7 @@ pub(crate) fn check_grid(file: &str, h: &Hydrodynamics) -> Result<(), HydroError
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     #[test]
     fn a_problem_quoting_a_damaged_name_is_one_line() {
@@ -303,7 +304,6 @@ mod tests {
         let e = HydroError::field("b.nc", "wave\nlength", "bad\rvalue");
         assert_eq!(e.to_string(), "b.nc: wave\\nlength: bad\\rvalue");
     }
-    use std::f64::consts::PI;
 
     #[test]
     fn solver_headings_turn_to_starboard_positive() {

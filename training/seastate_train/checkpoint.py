@@ -105,13 +105,12 @@ def build(ckpt: dict) -> SeaStateModel | SeaStateEnsemble:
     else:
         model = single(ckpt["model"], ckpt["normalisation"], ckpt["target_scale"])
     state = dict(ckpt["state_dict"])
-    # Checkpoints from before the mean's affine calibration: the map at identity.
+    # Checkpoints from before a calibration buffer existed (the mean's map, the σ bins): identity.
     for name, buf in model.state_dict().items():
         if name.rsplit(".", 1)[-1] in IDENTITY_BUFFERS and name not in state:
             state[name] = buf
     model.load_state_dict(state)
     return model
-
 
 
 def check_compatible(ckpt: dict, ds: Dataset, path: Path, flag: str = "--init") -> None:

@@ -33,7 +33,7 @@ from torch.nn import functional as F
 
 from . import mirror
 from .data import DatasetError, Split
-from .metrics import Z90
+from .metrics import Z90, predict
 from .model import SIGMA_BINS, SeaStateModel
 
 
@@ -383,8 +383,9 @@ def bin_scales(log_estimate: np.ndarray, residual: np.ndarray, sigma: np.ndarray
 def calibrate(model: SeaStateModel, validation: Split, window_s: float) -> dict:
     """Sets the model's calibration from the validation split: the affine map of ln Hs and ln Tp
     (mean_map), then the factors on their standard deviations (on the mapped residuals; one, then
-    one per bin of the estimate, bin_scales) and the sector temperature; returns them with the persistent shares of the Hs and Tp errors (see
-    persistent_share; 0, every window independent, where they cannot be measured)."""
+    one per bin of the estimate, bin_scales) and the sector temperature; returns them with the
+    persistent shares of the Hs and Tp errors (see persistent_share; 0, every window
+    independent, where they cannot be measured)."""
     raw = raw_outputs(model.cpu(), validation.x)
     mean = model.target_mean.double().numpy()
     std = model.target_std.double().numpy()
@@ -450,19 +451,19 @@ def measured_persistence(model: SeaStateModel, splits: list[Split], window_s: fl
     model.cpu().eval()
     case_id = [c for sp in rows for c in sp.case_id]
     starts = np.concatenate([sp.start_s for sp in rows])
-    estimates = [physical_estimates(model, sp.x) for sp in rows]
+    estimates = [predict(model, sp.x) for sp in rows]
     for q in ("hs", "tp"):
         truth = np.concatenate([getattr(sp, q) for sp in rows])
-        estimate = np.concatenate([est[q] for est in estimates])
-        log_std = np.concatenate([est[f"{q}_log_std"] for est in estimates])
-        residual = np.log(truth) - np.log(estimate)
-        share = persistent_share(residual, case_id, starts, window_s)
-        if share is None:
+        estimate = np.concatenate([est[q] for est in estimates]).astype(np.float64)
+        log_std = np.concatenate([est[f"{q}_log_std"] for est in estimates]).astype(np.float64)
+        sums = case_sums(np.log(truth) - np.log(estimate), case_id, starts, window_s)
+        if sums is None or sums[:, 2].sum() <= 0:
             raise DatasetError(f"{source}: no recording has two windows {window_s:g} s apart to measure the persistent shares on")
+        share = share_of(sums)
         covering = coverage_share(truth, estimate, log_std, case_id, starts, window_s)
         out[f"{q}_persistent_share"] = share if covering is None else max(share, covering)
         out[f"{q}_persistent_share_correlation"] = share
-        out[f"{q}_persistent_share_se"] = persistent_share_se(residual, case_id, starts, window_s)
+        out[f"{q}_persistent_share_se"] = bootstrap_se(sums)
         out[f"{q}_persistent_share_coverage"] = covering
     return out
 
@@ -474,12 +475,8 @@ def coverage_share(truth: np.ndarray, estimate: np.ndarray, log_std: np.ndarray,
     σ² = mean σᵢ² · (ρ + (1 − ρ) / n_ind)) covers 90 % of the recordings' truths (split-conformal:
     the ⌈0.9 (m + 1)⌉-th smallest of the m recordings' own least ρ). None when no recording
     covers more than one window's length."""
-    by_case: dict[str, list[int]] = {}
-    for i, c in enumerate(case_id):
-        by_case.setdefault(c, []).append(i)
     need = []
-    for rows in by_case.values():
-        idx = np.array(rows)
+    for idx in windows_by_case(case_id):
         independent = min(covered_s(starts_s[idx], window_s) / window_s, float(len(idx)))
         if independent <= 1.0:
             continue
@@ -501,19 +498,6 @@ def covered_s(starts_s: np.ndarray, window_s: float) -> float:
     return total
 
 
-@torch.no_grad()
-def physical_estimates(model: SeaStateModel, x: np.ndarray, batch: int = 512) -> dict[str, np.ndarray]:
-    """The model's calibrated Hs and Tp [m, s] and the standard deviations of their logs for
-    [rows, C, N] inputs."""
-    keys = {"hs": 0, "tp": 1, "hs_log_std": 4, "tp_log_std": 5}
-    out = {k: [] for k in keys}
-    for start in range(0, x.shape[0], batch):
-        got = model(torch.from_numpy(np.ascontiguousarray(x[start : start + batch])))
-        for k, i in keys.items():
-            out[k].append(got[i].double().numpy().ravel())
-    return {k: np.concatenate(v) for k, v in out.items()}
-
-
 def persistent_share(residual: np.ndarray, case_id: list[str], starts_s: np.ndarray, window_s: float) -> float | None:
     """The share of the error variance that windows of one recording have in common (the
     vessel's and the sea state's bias, which averaging windows does not remove): the
@@ -529,24 +513,31 @@ def persistent_share_se(residual: np.ndarray, case_id: list[str], starts_s: np.n
     of the cases (each case is one draw of the vessel and the sea, and what its windows share
     is known only as well as the number of cases allows; Efron & Tibshirani 1993, ch. 6)."""
     sums = case_sums(residual, case_id, starts_s, window_s)
-    if sums is None:
-        return None
+    return None if sums is None else bootstrap_se(sums, resamples, seed)
+
+
+def bootstrap_se(sums: np.ndarray, resamples: int = 400, seed: int = 0) -> float:
+    """The spread of share_of over bootstrap resamples of case_sums' rows (the cases)."""
     rng = np.random.default_rng(seed)
     draws = [share_of(sums[rng.integers(0, len(sums), len(sums))]) for _ in range(resamples)]
     return float(np.std(draws))
+
+
+def windows_by_case(case_id: list[str]) -> list[np.ndarray]:
+    """The row indices of each case's windows, cases in order of first appearance."""
+    by_case: dict[str, list[int]] = {}
+    for i, c in enumerate(case_id):
+        by_case.setdefault(c, []).append(i)
+    return [np.array(rows) for rows in by_case.values()]
 
 
 def case_sums(residual: np.ndarray, case_id: list[str], starts_s: np.ndarray, window_s: float) -> np.ndarray | None:
     """Per case: the sum of the products of the (centred) residuals of its pairs of windows at
     least `window_s` apart, the number of such pairs, the sum of its squared residuals and its
     number of windows ([cases, 4]); None when no case has such a pair."""
-    by_case: dict[str, list[int]] = {}
-    for i, c in enumerate(case_id):
-        by_case.setdefault(c, []).append(i)
     r = residual - residual.mean()
     out = []
-    for rows in by_case.values():
-        idx = np.array(rows)
+    for idx in windows_by_case(case_id):
         x, t = r[idx], starts_s[idx]
         apart = np.triu(np.abs(t[:, None] - t[None, :]) >= window_s, 1)
         out.append((float(x @ apart @ x), float(apart.sum()), float(x @ x), float(len(idx))))

@@ -12,8 +12,9 @@ import pytest
 import torch
 
 from seastate_train import checkpoint, cli, data, domain, synthetic
-from seastate_train.fit import (MIN_BIN_WINDOWS, MIN_MAP_CASES, Z90, bin_scales, coverage_share, fit_temperature, gaussian_nll, interval_scale, mean_map, measured_persistence,
-                                persistent_share, persistent_share_se)
+from seastate_train.fit import (MIN_BIN_WINDOWS, MIN_MAP_CASES, Z90, bin_scales, coverage_share, fit_temperature,
+                                gaussian_nll, interval_scale, mean_map, measured_persistence, persistent_share,
+                                persistent_share_se)
 
 N = 200
 TINY = ["--filters", "8", "--blocks", "3", "--layers", "1", "--batch", "32", "--threads", "1"]
@@ -271,8 +272,9 @@ class Echo(torch.nn.Module):
     x[:, 0, 1], the standard deviations of their logs in x[:, 0, 2] and x[:, 0, 3]."""
 
     def forward(self, x):
-        x = x[:, 0].double()
-        return x[:, 0], x[:, 1], None, None, x[:, 2], x[:, 3]
+        x = x[:, 0]
+        n = x.shape[0]
+        return x[:, 0], x[:, 1], torch.zeros(n, 12), torch.zeros(n, 2), x[:, 2], x[:, 3]
 
 
 def test_the_coverage_share_is_the_share_that_covers_nine_recordings_in_ten():
